@@ -1,0 +1,254 @@
+"""The grammar model: types, graph patterns, rules, combo rules and missions.
+
+Produced by ``agm.aggl`` (the parser) and consumed by everything else.  It
+holds no behaviour beyond simple derived facts (what a rule creates, deletes,
+retypes), so that every backend (native search, verification, PDDL) reads the
+same meaning from the same place.
+
+Semantics of a ``*`` (negated) link: on the LHS it must be absent for the rule
+to match.  On the RHS it means "absent afterwards": the rule deletes it if it is
+there.  A negated link present on both sides is only a condition.  Every
+backend follows this.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+from .formula import Formula
+
+
+@dataclass(frozen=True)
+class Location:
+    file: str
+    line: int
+    column: int = 0
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}" + (f":{self.column}" if self.column else "")
+
+
+class TypeHierarchy:
+    """Types with any number of parents; a node matches its type or any subtype.
+
+    An untyped grammar (no ``types{}`` section, the pre-2017 form) accepts any
+    type name, each type being only itself.
+    """
+
+    def __init__(self, parents: dict[str, tuple[str, ...]] | None = None, declared: bool = False):
+        self.parents: dict[str, tuple[str, ...]] = dict(parents or {})
+        self.declared = declared
+        self._desc: dict[str, frozenset[str]] = {}
+        self._anc: dict[str, frozenset[str]] = {}
+
+    def add(self, name: str, parents: tuple[str, ...] = ()) -> None:
+        self.parents[name] = tuple(dict.fromkeys(self.parents.get(name, ()) + parents))
+        self._desc.clear()
+        self._anc.clear()
+
+    def known(self, name: str) -> bool:
+        return not self.declared or name in self.parents
+
+    def ancestors(self, name: str) -> frozenset[str]:
+        """``name`` and every type it inherits from."""
+        if name not in self._anc:
+            out, todo = {name}, [name]
+            while todo:
+                for p in self.parents.get(todo.pop(), ()):
+                    if p not in out:
+                        out.add(p)
+                        todo.append(p)
+            self._anc[name] = frozenset(out)
+        return self._anc[name]
+
+    def descendants(self, name: str) -> frozenset[str]:
+        """``name`` and every type that inherits from it."""
+        if name not in self._desc:
+            self._desc[name] = frozenset(t for t in self.parents if name in self.ancestors(t)) | {name}
+        return self._desc[name]
+
+    def is_a(self, concrete: str, pattern: str) -> bool:
+        return concrete == pattern or pattern in self.ancestors(concrete)
+
+    def names(self) -> list[str]:
+        return list(self.parents)
+
+
+@dataclass(frozen=True)
+class PatternNode:
+    name: str
+    type: str
+    pos: tuple[float, float] | None = None  # editor coordinates, optional
+
+
+@dataclass(frozen=True)
+class PatternLink:
+    src: str
+    dst: str
+    label: str
+    negated: bool = False
+
+    @property
+    def key(self) -> tuple[str, str, str]:
+        return (self.src, self.dst, self.label)
+
+
+@dataclass
+class Pattern:
+    """A graph pattern: typed variable nodes and (possibly negated) links."""
+
+    nodes: dict[str, PatternNode] = field(default_factory=dict)
+    links: list[PatternLink] = field(default_factory=list)
+
+    @property
+    def positive(self) -> list[PatternLink]:
+        return [l for l in self.links if not l.negated]
+
+    @property
+    def negative(self) -> list[PatternLink]:
+        return [l for l in self.links if l.negated]
+
+
+@dataclass
+class Rule:
+    name: str
+    lhs: Pattern
+    rhs: Pattern
+    active: bool = True
+    cost: float = 1.0
+    success: float = 1.0  # probability the action achieves its RHS
+    hierarchical: bool = False
+    dormant: bool = False  # usable only once activated by a rule's ``activates``
+    activates: tuple[str, ...] = ()
+    precondition: Formula | None = None
+    effect: Formula | None = None
+    location: Location | None = None
+
+    @property
+    def plan_cost(self) -> float:
+        """Expected cost: an action that succeeds with probability p is retried 1/p times."""
+        return self.cost / self.success
+
+    # Derived facts, shared by every backend.
+    @cached_property
+    def kept(self) -> list[str]:
+        return [n for n in self.lhs.nodes if n in self.rhs.nodes]
+
+    @cached_property
+    def created(self) -> list[str]:
+        return [n for n in self.rhs.nodes if n not in self.lhs.nodes]
+
+    @cached_property
+    def deleted(self) -> list[str]:
+        return [n for n in self.lhs.nodes if n not in self.rhs.nodes]
+
+    @cached_property
+    def retyped(self) -> dict[str, str]:
+        return {n: self.rhs.nodes[n].type for n in self.kept
+                if self.rhs.nodes[n].type != self.lhs.nodes[n].type}
+
+    @cached_property
+    def links_deleted(self) -> list[tuple[str, str, str]]:
+        """Positive LHS links that the RHS drops, plus RHS negated links (deleted if present)."""
+        rhs_pos = {l.key for l in self.rhs.positive}
+        gone = set(self.deleted)
+        out = [l.key for l in self.lhs.positive
+               if l.key not in rhs_pos and l.src not in gone and l.dst not in gone]
+        lhs_neg = {l.key for l in self.lhs.negative}
+        lhs_pos = {l.key for l in self.lhs.positive}
+        for l in self.rhs.negative:
+            if l.key not in lhs_neg and l.key not in lhs_pos:
+                out.append(l.key)  # absent afterwards: delete if present
+        return out
+
+    @cached_property
+    def links_created(self) -> list[tuple[str, str, str]]:
+        lhs_pos = {l.key for l in self.lhs.positive}
+        return [l.key for l in self.rhs.positive if l.key not in lhs_pos]
+
+    @property
+    def variables(self) -> list[str]:
+        return list(dict.fromkeys([*self.lhs.nodes, *self.rhs.nodes]))
+
+
+@dataclass(frozen=True)
+class ComboPart:
+    rule: str
+    alias: str
+    optional: bool = False
+
+
+@dataclass
+class ComboRule:
+    """A rule made of other rules applied in sequence (``RULE as ALIAS``).
+
+    ``where`` holds equivalence classes of ``alias.variable`` references that
+    must be bound to the same symbol.
+    """
+
+    name: str
+    parts: list[ComboPart]
+    where: list[list[tuple[str, str]]]
+    active: bool = True
+    cost: float = 1.0
+    success: float = 1.0
+    hierarchical: bool = False
+    dormant: bool = False
+    activates: tuple[str, ...] = ()
+    location: Location | None = None
+
+    @property
+    def plan_cost(self) -> float:
+        return self.cost / self.success
+
+
+@dataclass
+class Grammar:
+    name: str
+    types: TypeHierarchy
+    rules: dict[str, Rule | ComboRule]
+    properties: dict[str, str] = field(default_factory=dict)
+    source: str = "<string>"
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def plain_rules(self) -> list[Rule]:
+        return [r for r in self.rules.values() if isinstance(r, Rule)]
+
+    @property
+    def active_rules(self) -> list[Rule | ComboRule]:
+        return [r for r in self.rules.values() if r.active]
+
+    def used_types(self) -> set[str]:
+        out = set()
+        for r in self.plain_rules:
+            for p in (r.lhs, r.rhs):
+                out.update(n.type for n in p.nodes.values())
+        return out
+
+
+@dataclass
+class Mission:
+    """A goal: a graph pattern whose numeric node ids are constants (existing
+    symbols) and other ids variables, with an optional precondition formula."""
+
+    pattern: Pattern
+    precondition: Formula | None = None
+    source: str = "<string>"
+
+    @property
+    def constants(self) -> dict[str, int]:
+        return {n: int(n) for n in self.pattern.nodes if _is_int(n)}
+
+    @property
+    def variables(self) -> list[str]:
+        return [n for n in self.pattern.nodes if not _is_int(n)]
+
+
+def _is_int(s: str) -> bool:
+    try:
+        int(s)
+        return True
+    except ValueError:
+        return False

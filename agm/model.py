@@ -1,0 +1,220 @@
+"""The world model: typed, attributed symbols and directed labeled links.
+
+This is the one data structure the rest of the system passes around: agents
+propose new versions of it, the executive verifies and broadcasts it, the
+planner searches over its structure.  Several links may join two symbols as
+long as their labels differ, so a link is identified by (src, dst, label).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Iterator
+
+LinkKey = tuple[int, int, str]  # (src, dst, label)
+
+# Geometric links: the original AGM keeps poses as "RT" links; symbols reachable
+# only through them are geometry, not knowledge, and are left out of planning.
+GEOMETRIC_LABELS = frozenset({"RT"})
+
+
+class ModelError(ValueError):
+    """A world model is inconsistent (dangling link, duplicate id, ...)."""
+
+
+@dataclass
+class Symbol:
+    id: int
+    type: str
+    attributes: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class Link:
+    src: int
+    dst: int
+    label: str
+    attributes: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def key(self) -> LinkKey:
+        return (self.src, self.dst, self.label)
+
+
+class WorldModel:
+    """A versioned graph of symbols and links."""
+
+    def __init__(self, version: int = 0):
+        self.version = version
+        self.symbols: dict[int, Symbol] = {}
+        self.links: dict[LinkKey, Link] = {}
+
+    # -- construction -------------------------------------------------------
+    def add_symbol(self, id: int, type: str, attributes: dict[str, str] | None = None) -> Symbol:
+        if not isinstance(id, int) or isinstance(id, bool):
+            raise ModelError(f"symbol id must be an integer, got {id!r}")
+        if id in self.symbols:
+            raise ModelError(f"duplicate symbol id {id}")
+        if not type:
+            raise ModelError(f"symbol {id} has no type")
+        sym = Symbol(id, type, dict(attributes or {}))
+        self.symbols[id] = sym
+        return sym
+
+    def add_link(self, src: int, dst: int, label: str, attributes: dict[str, str] | None = None) -> Link:
+        for end in (src, dst):
+            if end not in self.symbols:
+                raise ModelError(f"link {src}->{dst}({label}) refers to missing symbol {end}")
+        if not label:
+            raise ModelError(f"link {src}->{dst} has no label")
+        key = (src, dst, label)
+        if key in self.links:
+            raise ModelError(f"duplicate link {src}->{dst}({label})")
+        link = Link(src, dst, label, dict(attributes or {}))
+        self.links[key] = link
+        return link
+
+    def remove_symbol(self, id: int) -> None:
+        del self.symbols[id]
+        for key in [k for k in self.links if k[0] == id or k[1] == id]:
+            del self.links[key]
+
+    def remove_link(self, src: int, dst: int, label: str) -> None:
+        del self.links[(src, dst, label)]
+
+    # -- queries ------------------------------------------------------------
+    def __contains__(self, id: int) -> bool:
+        return id in self.symbols
+
+    def __len__(self) -> int:
+        return len(self.symbols)
+
+    def next_id(self) -> int:
+        return max(self.symbols, default=0) + 1
+
+    def links_of(self, id: int) -> Iterator[Link]:
+        return (l for l in self.links.values() if l.src == id or l.dst == id)
+
+    def structure(self) -> tuple[dict[int, str], frozenset[LinkKey]]:
+        """Types and link keys: what the grammar governs (attributes excluded)."""
+        return {s.id: s.type for s in self.symbols.values()}, frozenset(self.links)
+
+    def same_structure(self, other: "WorldModel") -> bool:
+        return self.structure() == other.structure()
+
+    def planning_view(self) -> "WorldModel":
+        """The model without geometric links and the symbols only they reach."""
+        return without_geometry(self)
+
+    def copy(self) -> "WorldModel":
+        m = WorldModel(self.version)
+        for s in self.symbols.values():
+            m.symbols[s.id] = Symbol(s.id, s.type, dict(s.attributes))
+        for k, l in self.links.items():
+            m.links[k] = Link(l.src, l.dst, l.label, dict(l.attributes))
+        return m
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, WorldModel):
+            return NotImplemented
+        return (self.version == other.version and self.symbols == other.symbols
+                and self.links == other.links)
+
+    def __repr__(self) -> str:
+        return f"WorldModel(v{self.version}, {len(self.symbols)} symbols, {len(self.links)} links)"
+
+    # -- plain-data form (JSON, msgpack) -------------------------------------
+    def to_dict(self) -> dict:
+        return {
+            "version": self.version,
+            "symbols": [{"id": s.id, "type": s.type, "attributes": dict(s.attributes)}
+                        for s in sorted(self.symbols.values(), key=lambda s: s.id)],
+            "links": [{"src": l.src, "dst": l.dst, "label": l.label, "attributes": dict(l.attributes)}
+                      for l in sorted(self.links.values(), key=lambda l: l.key)],
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str = "model") -> "WorldModel":
+        """Build a model from its plain-data form, naming the bad part on error."""
+        if not isinstance(data, dict):
+            raise ModelError(f"{where}: expected a mapping, got {type(data).__name__}")
+        version = data.get("version", 0)
+        if not isinstance(version, int) or isinstance(version, bool):
+            raise ModelError(f"{where}.version: expected an integer, got {version!r}")
+        m = cls(version)
+        symbols = data.get("symbols", [])
+        links = data.get("links", [])
+        if not isinstance(symbols, list) or not isinstance(links, list):
+            raise ModelError(f"{where}: 'symbols' and 'links' must be lists")
+        for i, s in enumerate(symbols):
+            at = f"{where}.symbols[{i}]"
+            if not isinstance(s, dict):
+                raise ModelError(f"{at}: expected a mapping")
+            _check_fields(s, at, ("id", int), ("type", str))
+            try:
+                m.add_symbol(s["id"], s["type"], _attrs(s.get("attributes"), at))
+            except ModelError as e:
+                raise ModelError(f"{at}: {e}") from None
+        for i, l in enumerate(links):
+            at = f"{where}.links[{i}]"
+            if not isinstance(l, dict):
+                raise ModelError(f"{at}: expected a mapping")
+            _check_fields(l, at, ("src", int), ("dst", int), ("label", str))
+            try:
+                m.add_link(l["src"], l["dst"], l["label"], _attrs(l.get("attributes"), at))
+            except ModelError as e:
+                raise ModelError(f"{at}: {e}") from None
+        return m
+
+
+def _check_fields(d: dict, at: str, *specs: tuple[str, type]) -> None:
+    for name, kind in specs:
+        if name not in d:
+            raise ModelError(f"{at}: missing '{name}'")
+        v = d[name]
+        if not isinstance(v, kind) or (kind is int and isinstance(v, bool)):
+            raise ModelError(f"{at}.{name}: expected {kind.__name__}, got {v!r}")
+
+
+def _attrs(value, at: str) -> dict[str, str]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ModelError(f"{at}.attributes: expected a mapping")
+    out = {}
+    for k, v in value.items():
+        if not isinstance(k, str):
+            raise ModelError(f"{at}.attributes: key {k!r} is not a string")
+        out[k] = v if isinstance(v, str) else str(v)
+    return out
+
+
+def without_geometry(model: WorldModel) -> WorldModel:
+    """Drop geometric (RT) links and the symbols reachable only through them.
+
+    A symbol is kept if it is reachable from some symbol that has a
+    non-geometric link, or if it has no geometric link at all.
+    """
+    geo = [l for l in model.links.values() if l.label in GEOMETRIC_LABELS]
+    if not geo:
+        return model
+    touched_by_knowledge = {e for k in model.links if k[2] not in GEOMETRIC_LABELS for e in k[:2]}
+    touched_by_geometry = {e for l in geo for e in (l.src, l.dst)}
+    keep = {i for i in model.symbols if i in touched_by_knowledge or i not in touched_by_geometry}
+    out = WorldModel(model.version)
+    for i in sorted(keep):
+        s = model.symbols[i]
+        out.symbols[i] = Symbol(i, s.type, dict(s.attributes))
+    for k, l in model.links.items():
+        if l.label not in GEOMETRIC_LABELS and l.src in keep and l.dst in keep:
+            out.links[k] = Link(l.src, l.dst, l.label, dict(l.attributes))
+    return out
+
+
+def model_from_structure(types: dict[int, str], links: Iterable[LinkKey], version: int = 0) -> WorldModel:
+    m = WorldModel(version)
+    for i, t in types.items():
+        m.add_symbol(i, t)
+    for s, d, l in links:
+        m.add_link(s, d, l)
+    return m
