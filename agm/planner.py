@@ -1,0 +1,213 @@
+"""The native planner: search over graphs, no grounding.
+
+``plan(grammar, world, mission)`` returns a ``PlanResult`` whose ``status``
+tells the outcomes apart: SOLVED, UNSOLVABLE (the search space was
+exhausted), TIMEOUT, CANCELLED.  Bad input raises (``MissionError``,
+``GrammarError``) before any search.
+
+Modes: ``optimal`` is A* with the admissible hmax heuristic (plans of least
+total cost); ``fast`` is greedy best-first on hadd (good plans, quickly).
+States are compared up to renaming of created symbols (``State.key``), so
+rules that create symbols do not blow the search up, and there is no cap on
+how many symbols a plan may create.  Hierarchical rules plan as single steps;
+``decompose`` then plans each one's effect with the other rules.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import threading
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+from math import inf
+
+from .grammar import Grammar, Mission
+from .heuristic import RelaxedHeuristic
+from .matching import Matcher
+from .model import WorldModel
+from .rewrite import Engine, Step
+from .state import State
+
+
+class Status(str, Enum):
+    SOLVED = "solved"
+    UNSOLVABLE = "unsolvable"
+    TIMEOUT = "timeout"
+    CANCELLED = "cancelled"
+
+
+class MissionError(ValueError):
+    """The mission cannot be posed on this world (e.g. a missing constant)."""
+
+
+@dataclass
+class PlanResult:
+    status: Status
+    steps: list[Step] = field(default_factory=list)
+    cost: float = 0.0
+    seconds: float = 0.0
+    expanded: int = 0
+    generated: int = 0
+    message: str = ""
+
+    @property
+    def solved(self) -> bool:
+        return self.status is Status.SOLVED
+
+    def to_dict(self) -> dict:
+        return {"status": self.status.value, "plan": [s.to_dict() for s in self.steps], "cost": self.cost,
+                "seconds": self.seconds, "expanded": self.expanded, "message": self.message}
+
+
+class Goal:
+    """A mission compiled for a given world: test a state for achievement."""
+
+    def __init__(self, grammar: Grammar, mission: Mission, initial: State):
+        consts = mission.constants
+        for name, sid in consts.items():
+            if sid not in initial.types:
+                raise MissionError(f"{mission.source}: mission constant {sid} is not a symbol of the world")
+            want = mission.pattern.nodes[name].type
+            if not grammar.types.known(want):
+                raise MissionError(f"{mission.source}: mission node {name} has unknown type '{want}'")
+        for n in mission.pattern.nodes.values():
+            if not grammar.types.known(n.type):
+                raise MissionError(f"{mission.source}: mission node '{n.name}' has unknown type '{n.type}'")
+        self.fixed = consts
+        self.matcher = Matcher(mission.pattern, grammar.types, frozenset(consts), mission.precondition)
+
+    def match(self, state: State):
+        return self.matcher.first(state, self.fixed)
+
+    def __call__(self, state: State) -> bool:
+        return self.match(state) is not None
+
+
+def plan(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: str = "optimal",
+         time_limit: float | None = None, cancel: threading.Event | None = None,
+         decompose: bool = True, engine: Engine | None = None) -> PlanResult:
+    t0 = time.perf_counter()
+    start = world if isinstance(world, State) else State.from_model(world)
+    engine = engine or Engine(grammar)
+    goal = Goal(grammar, mission, start)
+    h = RelaxedHeuristic(grammar, mission, start)
+    deadline = None if time_limit is None else t0 + time_limit
+    result = search(engine, start, goal, h, mode, deadline, cancel)
+    if result.solved and decompose and any(s.hierarchical for s in result.steps):
+        result = _decompose(engine, start, result, goal, h, mode, deadline, cancel)
+    result.seconds = time.perf_counter() - t0
+    return result
+
+
+def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | None,
+           cancel: threading.Event | None, active_only: bool = True,
+           include_hierarchical: bool = True) -> PlanResult:
+    if mode not in ("optimal", "fast"):
+        raise ValueError(f"unknown planning mode '{mode}' (use 'optimal' or 'fast')")
+    optimal = mode == "optimal"
+    tie = itertools.count()
+    h0 = h(start)
+    if h0[0] == inf:
+        return PlanResult(Status.UNSOLVABLE, message="the mission is unreachable even ignoring deletions")
+    # Entries: (priority, -g or g tie-break, counter, g, state, parent-entry, step)
+    parents: dict = {start.key(): (None, None, 0.0)}
+    best_g = {start.key(): 0.0}
+    open_: list = [(_prio(optimal, 0.0, h0), 0.0, next(tie), 0.0, start)]
+    expanded = generated = 0
+    while open_:
+        _, _, _, g, st = heapq.heappop(open_)
+        k = st.key()
+        if g > best_g.get(k, inf):
+            continue
+        if goal(st):
+            return PlanResult(Status.SOLVED, _path(parents, k), g, expanded=expanded, generated=generated)
+        expanded += 1
+        if expanded & 63 == 0:
+            if cancel is not None and cancel.is_set():
+                return PlanResult(Status.CANCELLED, expanded=expanded, generated=generated,
+                                  message="planning was cancelled")
+            if deadline is not None and time.perf_counter() > deadline:
+                return PlanResult(Status.TIMEOUT, expanded=expanded, generated=generated,
+                                  message="the time limit was reached")
+        for step, nxt, cost in engine.successors(st, active_only, include_hierarchical):
+            generated += 1
+            ng = g + cost
+            nk = nxt.key()
+            if ng >= best_g.get(nk, inf):
+                continue
+            hv = h(nxt)
+            if hv[0] == inf:
+                continue
+            best_g[nk] = ng
+            parents[nk] = (k, step, ng)
+            heapq.heappush(open_, (_prio(optimal, ng, hv), -ng if not optimal else -ng, next(tie), ng, nxt))
+    return PlanResult(Status.UNSOLVABLE, expanded=expanded, generated=generated,
+                      message="no sequence of active rules reaches the mission (search space exhausted)")
+
+
+def _prio(optimal: bool, g: float, hv: tuple[float, float]) -> float:
+    return g + hv[0] if optimal else hv[1]
+
+
+def _path(parents: dict, k) -> list[Step]:
+    steps = []
+    while True:
+        pk, step, _ = parents[k]
+        if pk is None:
+            break
+        steps.append(step)
+        k = pk
+    steps.reverse()
+    return steps
+
+
+def _decompose(engine: Engine, start: State, result: PlanResult, goal, h, mode: str, deadline,
+               cancel) -> PlanResult:
+    """Turn a plan with hierarchical steps into one of executable rules: plan
+    each hierarchical step's outcome with the other rules, then replan the
+    rest of the mission from where that leaves the world."""
+    from .verify import ExactGoal  # verify builds on the planner
+
+    out: list[Step] = []
+    state, current = start, result
+    expanded, generated = result.expanded, result.generated
+    while True:
+        for step in current.steps:
+            if not step.hierarchical:
+                out.append(step)
+                state = engine.apply_step(state, step)
+                continue
+            target = ExactGoal(engine.apply_step(state, step))
+            sub = search(engine, state, target, target.heuristic, mode, deadline, cancel,
+                         include_hierarchical=False)
+            expanded += sub.expanded
+            if not sub.solved:
+                return PlanResult(sub.status, out, expanded=expanded, generated=generated,
+                                  message=f"hierarchical step {step} could not be decomposed: {sub.message}")
+            for s in sub.steps:
+                out.append(Step(s.rule, s.params, False, parent=step.rule))
+                state = engine.apply_step(state, s)
+            break
+        else:
+            cost = sum(engine.cost_of(s.rule) for s in out)
+            return PlanResult(Status.SOLVED, out, cost, expanded=expanded, generated=generated)
+        current = search(engine, state, goal, h, mode, deadline, cancel)
+        expanded += current.expanded
+        generated += current.generated
+        if not current.solved:
+            return PlanResult(current.status, out, expanded=expanded, generated=generated,
+                              message=current.message)
+
+
+def replay(engine: Engine, start: State, steps: list[Step]) -> State:
+    """Apply plan steps in order (hierarchical markers are skipped when their
+    decomposition follows them)."""
+    state = start
+    i = 0
+    while i < len(steps):
+        s = steps[i]
+        state = engine.apply_step(state, s)
+        i += 1
+    return state

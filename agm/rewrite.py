@@ -1,0 +1,198 @@
+"""Rule application: the rewriting semantics of the paper's section 4.1.
+
+A match of the LHS is injective.  LHS-only nodes are deleted with their links,
+RHS-only nodes are created with fresh ids, a kept node whose RHS type differs
+is retyped, LHS-only links are deleted and RHS-only links created, negated LHS
+links must be absent, negated RHS links are deleted if present (see
+``agm.grammar``).  Then the ``effect{}`` is applied: its conditions are read
+in the state before the rule, its deletions then its additions are applied
+after the graph rewrite, and atoms that mention a deleted symbol are dropped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterator
+
+from .grammar import ComboRule, Grammar, Rule
+from .matching import Binding, Matcher, effect_changes
+from .state import State
+
+
+@dataclass(frozen=True)
+class Step:
+    """One rule application: the rule and the symbol of each of its variables
+    (created variables included, with the ids they get)."""
+
+    rule: str
+    params: dict[str, int] = field(hash=False, compare=True)
+    hierarchical: bool = False
+    parent: str | None = None  # the hierarchical rule this step decomposes, if any
+
+    def to_dict(self) -> dict:
+        d = {"rule": self.rule, "params": dict(self.params)}
+        if self.parent:
+            d["parent"] = self.parent
+        return d
+
+    def __str__(self) -> str:
+        inner = ", ".join(f"'{k}': '{v}'" for k, v in sorted(self.params.items()))
+        return f"{'*' if self.hierarchical else ''}{self.rule}@{{{inner}}}"
+
+
+class CompiledRule:
+    """A rule with its matcher and the id-level edits it makes."""
+
+    def __init__(self, rule: Rule, grammar: Grammar):
+        self.rule = rule
+        self.name = rule.name
+        self.cost = rule.plan_cost
+        self.hierarchy = grammar.types
+        self.matcher = Matcher(rule.lhs, grammar.types, precondition=rule.precondition)
+        self.created = [(n, rule.rhs.nodes[n].type) for n in rule.created]
+        self.deleted = list(rule.deleted)
+        self.retyped = list(rule.retyped.items())
+        self.links_deleted = rule.links_deleted
+        self.links_created = rule.links_created
+        self.effect = rule.effect
+        self.activates = frozenset(rule.activates)
+
+    def matches(self, state: State, fixed: Binding | None = None) -> Iterator[Binding]:
+        return self.matcher.matches(state, fixed)
+
+    def apply(self, state: State, binding: Binding, new_ids: dict[str, int] | None = None) -> tuple[State, Binding]:
+        """Apply to a match; return the new state and the binding completed with
+        the ids of created symbols (taken from ``new_ids`` when given)."""
+        b = dict(binding)
+        nid = state.next_id
+        types = dict(state.types)
+        for n, t in self.created:
+            if new_ids and n in new_ids:
+                i = new_ids[n]
+            else:
+                i = nid
+                nid += 1
+            b[n] = i
+            types[i] = t
+        nid = max(nid, max((b[n] for n, _ in self.created), default=0) + 1)
+        for n, t in self.retyped:
+            types[b[n]] = t
+        links = set(state.links)
+        for s, d, l in self.links_deleted:
+            links.discard((b[s], b[d], l))
+        if self.deleted:
+            gone = {b[n] for n in self.deleted}
+            for i in gone:
+                del types[i]
+            links = {k for k in links if k[0] not in gone and k[1] not in gone}
+        for s, d, l in self.links_created:
+            links.add((b[s], b[d], l))
+        if self.effect is not None:
+            adds: set = set()
+            dels: set = set()
+            effect_changes(self.effect, state, b, self.hierarchy, adds, dels)
+            links -= dels
+            links |= {k for k in adds if k[0] in types and k[1] in types}
+        activated = state.activated | self.activates if self.activates else state.activated
+        return State(types, frozenset(links), nid, state.base, activated), b
+
+
+class Engine:
+    """A grammar ready to rewrite states: compiled rules and combo expansion."""
+
+    def __init__(self, grammar: Grammar):
+        self.grammar = grammar
+        self.compiled = {r.name: CompiledRule(r, grammar) for r in grammar.plain_rules}
+        self.combos = {r.name: r for r in grammar.rules.values() if isinstance(r, ComboRule)}
+
+    def cost_of(self, name: str) -> float:
+        return self.grammar.rules[name].plan_cost
+
+    def usable(self, name: str, state: State) -> bool:
+        r = self.grammar.rules[name]
+        return not r.dormant or name in state.activated
+
+    def successors(self, state: State, active_only: bool = True,
+                   include_hierarchical: bool = True) -> Iterator[tuple[Step, State, float]]:
+        """Every (step, next state, cost) the grammar allows from ``state``."""
+        for name, cr in self.compiled.items():
+            r = cr.rule
+            if (active_only and not r.active) or (r.hierarchical and not include_hierarchical):
+                continue
+            if r.dormant and name not in state.activated:
+                continue
+            for m in cr.matches(state):
+                nxt, b = cr.apply(state, m)
+                yield Step(name, b, r.hierarchical), nxt, cr.cost
+        for name, combo in self.combos.items():
+            if (active_only and not combo.active) or (combo.hierarchical and not include_hierarchical):
+                continue
+            if combo.dormant and name not in state.activated:
+                continue
+            for b, nxt in self.combo_applications(combo, state):
+                yield Step(name, b, combo.hierarchical), nxt, combo.plan_cost
+
+    def combo_applications(self, combo: ComboRule, state: State) -> Iterator[tuple[Binding, State]]:
+        """Apply the parts in order, skipping optional ones, with the ``where``
+        equalities binding later parts to the symbols of earlier ones."""
+        classes: dict[tuple[str, str], int] = {}
+        for i, eq in enumerate(combo.where):
+            for ref in eq:
+                classes[ref] = i
+        seen = set()
+
+        def rec(k: int, st: State, chosen: dict[int, int], params: dict[str, int], applied: int):
+            if k == len(combo.parts):
+                if applied:
+                    key = st.key()
+                    if key not in seen:
+                        seen.add(key)
+                        yield params, st
+                return
+            part = combo.parts[k]
+            cr = self.compiled[part.rule]
+            fixed, ok = {}, True
+            for var in cr.rule.lhs.nodes:
+                c = classes.get((part.alias, var))
+                if c is not None and c in chosen:
+                    fixed[var] = chosen[c]
+            for m in cr.matches(st, fixed):
+                nxt, b = cr.apply(st, m)
+                ch = dict(chosen)
+                for var, sym in b.items():
+                    c = classes.get((part.alias, var))
+                    if c is not None:
+                        if c in ch and ch[c] != sym:
+                            ok = False
+                            break
+                        ch[c] = sym
+                else:
+                    p2 = dict(params)
+                    p2.update({f"{part.alias}.{v}": s for v, s in b.items()})
+                    yield from rec(k + 1, nxt, ch, p2, applied + 1)
+                ok = True
+            if part.optional:
+                yield from rec(k + 1, st, chosen, params, applied)
+
+        yield from rec(0, state, {}, {}, 0)
+
+    def apply_step(self, state: State, step: Step) -> State:
+        """Replay a plan step (e.g. one received over the wire)."""
+        if step.rule in self.combos:
+            for b, nxt in self.combo_applications(self.combos[step.rule], state):
+                if all(b.get(k) == v for k, v in step.params.items()):
+                    return nxt
+            raise ValueError(f"combo step {step} does not apply")
+        cr = self.compiled.get(step.rule)
+        if cr is None:
+            raise ValueError(f"unknown rule '{step.rule}'")
+        lhs_vars = set(cr.rule.lhs.nodes)
+        fixed = {k: v for k, v in step.params.items() if k in lhs_vars}
+        missing = lhs_vars - set(fixed)
+        if missing:
+            raise ValueError(f"step {step.rule} does not bind {', '.join(sorted(missing))}")
+        m = cr.matcher.first(state, fixed)
+        if m is None:
+            raise ValueError(f"step {step} does not match the model")
+        new_ids = {n: step.params[n] for n, _ in cr.created if n in step.params}
+        return cr.apply(state, m, new_ids)[0]

@@ -1,0 +1,114 @@
+"""The planning state: a world model's structure, immutable and hashable.
+
+Search creates many of these, so they are lean: a dict of types, a frozenset of
+link keys, and indexes built on first use.  ``key()`` identifies a state up to
+renaming of the symbols created during search (ids >= ``base``), so that
+"detect obstacle, then another" reached in two orders is one state.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+from .model import LinkKey, WorldModel, without_geometry
+
+
+class State:
+    __slots__ = ("types", "links", "next_id", "base", "activated", "_out", "_in", "_bytype", "_key")
+
+    def __init__(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int, base: int,
+                 activated: frozenset[str] = frozenset()):
+        self.types = types          # never mutated once built
+        self.links = links
+        self.next_id = next_id      # id the next created symbol gets
+        self.base = base            # ids >= base were created during this search
+        self.activated = activated  # dormant rules switched on by ``activates``
+        self._out = None
+        self._in = None
+        self._bytype = None
+        self._key = None
+
+    @classmethod
+    def from_model(cls, model: WorldModel, geometry: bool = False) -> "State":
+        m = model if geometry else without_geometry(model)
+        types = {s.id: s.type for s in m.symbols.values()}
+        nid = max(model.symbols, default=0) + 1
+        return cls(types, frozenset(m.links), nid, nid)
+
+    def to_model(self, version: int = 0) -> WorldModel:
+        m = WorldModel(version)
+        for i in sorted(self.types):
+            m.add_symbol(i, self.types[i])
+        for s, d, l in sorted(self.links):
+            m.add_link(s, d, l)
+        return m
+
+    # -- indexes ------------------------------------------------------------
+    @property
+    def out(self) -> dict[tuple[int, str], set[int]]:
+        if self._out is None:
+            self._build()
+        return self._out
+
+    @property
+    def inc(self) -> dict[tuple[int, str], set[int]]:
+        if self._in is None:
+            self._build()
+        return self._in
+
+    def _build(self) -> None:
+        out, inc = defaultdict(set), defaultdict(set)
+        for s, d, l in self.links:
+            out[(s, l)].add(d)
+            inc[(d, l)].add(s)
+        self._out, self._in = out, inc
+
+    @property
+    def by_type(self) -> dict[str, list[int]]:
+        if self._bytype is None:
+            bt = defaultdict(list)
+            for i, t in self.types.items():
+                bt[t].append(i)
+            self._bytype = bt
+        return self._bytype
+
+    # -- identity -----------------------------------------------------------
+    def key(self):
+        if self._key is None:
+            self._key = _canonical_key(self)
+        return self._key
+
+    def __repr__(self) -> str:
+        return f"State({len(self.types)} symbols, {len(self.links)} links)"
+
+
+def _canonical_key(st: State):
+    base = st.base
+    created = [i for i in st.types if i >= base]
+    if not created:
+        return (frozenset(st.types.items()), st.links, st.activated)
+    # Colour refinement over created symbols: start from the type and the links
+    # to original symbols, then fold in the colours of created neighbours.
+    nbrs: dict[int, list] = {c: [] for c in created}
+    fixed: dict[int, list] = {c: [] for c in created}
+    for s, d, l in st.links:
+        if s >= base:
+            (nbrs[s].append((l, 1, d)) if d >= base else fixed[s].append((l, 1, d)))
+        if d >= base:
+            (nbrs[d].append((l, 0, s)) if s >= base else fixed[d].append((l, 0, s)))
+    colour = {c: hash((st.types[c], tuple(sorted(fixed[c])))) for c in created}
+    n_colours = len(set(colour.values()))
+    for _ in range(len(created)):
+        new = {c: hash((colour[c], tuple(sorted((l, o, colour[n]) for l, o, n in nbrs[c]))))
+               for c in created}
+        k = len(set(new.values()))
+        colour = new
+        if k == n_colours:
+            break
+        n_colours = k
+    order = sorted(created, key=lambda c: (colour[c], c))
+    rename = {c: -1 - i for i, c in enumerate(order)}
+    r = rename.get
+    types = frozenset((r(i, i), t) for i, t in st.types.items())
+    links = frozenset((r(s, s), r(d, d), l) for s, d, l in st.links)
+    return (types, links, st.activated)

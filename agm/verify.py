@@ -1,0 +1,326 @@
+"""Verification: is a proposed model reachable from the current one by the grammar?
+
+Symbols keep their ids across a proposal; ids only in the proposal are
+symbols its rules created.  The search first tries *direct* explanations, in
+which every rule application moves the model toward the proposal (deletes
+only what the proposal lacks, creates only what it has, retypes only to the
+proposed type).  Candidate matches are anchored on the symbols that differ, so
+the cost is independent of how big the rest of the world is.  Only if that
+fails does a bounded general search (allowing detours) run.  When no sequence
+exists, the answer names the differences no rule can explain.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import time
+from dataclasses import dataclass, field
+
+from .grammar import Grammar
+from .model import WorldModel
+from .rewrite import CompiledRule, Engine, Step
+from .state import State
+
+
+@dataclass
+class VerifyResult:
+    valid: bool
+    steps: list[Step] = field(default_factory=list)
+    reason: str = ""
+    seconds: float = 0.0
+    expanded: int = 0
+
+    def to_dict(self) -> dict:
+        return {"valid": self.valid, "steps": [s.to_dict() for s in self.steps], "reason": self.reason,
+                "seconds": self.seconds}
+
+
+class ExactGoal:
+    """Goal: a state equal to ``target`` up to renaming of created symbols."""
+
+    def __init__(self, target: State):
+        self.target = target
+        self.key = target.key()
+
+    def __call__(self, state: State) -> bool:
+        return state.key() == self.key
+
+    def heuristic(self, state: State) -> tuple[float, float]:
+        d = float(_diff_size(state, self.target, renaming=True))
+        return (0.0, d)  # 0 keeps A* admissible; greedy uses the difference count
+
+
+def _diff_size(a: State, b: State, renaming: bool = False) -> int:
+    if renaming:
+        base = a.base
+        ta = sorted(t for i, t in a.types.items() if i >= base)
+        tb = sorted(t for i, t in b.types.items() if i >= base)
+        fixed = sum(1 for i, t in a.types.items() if i < base and b.types.get(i) != t)
+        fixed += sum(1 for i in b.types if i < base and i not in a.types)
+        la = {k for k in a.links if k[0] < base and k[1] < base}
+        lb = {k for k in b.links if k[0] < base and k[1] < base}
+        return fixed + abs(len(ta) - len(tb)) + len(la ^ lb) + abs(
+            (len(a.links) - len(la)) - (len(b.links) - len(lb)))
+    d = sum(1 for i, t in a.types.items() if b.types.get(i) != t)
+    d += sum(1 for i in b.types if i not in a.types)
+    return d + len(a.links ^ b.links)
+
+
+class Verifier:
+    """Verifies proposals against one grammar; build once, call many times."""
+
+    def __init__(self, grammar: Grammar, engine: Engine | None = None, max_depth: int = 12,
+                 detour_budget: int = 2000):
+        self.grammar = grammar
+        self.engine = engine or Engine(grammar)
+        self.max_depth = max_depth
+        self.detour_budget = detour_budget
+        self.rules = [cr for cr in self.engine.compiled.values()]
+        # Per rule: the LHS variables whose symbol the rule changes.
+        self.anchors: dict[str, list[str]] = {}
+        for cr in self.rules:
+            r = cr.rule
+            vs = set(r.deleted) | set(r.retyped)
+            for s, d, _ in r.links_deleted + r.links_created:
+                vs |= {v for v in (s, d) if v in r.lhs.nodes}
+            self.anchors[cr.name] = sorted(vs)
+
+    def verify(self, current: WorldModel | State, proposed: WorldModel | State,
+               time_limit: float | None = 1.0) -> VerifyResult:
+        t0 = time.perf_counter()
+        cur = current if isinstance(current, State) else State.from_model(current)
+        prop = proposed if isinstance(proposed, State) else State.from_model(proposed)
+        res = self._verify(cur, prop, t0 + time_limit if time_limit else None)
+        res.seconds = time.perf_counter() - t0
+        return res
+
+    # -- the search ---------------------------------------------------------
+    def _verify(self, cur: State, prop: State, deadline) -> VerifyResult:
+        if cur.types == prop.types and cur.links == prop.links:
+            return VerifyResult(True, reason="no structural change")
+        new_ids = sorted(i for i in prop.types if i not in cur.types)
+        # Created symbols take the proposal's ids; the counter starts past all of them.
+        start = State(cur.types, cur.links, max([cur.next_id, *[i + 1 for i in new_ids]]), cur.base,
+                      cur.activated)
+        found, best, expanded = self._search(start, prop, new_ids, direct=True, deadline=deadline)
+        if found is None:
+            f2, b2, e2 = self._search(start, prop, new_ids, direct=False, deadline=deadline)
+            expanded += e2
+            found = f2
+            if b2 is not None and (best is None or b2[0] < best[0]):
+                best = b2
+        if found is not None:
+            return VerifyResult(True, found, expanded=expanded)
+        return VerifyResult(False, reason=self._explain(cur, prop, best), expanded=expanded)
+
+    def _search(self, start: State, prop: State, new_ids: list[int], direct: bool, deadline):
+        tie = itertools.count()
+        d0 = _diff_size(start, prop)
+        heap = [(d0, 0, next(tie), start, ())]
+        seen = {(frozenset(start.types.items()), start.links)}
+        best = (d0, ())
+        expanded = 0
+        budget = None if direct else self.detour_budget
+        while heap:
+            d, depth, _, st, path = heapq.heappop(heap)
+            if d == 0:
+                return list(path), best, expanded
+            if depth >= self.max_depth:
+                continue
+            expanded += 1
+            if budget is not None and expanded > budget:
+                break
+            if deadline is not None and expanded & 15 == 0 and time.perf_counter() > deadline:
+                break
+            for step, nxt in self._successors(st, prop, new_ids, direct):
+                k = (frozenset(nxt.types.items()), nxt.links)
+                if k in seen:
+                    continue
+                seen.add(k)
+                nd = _diff_size(nxt, prop)
+                if nd < best[0]:
+                    best = (nd, path + (step,))
+                heapq.heappush(heap, (nd, depth + 1, next(tie), nxt, path + (step,)))
+        return None, best, expanded
+
+    def _successors(self, st: State, prop: State, new_ids: list[int], direct: bool):
+        free_ids = [i for i in new_ids if i not in st.types]
+        touched = _touched(st, prop)
+        for cr in self.rules:
+            if cr.rule.dormant and cr.name not in st.activated:
+                continue
+            for m in self._candidate_matches(cr, st, touched, direct):
+                for ids in _id_choices(cr, free_ids, prop, direct):
+                    nxt, b = cr.apply(st, m, ids)
+                    if direct and not _moves_toward(st, nxt, prop, cr, b):
+                        continue
+                    yield Step(cr.name, b), nxt
+
+    def _candidate_matches(self, cr: CompiledRule, st: State, touched: set[int], direct: bool):
+        anchors = self.anchors[cr.name]
+        if not direct or not anchors or cr.effect is not None:
+            yield from cr.matches(st)
+            return
+        seen = set()
+        for v in anchors:
+            for sym in touched:
+                if sym not in st.types:
+                    continue
+                for m in cr.matches(st, {v: sym}):
+                    k = tuple(sorted(m.items()))
+                    if k not in seen:
+                        seen.add(k)
+                        yield m
+
+    # -- explanations -------------------------------------------------------
+    def _explain(self, cur: State, prop: State, best) -> str:
+        problems = []
+        for i, t in prop.types.items():
+            if i not in cur.types:
+                if not any(t in self._creatable(cr) for cr in self.rules) and not self._retypable_to(t):
+                    problems.append(f"symbol {i} ({t}) is new, but no rule creates a '{t}'")
+            elif cur.types[i] != t and not self._retypes(cur.types[i], t):
+                problems.append(f"symbol {i} changes type {cur.types[i]} -> {t}, but no rule retypes "
+                                f"'{cur.types[i]}' into '{t}'")
+        for i, t in cur.types.items():
+            if i not in prop.types and not any(cr.rule.deleted and any(
+                    self.grammar.types.is_a(t, cr.rule.lhs.nodes[n].type) for n in cr.rule.deleted)
+                    for cr in self.rules):
+                problems.append(f"symbol {i} ({t}) is gone, but no rule deletes a '{t}'")
+        ptype = lambda st, i: prop.types.get(i) or cur.types.get(i)
+        for s, d, l in sorted(prop.links - cur.links):
+            if not self._link_change(ptype(prop, s), l, ptype(prop, d), create=True):
+                problems.append(f"link {s}->{d}({l}) is new, but no rule creates a '{l}' link from "
+                                f"'{ptype(prop, s)}' to '{ptype(prop, d)}'")
+        for s, d, l in sorted(cur.links - prop.links):
+            if s in prop.types and d in prop.types and not self._link_change(
+                    cur.types[s], l, cur.types[d], create=False):
+                problems.append(f"link {s}->{d}({l}) is gone, but no rule deletes a '{l}' link from "
+                                f"'{cur.types[s]}' to '{cur.types[d]}'")
+        if problems:
+            return "; ".join(problems)
+        diffs = _describe(cur, prop)
+        if best and best[1]:
+            partial = ", ".join(s.rule for s in best[1])
+            return (f"no sequence of rules produces the proposal; the closest ({partial}) still leaves "
+                    f"{best[0]} difference(s); changes: {diffs}")
+        return f"no rule application matches the changes ({diffs}) in the current model"
+
+    def _creatable(self, cr: CompiledRule) -> set[str]:
+        return {t for _, t in cr.created}
+
+    def _retypable_to(self, t: str) -> bool:
+        return any(t in cr.rule.retyped.values() for cr in self.rules)
+
+    def _retypes(self, old: str, new: str) -> bool:
+        th = self.grammar.types
+        for cr in self.rules:
+            for n, t in cr.rule.retyped.items():
+                if t == new and th.is_a(old, cr.rule.lhs.nodes[n].type):
+                    return True
+        # Two steps through an intermediate type count too.
+        mids = {t for cr in self.rules for n, t in cr.rule.retyped.items()
+                if th.is_a(old, cr.rule.lhs.nodes[n].type)}
+        return any(cr.rule.retyped.get(n) == new and any(th.is_a(m, cr.rule.lhs.nodes[n].type) for m in mids)
+                   for cr in self.rules for n in cr.rule.retyped)
+
+    def _link_change(self, st: str, label: str, dt: str, create: bool) -> bool:
+        th = self.grammar.types
+        for cr in self.rules:
+            r = cr.rule
+            if r.effect is not None:
+                from .formula import link_atoms
+                if any(a.label == label and pos == create for a, pos in link_atoms(r.effect)):
+                    return True
+            keys = r.links_created if create else r.links_deleted
+            for s, d, l in keys:
+                if l != label:
+                    continue
+                ts = r.rhs.nodes[s].type if s in r.rhs.nodes else r.lhs.nodes[s].type
+                td = r.rhs.nodes[d].type if d in r.rhs.nodes else r.lhs.nodes[d].type
+                if create:
+                    if s in r.lhs.nodes and s not in r.retyped:
+                        ok_s = th.is_a(st, r.lhs.nodes[s].type)
+                    else:
+                        ok_s = th.is_a(st, ts) or st == ts
+                    if d in r.lhs.nodes and d not in r.retyped:
+                        ok_d = th.is_a(dt, r.lhs.nodes[d].type)
+                    else:
+                        ok_d = th.is_a(dt, td) or dt == td
+                else:
+                    ok_s = th.is_a(st, r.lhs.nodes[s].type) if s in r.lhs.nodes else True
+                    ok_d = th.is_a(dt, r.lhs.nodes[d].type) if d in r.lhs.nodes else True
+                if ok_s and ok_d:
+                    return True
+        # A retyped endpoint may have received the link under its old type.
+        return bool(self._retypable_to(st) or self._retypable_to(dt)) if create else False
+
+
+def _touched(st: State, prop: State) -> set[int]:
+    out = set()
+    for i, t in st.types.items():
+        if prop.types.get(i) != t:
+            out.add(i)
+    for s, d, _ in st.links ^ prop.links:
+        out.add(s)
+        out.add(d)
+    return out
+
+
+def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State, direct: bool):
+    n = len(cr.created)
+    if n == 0:
+        yield None
+        return
+    if len(free_ids) < n:
+        return
+    names = [v for v, _ in cr.created]
+    for combo in itertools.permutations(free_ids, n):
+        if direct and any(prop.types[i] != t and not _later_retype_possible(cr) for (v, t), i in
+                          zip(cr.created, combo)):
+            continue
+        yield dict(zip(names, combo))
+
+
+def _later_retype_possible(cr: CompiledRule) -> bool:
+    return True  # a later rule may retype a created symbol; the move check decides
+
+
+def _moves_toward(old: State, new: State, prop: State, cr: CompiledRule, b: dict) -> bool:
+    """Every change is one the proposal has, and none is undone later."""
+    pt = prop.types
+    for i in (b[v] for v, _ in cr.created):
+        if i not in pt:
+            return False
+    for i in (b[v] for v in cr.rule.deleted):
+        if i in pt:
+            return False
+    for v, t in cr.retyped:
+        if pt.get(b[v]) != t:
+            return False
+    pl = prop.links
+    for k in new.links - old.links:
+        if k not in pl:
+            return False
+    for k in old.links - new.links:
+        if k in pl:
+            return False
+    return True
+
+
+def _describe(cur: State, prop: State) -> str:
+    parts = []
+    for i, t in sorted(prop.types.items()):
+        if i not in cur.types:
+            parts.append(f"+symbol {i}:{t}")
+        elif cur.types[i] != t:
+            parts.append(f"symbol {i}: {cur.types[i]}->{t}")
+    parts += [f"-symbol {i}:{t}" for i, t in sorted(cur.types.items()) if i not in prop.types]
+    parts += [f"+link {s}->{d}({l})" for s, d, l in sorted(prop.links - cur.links)]
+    parts += [f"-link {s}->{d}({l})" for s, d, l in sorted(cur.links - prop.links)]
+    return ", ".join(parts[:12]) + (f", ... ({len(parts) - 12} more)" if len(parts) > 12 else "")
+
+
+def verify(grammar: Grammar, current: WorldModel, proposed: WorldModel, time_limit: float | None = 1.0) -> VerifyResult:
+    return Verifier(grammar).verify(current, proposed, time_limit)
