@@ -32,7 +32,7 @@ class GrammarError(ValueError):
 
 @lru_cache(maxsize=1)
 def _parser() -> Lark:
-    return Lark.open(str(Path(__file__).with_name("aggl.lark")), parser="lalr",
+    return Lark.open(str(Path(__file__).with_name("aggl.lark")), parser="lalr", start=["start", "mission"],
                      propagate_positions=True, maybe_placeholders=False)
 
 
@@ -69,7 +69,7 @@ def _split_header(text: str) -> tuple[dict[str, str], str]:
         s = line.strip()
         if not s:
             continue
-        if "=" in s and "{" not in s and "=>" not in s:
+        if "=" in s and "{" not in s and "=>" not in s and not s.startswith("#"):
             k, v = s.split("=", 1)
             props[k.strip()] = v.strip()
             body_start = i + 1
@@ -78,9 +78,9 @@ def _split_header(text: str) -> tuple[dict[str, str], str]:
     return props, "\n" * body_start + "\n".join(lines[body_start:])
 
 
-def _parse_tree(text: str, source: str) -> Tree:
+def _parse_tree(text: str, source: str, start: str = "start") -> Tree:
     try:
-        return _parser().parse(text)
+        return _parser().parse(text, start=start)
     except UnexpectedToken as e:
         got = "end of file" if e.token.type == "$END" else repr(str(e.token))
         raise GrammarError(f"syntax error: found {got}, expected {_expected(e.expected)}",
@@ -411,38 +411,11 @@ def parse_mission(text: str, source: str = "<string>") -> Mission:
     """Parse an ``.aggt`` mission: a graph block, optionally followed by
     ``precondition { ... }``."""
     props, body = _split_header(text)
-    # Reuse the rule grammar: wrap the mission as a rule with an empty RHS.
-    wrapped = "__mission__ : active(0) {\n" + body + "\n=> { } }"
-    try:
-        tree = _mission_tree(wrapped, source)
-    except GrammarError:
-        raise
+    tree = _parse_tree(body, source, start="mission")
     b = _Builder(source)
-    rule_tree = tree.children[0]
-    pattern = b.graph(rule_tree.children[1], "mission")
-    pre = None
-    for c in rule_tree.children[3:]:
-        if c.data == "precondition":
-            pre = b.formula_block(c, "mission precondition")
+    pattern = b.graph(tree.children[0], "mission")
+    pre = b.formula_block(tree.children[1], "mission precondition") if len(tree.children) > 1 else None
     return Mission(pattern=pattern, precondition=pre, source=source)
-
-
-def _mission_tree(wrapped: str, source: str) -> Tree:
-    # The wrapper adds one line at the top; shift reported lines back.
-    try:
-        return _parser().parse(wrapped)
-    except UnexpectedInput as e:
-        line = max(getattr(e, "line", 1) - 1, 1)
-        if isinstance(e, UnexpectedToken):
-            got = "end of file" if e.token.type == "$END" else repr(str(e.token))
-            msg = f"syntax error: found {got}, expected {_expected(e.expected)}"
-        elif isinstance(e, UnexpectedCharacters):
-            msg = f"syntax error: unexpected character {e.char!r}"
-        else:
-            msg = "syntax error: unexpected end of file"
-        if "'=>'" in msg or "__mission__" in msg:
-            msg = "syntax error: a mission is one graph block '{ ... }' with an optional precondition"
-        raise GrammarError(msg, Location(source, line, getattr(e, "column", 0))) from None
 
 
 def mission_from_xml(text: str, source: str = "<string>") -> Mission:

@@ -22,12 +22,25 @@ class Matcher:
         self.pattern = pattern
         self.hierarchy = types
         self.precondition = precondition
-        nodes = pattern.nodes
-        self.allowed = {n: types.descendants(p.type) for n, p in nodes.items()}
-        pos = pattern.positive
+        self.allowed = {n: types.descendants(p.type) for n, p in pattern.nodes.items()}
         self.negative = [(l.src, l.dst, l.label) for l in pattern.negative]
+        self._plans: dict[frozenset[str], list] = {}
+        # How many symbols each distinct allowed-type set needs: a cheap test
+        # that spares hopeless searches over symmetric candidates.
+        need: dict[frozenset[str], int] = {}
+        for n in pattern.nodes:
+            need[self.allowed[n]] = need.get(self.allowed[n], 0) + 1
+        self.need = [(a, k) for a, k in need.items() if k > 1]
+        self.steps = self._plan(frozenset(fixed_vars))
+
+    def _plan(self, fixed_vars: frozenset[str]) -> list:
+        """Match order and per-variable checks, for a given set of pre-bound variables."""
+        plan = self._plans.get(fixed_vars)
+        if plan is not None:
+            return plan
+        nodes = self.pattern.nodes
         adj: dict[str, list] = {n: [] for n in nodes}
-        for l in pos:
+        for l in self.pattern.positive:
             adj[l.src].append(l)
             if l.dst != l.src:
                 adj[l.dst].append(l)
@@ -42,8 +55,6 @@ class Matcher:
                                            len(adj[n])))
             order.append(nxt)
             placed.add(nxt)
-        self.order = order
-        # For each variable: how to generate candidates, and which links to check.
         steps = []
         seen: set[str] = set()
         for n in order:
@@ -59,41 +70,52 @@ class Matcher:
                     else:
                         checks.append((l.src, l.dst, l.label))
             negs = [k for k in self.negative if n in k[:2] and all(v in seen or v == n for v in k[:2])]
-            steps.append((n, via, checks, negs, n in fixed_vars))
+            steps.append((n, via, checks, negs))
             seen.add(n)
-        self.steps = steps
+        self._plans[fixed_vars] = steps
+        return steps
 
     def matches(self, state: State, fixed: Binding | None = None) -> Iterator[Binding]:
-        """Yield every injective binding of the pattern into ``state``."""
-        fixed = fixed or {}
+        """Yield every injective binding of the pattern into ``state``
+        (extending ``fixed``, whose variables outside the pattern are ignored)."""
+        fixed = {n: v for n, v in (fixed or {}).items() if n in self.allowed}
         for n, v in fixed.items():
-            if n in self.allowed and (v not in state.types or state.types[v] not in self.allowed[n]):
+            if state.types.get(v) not in self.allowed[n]:
                 return
+        if len(set(fixed.values())) != len(fixed):
+            return
+        if self.need:
+            by_type = state.by_type
+            for allowed, k in self.need:
+                if sum(len(by_type.get(t, ())) for t in allowed) < k:
+                    return
+        steps = self._plan(frozenset(fixed))
         binding: Binding = {}
         used: set[int] = set()
         types = state.types
         links = state.links
-        steps = self.steps
         last = len(steps)
         pre = self.precondition
         hierarchy = self.hierarchy
+        allowed_of = self.allowed
 
         def rec(i: int):
             if i == last:
                 if pre is None or holds(pre, state, binding, hierarchy):
                     yield dict(binding)
                 return
-            n, via, checks, negs, is_fixed = steps[i]
-            allowed = self.allowed[n]
-            if is_fixed:
+            n, via, checks, negs = steps[i]
+            allowed = allowed_of[n]
+            if via is not None:
+                other, label, n_is_dst = via
+                cands = (state.out if n_is_dst else state.inc).get((binding[other], label), ())
+                if n in fixed:
+                    cands = (fixed[n],) if fixed[n] in cands else ()
+            elif n in fixed:
                 cands = (fixed[n],)
-            elif via is None:
+            else:
                 by_type = state.by_type
                 cands = [c for t in allowed for c in by_type.get(t, ())]
-            else:
-                other, label, n_is_dst = via
-                b = binding[other]
-                cands = (state.out if n_is_dst else state.inc).get((b, label), ())
             for c in cands:
                 if c in used or types.get(c) not in allowed:
                     continue

@@ -6,7 +6,7 @@ exhausted), TIMEOUT, CANCELLED.  Bad input raises (``MissionError``,
 ``GrammarError``) before any search.
 
 Modes: ``optimal`` is A* with the admissible hmax heuristic (plans of least
-total cost); ``fast`` is greedy best-first on hadd (good plans, quickly).
+total cost); ``fast`` is weighted A* on hadd (good plans, quickly).
 States are compared up to renaming of created symbols (``State.key``), so
 rules that create symbols do not blow the search up, and there is no cap on
 how many symbols a plan may create.  Hierarchical rules plan as single steps;
@@ -147,8 +147,11 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
                       message="no sequence of active rules reaches the mission (search space exhausted)")
 
 
+FAST_WEIGHT = 3.0  # fast mode: weighted A* on hadd, greedy enough yet no absurd detours
+
+
 def _prio(optimal: bool, g: float, hv: tuple[float, float]) -> float:
-    return g + hv[0] if optimal else hv[1]
+    return g + hv[0] if optimal else g + FAST_WEIGHT * hv[1]
 
 
 def _path(parents: dict, k) -> list[Step]:

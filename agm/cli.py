@@ -1,0 +1,204 @@
+"""The ``agm`` command line.
+
+Exit codes (every command):
+  0  success (plan found, proposal valid, check clean)
+  1  proposal invalid (verify) / findings reported (check --strict)
+  2  bad input: a malformed grammar, world, mission, plan or arguments
+  3  unsolvable: the search space was exhausted without reaching the mission
+  4  time limit reached before a plan was found
+  5  unsupported feature (e.g. a construct the PDDL backend cannot express)
+  70 internal error (a bug: please report it with the input files)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT, EXIT_UNSOLVABLE, EXIT_TIMEOUT, EXIT_UNSUPPORTED = 0, 1, 2, 3, 4, 5
+EXIT_INTERNAL = 70
+
+STATUS_EXIT = {"solved": EXIT_OK, "unsolvable": EXIT_UNSOLVABLE, "timeout": EXIT_TIMEOUT,
+               "cancelled": EXIT_TIMEOUT, "unsupported": EXIT_UNSUPPORTED}
+
+
+def _print_json(obj) -> None:
+    print(json.dumps(obj, indent=2))
+
+
+def _warn(warnings: list[str], quiet: bool) -> None:
+    if not quiet:
+        for w in warnings:
+            print(f"warning: {w}", file=sys.stderr)
+
+
+def cmd_plan(args) -> int:
+    from .planner import plan
+    from .problem import load_problem
+
+    pb = load_problem(args.grammar, args.world, args.mission, args.include)
+    _warn(pb.warnings, args.json)
+    if args.backend == "fd":
+        from .fastdownward import solve
+        res = solve(pb.grammar, pb.world, pb.mission, mode=args.mode, time_limit=args.time_limit)
+        status, steps, cost, seconds, message = (res.status, res.steps, res.cost, res.seconds,
+                                                  getattr(res, "message", ""))
+        status = getattr(status, "value", status)
+    else:
+        res = plan(pb.grammar, pb.world, pb.mission, mode=args.mode, time_limit=args.time_limit)
+        status, steps, cost, seconds, message = res.status.value, res.steps, res.cost, res.seconds, res.message
+    if args.json:
+        _print_json({"status": status, "plan": [s.to_dict() for s in steps], "cost": cost, "seconds": seconds,
+                     "backend": args.backend, "mode": args.mode, "message": message})
+    elif status == "solved":
+        print(f"# plan: {len(steps)} steps, cost {cost:g}, {seconds * 1000:.1f} ms "
+              f"({args.backend}, {args.mode})")
+        for s in steps:
+            print(str(s))
+    else:
+        print(f"no plan ({status}): {message}", file=sys.stderr)
+    return STATUS_EXIT.get(status, EXIT_INTERNAL)
+
+
+def cmd_verify(args) -> int:
+    from .problem import align_types
+    from .verify import Verifier
+    from .aggl import load_grammar
+    from .worldio import load_world
+
+    g = load_grammar(args.grammar, args.include)
+    cur, prop = load_world(args.current), load_world(args.proposed)
+    warnings = list(g.warnings) + align_types(g, cur, None, args.current) + align_types(g, prop, None, args.proposed)
+    _warn(warnings, args.json)
+    res = Verifier(g).verify(cur, prop, time_limit=args.time_limit)
+    if args.json:
+        _print_json(res.to_dict())
+    elif res.valid:
+        print(f"valid: {len(res.steps)} step(s), {res.seconds * 1000:.2f} ms"
+              + (f" ({res.reason})" if res.reason else ""))
+        for s in res.steps:
+            print(str(s))
+    else:
+        print(f"invalid: {res.reason}")
+    return EXIT_OK if res.valid else EXIT_INVALID
+
+
+def cmd_pddl(args) -> int:
+    from .pddl import compile_pddl
+    from .problem import load_problem
+
+    pb = load_problem(args.grammar, args.world, args.mission, args.include)
+    _warn(pb.warnings, False)
+    task = compile_pddl(pb.grammar, pb.world, pb.mission, pool=args.pool)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "domain.pddl").write_text(task.domain)
+    (out / "problem.pddl").write_text(task.problem)
+    print(f"wrote {out / 'domain.pddl'} and {out / 'problem.pddl'}")
+    return EXIT_OK
+
+
+def cmd_check(args) -> int:
+    from .aggl import load_grammar
+    from .lint import check
+    from .problem import align_types
+    from .worldio import load_world
+
+    g = load_grammar(args.grammar, args.include)
+    world = None
+    warnings = list(g.warnings)
+    if args.world:
+        world = load_world(args.world)
+        warnings += align_types(g, world, None, args.world)
+    findings = check(g, world)
+    if args.json:
+        _print_json({"grammar": g.name, "rules": len(g.rules), "warnings": warnings,
+                     "findings": [f.to_dict() for f in findings]})
+    else:
+        _warn(warnings, False)
+        print(f"{g.source}: {len(g.rules)} rules, {len(g.types.names()) or 'untyped'} types, "
+              f"{len(findings)} finding(s)")
+        for f in findings:
+            print(f"  {f.kind}: {f.message}")
+    return EXIT_INVALID if (findings and args.strict) else EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="agm", description="Active Grammar-based Modeling tools",
+                                epilog="exit codes: 0 ok, 1 invalid, 2 bad input, 3 unsolvable, "
+                                       "4 time limit, 5 unsupported feature, 70 internal error")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def common(sp):
+        sp.add_argument("-I", "--include", action="append", default=[], metavar="DIR",
+                        help="directory searched for include(...) files (repeatable)")
+        return sp
+
+    sp = common(sub.add_parser("plan", help="plan a mission"))
+    sp.add_argument("grammar")
+    sp.add_argument("world")
+    sp.add_argument("mission")
+    sp.add_argument("--mode", choices=["optimal", "fast"], default="optimal")
+    sp.add_argument("--backend", choices=["native", "fd"], default="native",
+                    help="native graph search, or Fast Downward on the PDDL export")
+    sp.add_argument("--time-limit", type=float, default=None, metavar="SECONDS")
+    sp.add_argument("--json", action="store_true")
+    sp.set_defaults(func=cmd_plan)
+
+    sp = common(sub.add_parser("verify", help="is PROPOSED reachable from CURRENT by the grammar?"))
+    sp.add_argument("grammar")
+    sp.add_argument("current")
+    sp.add_argument("proposed")
+    sp.add_argument("--time-limit", type=float, default=1.0, metavar="SECONDS")
+    sp.add_argument("--json", action="store_true")
+    sp.set_defaults(func=cmd_verify)
+
+    sp = common(sub.add_parser("pddl", help="export grammar + world + mission as PDDL"))
+    sp.add_argument("grammar")
+    sp.add_argument("world")
+    sp.add_argument("mission")
+    sp.add_argument("-o", "--output", required=True, metavar="DIR")
+    sp.add_argument("--pool", type=int, default=None, help="spare objects for created symbols "
+                                                           "(default: estimated from the mission)")
+    sp.set_defaults(func=cmd_pddl)
+
+    sp = common(sub.add_parser("check", help="lint a grammar"))
+    sp.add_argument("grammar")
+    sp.add_argument("--world", help="also check which rules can fire from this world")
+    sp.add_argument("--strict", action="store_true", help="exit 1 when there are findings")
+    sp.add_argument("--json", action="store_true")
+    sp.set_defaults(func=cmd_check)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .aggl import GrammarError
+    from .model import ModelError
+    from .planner import MissionError
+    from .plans import PlanFileError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (GrammarError, ModelError, MissionError, PlanFileError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as e:  # noqa: BLE001 - sort expected failures from bugs
+        try:
+            from .pddl import UnsupportedFeature
+        except ImportError:  # pragma: no cover
+            UnsupportedFeature = ()
+        if UnsupportedFeature and isinstance(e, UnsupportedFeature):
+            print(f"unsupported: {e}", file=sys.stderr)
+            return EXIT_UNSUPPORTED
+        import traceback
+        traceback.print_exc()
+        print(f"internal error: {e.__class__.__name__}: {e}", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,301 @@
+"""Plan with Fast Downward on the PDDL export (``agm.pddl``) and map the plan back.
+
+``solve(grammar, world, mission, mode)`` compiles the task, runs Fast Downward
+(from the ``up-fast-downward`` package, with this interpreter) in a temporary
+directory, parses ``sas_plan`` and returns a ``FDResult`` whose steps are
+``agm.rewrite.Step``s with the symbol ids the native planner would give: the
+k-th symbol a plan creates gets the world's largest id + k.  The mapped plan
+is then replayed with ``agm.rewrite.Engine`` from the world and the mission
+checked on the result; a failure raises ``PlanMappingError`` (a compiler bug).
+
+Search configurations.  Fast Downward runs in two phases so the search can
+fit the translated task:
+
+* ``optimal``: ``astar(lmcut())``.  LM-cut supports neither conditional
+  effects nor axioms, so when the translated task has conditional effects
+  (``effect{}`` with ``when``/``forall`` whose conditions are not static)
+  ``astar(hmax())`` is used, and with axioms (a universal quantifier in a
+  precondition) ``astar(blind())``; both are admissible there.
+* ``fast``: ``--alias lama-first`` (greedy, plans not necessarily optimal).
+
+Pool rule.  The task is compiled with the pool of ``agm.pddl`` (the relaxed
+estimate, or ``pool=``).  If Fast Downward proves it unsolvable, the task can
+create symbols, and the mission is reachable in the delete relaxation (so a
+bigger pool might help), the pool is doubled (``max(1, 2 * pool)``) and Fast
+Downward runs again, up to ``max_pool`` objects or the time limit.  The result
+reports the final pool size (``pool``), every attempt (``attempts``) and the
+total wall time (``seconds``: compilation, every translator and search
+process, mapping and replay).  An optimal plan is optimal among the plans that
+create at most ``pool`` symbols; the native planner has no such bound, so in
+principle a cheaper plan that creates more symbols can exist.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+
+from .grammar import Grammar, Mission
+from .model import WorldModel
+from .pddl import PddlTask, UnsupportedFeature, compile_pddl
+from .planner import Goal
+from .rewrite import Engine, Step
+from .state import State
+
+__all__ = ["FDStatus", "FDResult", "PlanMappingError", "FastDownwardError", "solve", "find_fast_downward"]
+
+
+class FDStatus(str, Enum):
+    SOLVED = "solved"
+    UNSOLVABLE = "unsolvable"
+    TIMEOUT = "timeout"
+    UNSUPPORTED = "unsupported"
+
+
+class PlanMappingError(RuntimeError):
+    """The plan Fast Downward found does not replay to the mission: a compiler bug."""
+
+
+class FastDownwardError(RuntimeError):
+    """Fast Downward failed (crash, out of memory, input error)."""
+
+
+@dataclass
+class FDResult:
+    status: FDStatus
+    steps: list[Step] = field(default_factory=list)
+    cost: float = 0.0          # sum of the steps' rule.plan_cost (exact, unscaled)
+    seconds: float = 0.0       # whole wall time, all attempts included
+    pool: int = 0              # pool size of the final attempt
+    search: str = ""           # Fast Downward search configuration of the final attempt
+    message: str = ""
+    pddl_cost: int | None = None  # the plan cost Fast Downward reports (scaled)
+    attempts: list[dict] = field(default_factory=list)
+    task: PddlTask | None = field(default=None, repr=False)
+
+    @property
+    def solved(self) -> bool:
+        return self.status is FDStatus.SOLVED
+
+    def to_dict(self) -> dict:
+        return {"status": self.status.value, "plan": [s.to_dict() for s in self.steps], "cost": self.cost,
+                "seconds": self.seconds, "pool": self.pool, "search": self.search, "message": self.message,
+                "attempts": list(self.attempts)}
+
+
+def find_fast_downward() -> str:
+    """Path of ``fast-downward.py``: ``$AGM_FAST_DOWNWARD`` or the one shipped
+    with the ``up-fast-downward`` package (located without importing it)."""
+    env = os.environ.get("AGM_FAST_DOWNWARD")
+    if env:
+        return env
+    spec = importlib.util.find_spec("up_fast_downward")
+    if spec is None or not spec.submodule_search_locations:
+        raise FastDownwardError("Fast Downward not found: install up-fast-downward or set AGM_FAST_DOWNWARD")
+    path = os.path.join(list(spec.submodule_search_locations)[0], "downward", "fast-downward.py")
+    if not os.path.isfile(path):
+        raise FastDownwardError(f"Fast Downward driver missing at {path}")
+    return path
+
+
+# Fast Downward exit codes (driver/returncodes.py).
+_UNSOLVABLE = {10, 11, 12}
+_TIMEOUT = {21, 23, 24}
+_MEMORY = {20, 22}
+
+
+def _run(cmd: list[str], cwd: str, timeout: float | None) -> tuple[int | None, str]:
+    """Run a command in its own process group; rc None on timeout."""
+    with open(os.path.join(cwd, "fd.log"), "a+") as log:
+        start = log.tell()
+        proc = subprocess.Popen(cmd, cwd=cwd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            rc = proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait()
+            rc = None
+        log.seek(start)
+        return rc, log.read()
+
+
+def sas_features(path: str) -> tuple[bool, bool]:
+    """(has conditional effects, has axioms) of a translated SAS+ task."""
+    cond = False
+    with open(path) as f:
+        lines = f.read().split("\n")
+    i, n = 0, len(lines)
+    axioms = False
+    while i < n:
+        line = lines[i]
+        if line == "begin_operator":
+            i += 2
+            npre = int(lines[i])
+            i += npre + 1
+            neff = int(lines[i])
+            for k in range(neff):
+                if int(lines[i + 1 + k].split()[0]) > 0:
+                    cond = True
+            i += neff + 1
+        elif line == "begin_rule":
+            axioms = True
+            break
+        i += 1
+    return cond, axioms
+
+
+def _parse_plan(path: str) -> tuple[list[tuple[str, list[str]]], int | None]:
+    acts, cost = [], None
+    with open(path) as f:
+        for line in f:
+            line = line.strip()
+            if line.startswith(";"):
+                m = re.search(r"cost\s*=\s*(\d+)", line)
+                if m:
+                    cost = int(m.group(1))
+                continue
+            if line.startswith("("):
+                parts = line.strip("()").split()
+                acts.append((parts[0], parts[1:]))
+    return acts, cost
+
+
+def _attempt(task: PddlTask, mode: str, deadline: float | None, keep_dir: str | None, search: str | None):
+    """One Fast Downward run: (status, plan actions, pddl cost, search config, message, seconds)."""
+    fd = find_fast_downward()
+    t0 = time.perf_counter()
+    tmp = None
+    if keep_dir:
+        os.makedirs(keep_dir, exist_ok=True)
+        wd = keep_dir
+    else:
+        tmp = tempfile.TemporaryDirectory(prefix="agm-fd-")
+        wd = tmp.name
+    try:
+        for name in ("sas_plan", "output.sas", "fd.log"):
+            p = os.path.join(wd, name)
+            if os.path.exists(p):
+                os.remove(p)
+        dp, pp = task.write(wd)
+
+        def left():
+            return None if deadline is None else max(0.1, deadline - time.perf_counter())
+
+        if deadline is not None and time.perf_counter() >= deadline:
+            return FDStatus.TIMEOUT, [], None, "", "the time limit was reached", 0.0
+        rc, log = _run([sys.executable, fd, "--translate", dp, pp], wd, left())
+        if rc is None:
+            return FDStatus.TIMEOUT, [], None, "", "time limit reached in the translator", time.perf_counter() - t0
+        if rc in _UNSOLVABLE:
+            return (FDStatus.UNSOLVABLE, [], None, "", "the translator proved the task unsolvable",
+                    time.perf_counter() - t0)
+        if rc in _TIMEOUT:
+            return FDStatus.TIMEOUT, [], None, "", "time limit reached in the translator", time.perf_counter() - t0
+        if rc != 0 or not os.path.exists(os.path.join(wd, "output.sas")):
+            raise FastDownwardError(f"Fast Downward translator failed (exit {rc}):\n{log[-3000:]}")
+        cond, axioms = sas_features(os.path.join(wd, "output.sas"))
+        if search is not None:
+            config = ["--search", search]
+        elif mode == "fast":
+            config = ["--alias", "lama-first"]
+        elif axioms:
+            config = ["--search", "astar(blind())"]
+        elif cond:
+            config = ["--search", "astar(hmax())"]
+        else:
+            config = ["--search", "astar(lmcut())"]
+        if config[0] == "--alias":
+            cmd = [sys.executable, fd, *config, "output.sas"]
+        else:
+            cmd = [sys.executable, fd, "output.sas", *config]
+        label = " ".join(config)
+        if deadline is not None and time.perf_counter() >= deadline:
+            return FDStatus.TIMEOUT, [], None, label, "the time limit was reached", time.perf_counter() - t0
+        rc, log = _run(cmd, wd, left())
+        secs = time.perf_counter() - t0
+        if rc is None or rc in _TIMEOUT:
+            return FDStatus.TIMEOUT, [], None, label, "the time limit was reached in the search", secs
+        if rc in _UNSOLVABLE:
+            msg = "search space exhausted" if rc == 11 else "search ended without a plan (incomplete search)"
+            return FDStatus.UNSOLVABLE, [], None, label, msg, secs
+        if rc == 34:
+            return FDStatus.UNSUPPORTED, [], None, label, "search configuration unsupported:\n" + log[-1500:], secs
+        if rc in _MEMORY:
+            raise FastDownwardError(f"Fast Downward ran out of memory (exit {rc})")
+        plan_path = os.path.join(wd, "sas_plan")
+        if rc not in (0, 1, 2, 3) or not os.path.exists(plan_path):
+            raise FastDownwardError(f"Fast Downward search failed (exit {rc}):\n{log[-3000:]}")
+        acts, cost = _parse_plan(plan_path)
+        return FDStatus.SOLVED, acts, cost, label, "", secs
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+
+
+def solve(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: str = "optimal",
+          time_limit: float | None = None, pool: int | None = None, max_pool: int = 64,
+          search: str | None = None, keep_dir: str | None = None) -> FDResult:
+    """Plan with Fast Downward.  ``mode``: ``optimal`` or ``fast`` (see the
+    module docstring); ``pool``: initial pool size (default: the relaxed
+    estimate); ``search``: a Fast Downward search string overriding the mode's;
+    ``keep_dir``: keep the PDDL, SAS and log files there.  A bad mission raises
+    ``agm.planner.MissionError`` like the native planner."""
+    if mode not in ("optimal", "fast"):
+        raise ValueError(f"unknown planning mode '{mode}' (use 'optimal' or 'fast')")
+    t0 = time.perf_counter()
+    deadline = None if time_limit is None else t0 + time_limit
+    start = world if isinstance(world, State) else State.from_model(world)
+    try:
+        task = compile_pddl(grammar, start, mission, pool)
+    except UnsupportedFeature as e:
+        return FDResult(FDStatus.UNSUPPORTED, seconds=time.perf_counter() - t0, message=str(e))
+    attempts = []
+    while True:
+        status, acts, pcost, label, msg, secs = _attempt(task, mode, deadline, keep_dir, search)
+        attempts.append({"pool": task.pool, "status": status.value, "seconds": secs, "search": label})
+        if (status is FDStatus.UNSOLVABLE and task.pool_limited and task.pool < max_pool
+                and (deadline is None or time.perf_counter() < deadline)):
+            task = compile_pddl(grammar, start, mission, min(max_pool, max(1, 2 * task.pool)))
+            continue
+        break
+    result = FDResult(status, pool=task.pool, search=label, message=msg, pddl_cost=pcost, attempts=attempts,
+                      task=task)
+    if status is FDStatus.UNSOLVABLE and task.pool_limited:
+        result.message = f"{msg}; no plan creating at most {task.pool} symbols"
+    if status is FDStatus.SOLVED:
+        result.steps = task.map_plan(acts)
+        result.cost = _check(grammar, start, mission, task, acts, result.steps, pcost)
+    result.seconds = time.perf_counter() - t0
+    return result
+
+
+def _check(grammar: Grammar, start: State, mission: Mission, task: PddlTask, acts, steps: list[Step],
+           pcost: int | None) -> float:
+    """Replay the mapped plan natively; return its cost."""
+    engine = Engine(grammar)
+    state = start
+    for i, step in enumerate(steps):
+        try:
+            state = engine.apply_step(state, step)
+        except ValueError as e:
+            raise PlanMappingError(f"step {i + 1} ({step}) of the Fast Downward plan does not replay: {e}") from e
+    if not Goal(grammar, mission, start)(state):
+        raise PlanMappingError("the Fast Downward plan replays but does not achieve the mission")
+    cost = sum(grammar.rules[s.rule].plan_cost for s in steps)
+    if task.action_costs and pcost is not None:
+        expect = sum(round(grammar.rules[s.rule].plan_cost * task.cost_scale) for s in steps)
+        if expect != pcost:
+            raise PlanMappingError(f"Fast Downward reports cost {pcost}, the mapped plan costs {expect} "
+                                   f"(scale {task.cost_scale})")
+    return cost

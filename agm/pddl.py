@@ -1,0 +1,1141 @@
+"""Compile a grammar, a world and a mission to PDDL (domain + problem).
+
+The export is the baseline the native planner is judged against, so it is
+meant to be the encoding a PDDL expert would write, and it follows exactly the
+rewriting semantics of ``agm.rewrite`` (one action per plan step, the same
+costs, the same symbol ids once mapped back by ``agm.fastdownward``).
+
+Encoding
+--------
+* **Symbols** are PDDL objects: world symbol ``N`` is ``sN``; symbols created
+  during planning come from a pool of spare objects ``new1 .. newK``.
+* **Types** are predicates, not PDDL types, because rules retype symbols:
+  ``(is-T ?x)`` holds when ``T`` is the symbol's concrete type or one of its
+  ancestors, so a rule node of type ``T`` (precondition ``(is-T ?x)``) matches
+  ``T`` and every subtype.  Retyping to ``B`` deletes the ``is-`` predicates
+  the old type can have that ``B`` lacks and adds ``B``'s ancestors.  Only
+  types some pattern, quantifier or mission reads get a predicate.
+* **Links** are binary predicates ``(link-LABEL ?src ?dst)``; the prefixes keep
+  labels, types and internal predicates apart.  Names are lower-cased (PDDL is
+  case-insensitive) and sanitised, clashes get a ``_2`` suffix.
+* **Matching is injective**: ``(not (= ?a ?b))`` is emitted only for pairs of
+  parameters whose types can overlap (share a descendant).
+* A **negated LHS link** is a negative precondition; a **negated RHS link** not
+  negated on the LHS is deleted (``agm.grammar``).
+* **Deleting** a symbol deletes every ``is-`` predicate it can have and, with
+  one universal effect, every link touching it.  Every parameter and every
+  quantified variable requires an ``is-`` predicate, so a deleted object is
+  never matched again: no ``alive`` predicate is needed.
+* **effect{}** formulas become (universally quantified) conditional effects,
+  conditions read in the state before the rule exactly like the native engine.
+  Two details keep the result identical to ``CompiledRule.apply``: additions
+  that may touch a symbol deleted by the rule are guarded by ``(not (= ..))``,
+  and because the engine applies effect deletions *after* the RHS's link
+  creation (whereas in PDDL an add beats a delete), an RHS link that the
+  effect may delete is added under the negation of the deleting condition.
+* **precondition{}** formulas become PDDL goal descriptions (``or``,
+  ``exists``, ``forall`` via ``imply``).  A universal quantifier in a
+  precondition makes Fast Downward create axioms (see ``agm.fastdownward``
+  for the search configuration that is then used).
+* **Costs**: ``rule.plan_cost`` (cost / success).  When every action costs the
+  same the task is unit-cost (no ``:action-costs``).  Otherwise costs are
+  ``(increase (total-cost) N)`` with integers: all costs are multiplied by
+  ``cost_scale``, the least common multiple of their denominators (exact for
+  rational costs whose denominators' lcm is at most 10**6; beyond that costs
+  are rounded to multiples of 1e-6).  Costs reported back are recomputed
+  exactly from the mapped plan.
+* **dormant / activates**: ``(activated-R)``; a dormant rule no compiled rule
+  activates is left out.  Passive rules are left out (only active rules
+  plan).  Hierarchical rules are ordinary actions.
+* **Combo rules** are compiled as a locked sequence of actions: ``begin-C``
+  (the combo's cost) takes the ``(idle)`` lock, one action per part (and a
+  ``skip`` action per optional part) in order, each part action bound to the
+  ``where:`` equivalence classes through ``(C-bind-I ?x)`` predicates, then
+  ``end-C`` (only if some part was applied) releases the lock.  Every other
+  action and the goal need ``(idle)``, so a combo is one indivisible step and
+  maps back to one ``Step``.  As in ``agm.rewrite``, the parts' own
+  ``dormant`` flags are not checked inside a combo, the parts' ``activates``
+  apply, and the combo's own ``activates`` does not.
+* **Missions**: numeric ids are constants (world objects; a missing one raises
+  ``agm.planner.MissionError``).  A mission with variables (or with a
+  precondition that is not a conjunction of literals) becomes the zero-cost
+  action ``achieve-mission`` whose parameters are the variables and whose
+  precondition is the mission pattern (types, injectivity, links, negated
+  links, precondition); the goal is ``(mission-achieved)``.  No ``exists``
+  goal, so optimal search needs no axioms.  Otherwise the goal is the
+  conjunction itself.
+
+Object pool
+-----------
+Created symbols take pool objects in a fixed order: the pool is the chain
+``new1 -> new2 -> ...`` of the static ``(pool-succ ?a ?b)``, ``(next-free ?p)``
+marks its first unused object, and a rule that creates ``k`` symbols takes
+``k`` consecutive objects starting at ``next-free`` and moves the pointer past
+them (``(forall (?n) (when (pool-succ ?last ?n) (next-free ?n)))``, which Fast
+Downward grounds to a plain effect because ``pool-succ`` is static).  So the
+pool never adds symmetric states, and the k-th created symbol of a plan is
+always ``newk``, which maps back to id ``base + k - 1`` (``base`` = the world's
+largest id + 1), the id the native engine gives it.  Rules that create nothing
+get no pool parameter at all.
+
+Default pool size, "no larger than the mission can need": a delete-relaxed
+reachability analysis over a type-level abstraction of states (facts "some
+symbol of concrete type t", "some link t1 -label-> t2", "rule R activated";
+retyping copies link facts to the new type) computes which rules can apply.
+From the mission's goals (each mission node's type, each mission link) a
+relaxed plan is extracted backwards, choosing for every goal its earliest
+achiever.  A type goal carries the set of mission variables it serves (less as
+many as the world already has symbols of a compatible type); the goal of a
+retyped node passes that set down to the type it was retyped from, so the
+rule that finally creates the symbol learns how many distinct symbols the
+mission needs from it.  The pool is the sum, over the rules of the relaxed
+plan, of the symbols each creates times that multiplicity (at least 1).  For
+the mug mission this gives 4 walls + 1 obstacle + 1 object = 6.  The estimate
+can be too small; ``agm.fastdownward.solve`` then doubles the pool while Fast
+Downward reports the pool-limited task unsolvable (see there).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+from . import formula as F
+from .grammar import ComboRule, Grammar, Mission, Rule
+from .model import WorldModel
+from .planner import Goal, MissionError  # noqa: F401  (MissionError is raised through Goal)
+from .rewrite import Step
+from .state import State
+
+__all__ = ["UnsupportedFeature", "PddlTask", "compile_pddl", "estimate_pool"]
+
+
+class UnsupportedFeature(ValueError):
+    """The grammar uses something this compiler cannot express in PDDL."""
+
+
+# -- s-expressions -------------------------------------------------------------
+# PDDL is built as nested tuples of strings and rendered at the end.
+
+def _and(items) -> tuple:
+    flat = []
+    for it in items:
+        if isinstance(it, tuple) and it and it[0] == "and":
+            flat.extend(it[1:])
+        else:
+            flat.append(it)
+    flat = list(dict.fromkeys(flat))
+    return flat[0] if len(flat) == 1 else ("and", *flat)
+
+
+def _or(items) -> tuple:
+    items = list(dict.fromkeys(items))
+    if any(i == ("and",) for i in items):
+        return ("and",)
+    return items[0] if len(items) == 1 else ("or", *items)
+
+
+def _not(e) -> tuple:
+    if isinstance(e, tuple) and e and e[0] == "not":
+        return e[1]
+    return ("not", e)
+
+
+def _render(e) -> str:
+    if isinstance(e, str):
+        return e
+    return "(" + " ".join(_render(x) for x in e) + ")"
+
+
+def _pretty(e, indent: int = 0, width: int = 100) -> str:
+    flat = _render(e)
+    if isinstance(e, str) or len(flat) + indent <= width or e[0] not in ("and", "or", "forall", "exists", "when",
+                                                                         "imply", "not"):
+        return flat
+    pad = " " * (indent + 2)
+    head = e[0]
+    rest = list(e[1:])
+    if head in ("forall", "exists"):
+        first = f"({head} {_render(rest[0])}"
+        rest = rest[1:]
+    else:
+        first = f"({head}"
+    inner = "\n".join(pad + _pretty(x, indent + 2, width) for x in rest)
+    return f"{first}\n{inner})"
+
+
+def _subst(e, mapping: dict[str, str]):
+    if isinstance(e, str):
+        return mapping.get(e, e)
+    return tuple(_subst(x, mapping) for x in e)
+
+
+def _is_literal(e) -> bool:
+    if isinstance(e, tuple) and e and e[0] == "not":
+        e = e[1]
+    return isinstance(e, tuple) and e[0] not in ("and", "or", "not", "imply", "forall", "exists", "when")
+
+
+_SAN = re.compile(r"[^a-z0-9_]")
+
+
+class _Names:
+    """One PDDL namespace: lower-case, sanitised, unique names."""
+
+    def __init__(self, reserved=()):
+        self.by_key: dict = {}
+        self.used: set[str] = set(reserved)
+
+    def get(self, key, text: str, prefix: str = "", raw: bool = False) -> str:
+        """``raw``: ``text`` is already a safe name (internal names, which
+        contain '-' and so never clash with sanitised grammar names)."""
+        if key in self.by_key:
+            return self.by_key[key]
+        base = text if raw else (_SAN.sub("_", text.lower()) or "x")
+        if not prefix and not base[0].isalpha():
+            base = "x" + base
+        name, i = prefix + base, 2
+        while name in self.used:
+            name = f"{prefix}{base}_{i}"
+            i += 1
+        self.used.add(name)
+        self.by_key[key] = name
+        return name
+
+
+# -- the task ------------------------------------------------------------------
+
+@dataclass
+class ActionInfo:
+    kind: str           # rule | goal | combo-begin | combo-part | combo-skip | combo-end
+    rule: str | None    # rule (or combo) name
+    params: list[str]   # grammar variable of each PDDL parameter, in order
+    alias: str | None = None  # combo part alias
+
+
+@dataclass
+class PddlTask:
+    domain: str
+    problem: str
+    pool: int                      # number of spare objects for created symbols
+    estimated_pool: int            # the relaxed estimate (the default pool)
+    base_id: int                   # id the first created symbol gets
+    cost_scale: int                # PDDL cost = plan cost * cost_scale (action_costs only)
+    action_costs: bool
+    can_create: bool               # some compiled rule creates symbols
+    relaxed_reachable: bool        # the mission is reachable in the delete relaxation
+    actions: dict[str, ActionInfo] = field(default_factory=dict)
+    objects: dict[str, int] = field(default_factory=dict)      # world objects
+    pool_objects: list[str] = field(default_factory=list)
+    combos: dict[str, bool] = field(default_factory=dict)      # combo name -> hierarchical
+    hierarchical: dict[str, bool] = field(default_factory=dict)  # rule name -> hierarchical
+
+    @property
+    def pool_limited(self) -> bool:
+        """Whether a larger pool could make an unsolvable task solvable."""
+        return self.can_create and self.relaxed_reachable
+
+    def symbol(self, obj: str) -> int:
+        obj = obj.lower()
+        if obj in self.objects:
+            return self.objects[obj]
+        if obj.startswith("new") and obj[3:].isdigit():
+            return self.base_id + int(obj[3:]) - 1
+        raise KeyError(f"unknown PDDL object '{obj}'")
+
+    def map_plan(self, plan: list[tuple[str, list[str]]]) -> list[Step]:
+        """Turn a PDDL plan (action name, arguments) into grammar steps with
+        the symbol ids the native engine would give (see the module doc)."""
+        steps: list[Step] = []
+        combo_params: dict[str, int] | None = None
+        combo_name = None
+        for name, args in plan:
+            info = self.actions.get(name.lower())
+            if info is None:
+                raise KeyError(f"plan uses unknown action '{name}'")
+            if len(args) != len(info.params):
+                raise ValueError(f"action {name} has {len(args)} arguments, expected {len(info.params)}")
+            binding = {v: self.symbol(a) for v, a in zip(info.params, args)}
+            if info.kind == "rule":
+                steps.append(Step(info.rule, binding, self.hierarchical.get(info.rule, False)))
+            elif info.kind == "combo-begin":
+                combo_params, combo_name = {}, info.rule
+            elif info.kind == "combo-part":
+                assert combo_params is not None and combo_name == info.rule
+                combo_params.update({f"{info.alias}.{v}": s for v, s in binding.items()})
+            elif info.kind == "combo-end":
+                assert combo_params is not None and combo_name == info.rule
+                steps.append(Step(info.rule, combo_params, self.combos.get(info.rule, False)))
+                combo_params = combo_name = None
+        return steps
+
+    def write(self, directory) -> tuple[str, str]:
+        import os
+        d = os.fspath(directory)
+        dp, pp = os.path.join(d, "domain.pddl"), os.path.join(d, "problem.pddl")
+        with open(dp, "w") as f:
+            f.write(self.domain)
+        with open(pp, "w") as f:
+            f.write(self.problem)
+        return dp, pp
+
+
+# -- the compiler --------------------------------------------------------------
+
+_MAX_SCALE = 10 ** 6
+
+
+class _Compiler:
+    def __init__(self, grammar: Grammar, world: WorldModel | State, mission: Mission):
+        self.g = grammar
+        self.th = grammar.types
+        self.mission = mission
+        self.start = world if isinstance(world, State) else State.from_model(world)
+        Goal(grammar, mission, self.start)  # raises MissionError for a bad mission
+        self.base_id = self.start.next_id
+        self._select_rules()
+        self._collect_vocabulary()
+
+    # -- which rules plan ------------------------------------------------------
+    def _select_rules(self) -> None:
+        g = self.g
+        for r in g.rules.values():
+            if r.active:
+                try:
+                    c = r.plan_cost
+                except ZeroDivisionError:
+                    raise UnsupportedFeature(f"rule '{r.name}' has success probability 0") from None
+                if not math.isfinite(c) or c < 0:
+                    raise UnsupportedFeature(f"rule '{r.name}' has cost {c}: PDDL action costs must be "
+                                             f"finite and non-negative")
+        active = [r for r in g.rules.values() if r.active]
+        # Dormant rules plan only once some applied rule activates them.  Inside
+        # a combo the parts' activates apply (the combo's own does not, as in
+        # agm.rewrite).
+        chosen = {r.name for r in active if not r.dormant}
+        while True:
+            activated = set()
+            for name in chosen:
+                r = g.rules[name]
+                if isinstance(r, ComboRule):
+                    for p in r.parts:
+                        activated |= set(g.rules[p.rule].activates)
+                else:
+                    activated |= set(r.activates)
+            more = {r.name for r in active if r.dormant and r.name in activated} - chosen
+            if not more:
+                break
+            chosen |= more
+        self.rules: list[Rule] = [r for r in active if r.name in chosen and isinstance(r, Rule)]
+        self.combos: list[ComboRule] = [r for r in active if r.name in chosen and isinstance(r, ComboRule)]
+        self.dormant = {n for n in chosen if g.rules[n].dormant}
+        for c in self.combos:
+            for p in c.parts:
+                if not isinstance(g.rules.get(p.rule), Rule):
+                    raise UnsupportedFeature(f"combo rule '{c.name}': part '{p.alias}' is not a plain rule")
+
+    def _all_plain(self) -> list[Rule]:
+        """Rules whose bodies are compiled (standalone or as combo parts)."""
+        out = {r.name: r for r in self.rules}
+        for c in self.combos:
+            for p in c.parts:
+                out.setdefault(p.rule, self.g.rules[p.rule])
+        return list(out.values())
+
+    # -- vocabulary ------------------------------------------------------------
+    def _collect_vocabulary(self) -> None:
+        pattern_types: set[str] = set()
+        labels: set[str] = set()
+        consts: set[int] = set()
+        for r in self._all_plain():
+            pattern_types.update(n.type for n in r.lhs.nodes.values())
+            for p in (r.lhs, r.rhs):
+                labels.update(l.label for l in p.links)
+            for f in (r.precondition, r.effect):
+                if f is not None:
+                    pattern_types.update(F.quantified_types(f).values())
+                    labels.update(a.label for a, _ in F.link_atoms(f))
+                    consts.update(int(t) for t in F.free_terms(f) if _is_int(t))
+        m = self.mission
+        pattern_types.update(n.type for n in m.pattern.nodes.values())
+        labels.update(l.label for l in m.pattern.links)
+        if m.precondition is not None:
+            pattern_types.update(F.quantified_types(m.precondition).values())
+            labels.update(a.label for a, _ in F.link_atoms(m.precondition))
+            consts.update(int(t) for t in F.free_terms(m.precondition) if _is_int(t))
+        for c in consts:
+            if c not in self.start.types:
+                raise UnsupportedFeature(f"a formula refers to symbol {c}, which is not in the world")
+        self.ptypes = pattern_types
+        self.labels = labels
+        preds = _Names()
+        self.type_pred = {t: preds.get(("T", t), t, "is-") for t in sorted(pattern_types)}
+        self.link_pred = {l: preds.get(("L", l), l, "link-") for l in sorted(labels)}
+        acts = _Names(reserved={"achieve-mission"})
+        self.action_name = {}
+        for r in self.rules:
+            self.action_name[r.name] = acts.get(("R", r.name), r.name)
+        for c in self.combos:
+            self.action_name[c.name] = acts.get(("R", c.name), c.name)
+        self.act_names = acts
+        self.preds = preds
+        self.activated_pred = {n: preds.get(("A", n), n, "activated-") for n in sorted(self.dormant)}
+
+    # -- type helpers --------------------------------------------------------------
+    def types_of(self, pattern_type: str) -> set[str]:
+        """Type predicates a symbol matching ``pattern_type`` may carry."""
+        out = set()
+        for t in self.th.descendants(pattern_type):
+            out |= self.th.ancestors(t)
+        return out & self.ptypes
+
+    def preds_of(self, concrete: str) -> set[str]:
+        """Type predicates true for a symbol of concrete type ``concrete``."""
+        return self.th.ancestors(concrete) & self.ptypes
+
+    def overlap(self, a: str, b: str) -> bool:
+        return bool(self.th.descendants(a) & self.th.descendants(b))
+
+    @staticmethod
+    def obj(sid: int) -> str:
+        return f"s{sid}" if sid >= 0 else f"sn{-sid}"
+
+    # -- formulas --------------------------------------------------------------
+    def _term(self, t: str, env: dict) -> tuple[str, str, str | None]:
+        """(kind, pddl term, type or var): kind r = rule/mission variable,
+        q = quantified variable, c = constant."""
+        if t in env:
+            return env[t]
+        if _is_int(t):
+            self.referenced.add(int(t))
+            return ("c", self.obj(int(t)), None)
+        raise UnsupportedFeature(f"unknown term '{t}'")
+
+    def _qvar(self, name: str) -> str:
+        self.qcount += 1
+        return f"?{_SAN.sub('_', name.lower())}-{self.qcount}"
+
+    def condition(self, f: F.Formula, env: dict, ctx: str) -> tuple:
+        """A precondition / effect condition as a PDDL goal description."""
+        if isinstance(f, F.LinkAtom):
+            return (self.link_pred[f.label], self._term(f.src, env)[1], self._term(f.dst, env)[1])
+        if isinstance(f, F.Eq):
+            a, b = self._term(f.a, env)[1], self._term(f.b, env)[1]
+            return ("and",) if a == b else ("=", a, b)
+        if isinstance(f, F.Not):
+            inner = self.condition(f.arg, env, ctx)
+            return ("or",) if inner == ("and",) else _not(inner)
+        if isinstance(f, F.And):
+            return _and([self.condition(a, env, ctx) for a in f.args]) if f.args else ("and",)
+        if isinstance(f, F.Or):
+            if not f.args:
+                return ("or",)
+            return _or([self.condition(a, env, ctx) for a in f.args])
+        if isinstance(f, (F.Forall, F.Exists)):
+            env2 = dict(env)
+            vs, tys = [], []
+            for v, t in f.vars:
+                pv = self._qvar(v)
+                env2[v] = ("q", pv, t)
+                vs.append(pv)
+                tys.append((self.type_pred[t], pv))
+            body = self.condition(f.body, env2, ctx)
+            if isinstance(f, F.Forall):
+                return ("forall", tuple(vs), ("imply", _and(tys), body))
+            return ("exists", tuple(vs), _and([*tys, body]))
+        if isinstance(f, F.When):  # as a condition: cond implies effect
+            return ("imply", self.condition(f.cond, env, ctx), self.condition(f.effect, env, ctx))
+        raise UnsupportedFeature(f"{ctx}: cannot compile {type(f).__name__}")
+
+    def _flatten_effect(self, f, env, qvars, conds, out, ctx):
+        """Collect (qvars, conditions, positive, label, src term, dst term)."""
+        if isinstance(f, F.LinkAtom):
+            out.append((tuple(qvars), tuple(conds), True, f.label, self._term(f.src, env),
+                        self._term(f.dst, env)))
+        elif isinstance(f, F.Not):
+            if not isinstance(f.arg, F.LinkAtom):
+                raise UnsupportedFeature(f"{ctx}: effects can only negate link atoms, found {F.to_text(f)}")
+            a = f.arg
+            out.append((tuple(qvars), tuple(conds), False, a.label, self._term(a.src, env),
+                        self._term(a.dst, env)))
+        elif isinstance(f, F.And):
+            for a in f.args:
+                self._flatten_effect(a, env, qvars, conds, out, ctx)
+        elif isinstance(f, F.Forall):
+            env2 = dict(env)
+            qv, cs = list(qvars), list(conds)
+            for v, t in f.vars:
+                pv = self._qvar(v)
+                env2[v] = ("q", pv, t)
+                qv.append((pv, t))
+                cs.append((self.type_pred[t], pv))
+            self._flatten_effect(f.body, env2, qv, cs, out, ctx)
+        elif isinstance(f, F.When):
+            c = self.condition(f.cond, env, ctx)
+            self._flatten_effect(f.effect, env, qvars, [*conds, c], out, ctx)
+        else:
+            raise UnsupportedFeature(f"{ctx}: '{type(f).__name__.lower()}' cannot be an effect: {F.to_text(f)}")
+
+    # -- one rule body -------------------------------------------------------------
+    def rule_body(self, r: Rule, check_dormant: bool = True):
+        """Parameters (grammar var, pddl var), preconditions and effects of a rule."""
+        self.qcount = 0
+        vnames = _Names()
+        env = {}
+        params: list[tuple[str, str]] = []
+        for v in [*r.lhs.nodes, *r.created]:
+            pv = "?" + vnames.get(v, v)
+            env[v] = ("r", pv, v)
+            params.append((v, pv))
+        P = {v: pv for v, pv in params}
+        self._current_params = P
+        pre: list = []
+        eff: list = []
+        lhs = r.lhs.nodes
+        for v, n in lhs.items():
+            pre.append((self.type_pred[n.type], P[v]))
+        names = list(lhs)
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                if self.overlap(lhs[a].type, lhs[b].type):
+                    pre.append(("not", ("=", P[a], P[b])))
+        for l in r.lhs.links:
+            atom = (self.link_pred[l.label], P[l.src], P[l.dst])
+            pre.append(("not", atom) if l.negated else atom)
+        if check_dormant and r.dormant:
+            pre.append((self.activated_pred[r.name],))
+        ctx = f"rule '{r.name}'"
+        if r.precondition is not None:
+            c = self.condition(r.precondition, env, ctx + " precondition")
+            if c != ("and",):
+                pre.append(c)
+        # Creation: consecutive pool objects from next-free.
+        created = r.created
+        if created:
+            cv = [P[v] for v in created]
+            pre.append(("next-free", cv[0]))
+            for a, b in zip(cv, cv[1:]):
+                pre.append(("pool-succ", a, b))
+            eff.append(("not", ("next-free", cv[0])))
+            eff.append(("forall", ("?pool-next",), ("when", ("pool-succ", cv[-1], "?pool-next"),
+                                                     ("next-free", "?pool-next"))))
+            for v in created:
+                for t in sorted(self.preds_of(r.rhs.nodes[v].type)):
+                    eff.append((self.type_pred[t], P[v]))
+        # Retyping.
+        for v, new in r.retyped.items():
+            keep = self.preds_of(new)
+            for t in sorted(self.types_of(lhs[v].type) - keep):
+                eff.append(("not", (self.type_pred[t], P[v])))
+            for t in sorted(keep):
+                eff.append((self.type_pred[t], P[v]))
+        # Deletion: every type predicate and every link touching the symbol.
+        for v in r.deleted:
+            for t in sorted(self.types_of(lhs[v].type)):
+                eff.append(("not", (self.type_pred[t], P[v])))
+            if self.labels:
+                dels = []
+                for l in sorted(self.labels):
+                    lp = self.link_pred[l]
+                    dels += [("not", (lp, P[v], "?del-other")), ("not", (lp, "?del-other", P[v]))]
+                eff.append(("forall", ("?del-other",), _and(dels)))
+        created_set = set(created)
+        for s, d, l in r.links_deleted:
+            if s in created_set or d in created_set:
+                continue
+            eff.append(("not", (self.link_pred[l], P[s], P[d])))
+        # effect{}: flattened, conditions in the pre-state.
+        entries = []
+        if r.effect is not None:
+            self._flatten_effect(r.effect, env, [], [], entries, ctx + " effect")
+        deleted = set(r.deleted)
+        for s, d, l in r.links_created:
+            atom = (self.link_pred[l], P[s], P[d])
+            clash = [self._clash(e, s, d, created_set) for e in entries if not e[2] and e[3] == l]
+            clash = [c for c in clash if c is not None]
+            if not clash:
+                eff.append(atom)
+            else:
+                cond = _or(clash)
+                if cond != ("and",):  # not deleted unconditionally
+                    eff.append(("when", _not(cond), atom))
+        groups: dict[tuple, list] = {}
+        for qvars, conds, positive, label, a, b in entries:
+            lit = (self.link_pred[label], a[1], b[1])
+            conds = list(conds)
+            if positive:
+                if any(t[0] == "r" and t[2] in deleted for t in (a, b)):
+                    continue  # the engine drops atoms on deleted symbols
+                for t in (a, b):
+                    if t[0] == "r":
+                        continue
+                    for dv in r.deleted:
+                        if t[0] == "c" or self.overlap(t[2], lhs[dv].type):
+                            conds.append(("not", ("=", t[1], P[dv])))
+            else:
+                lit = ("not", lit)
+            key = (tuple(q for q, _ in qvars), tuple(dict.fromkeys(conds)))
+            groups.setdefault(key, []).append(lit)
+        for (qv, conds), lits in groups.items():
+            body = _and(lits)
+            if conds:
+                body = ("when", _and(list(conds)), body)
+            if qv:
+                body = ("forall", qv, body)
+            eff.append(body)
+        for a in r.activates:
+            if a in self.activated_pred:
+                eff.append((self.activated_pred[a],))
+        return params, pre, eff
+
+    def _clash(self, entry, s: str, d: str, created: set[str]):
+        """The condition (pre-state) under which an effect deletion removes the
+        RHS-created link (s, d), or None if it never does."""
+        qvars, conds, _, _, a, b = entry
+        subst: dict[str, str] = {}
+        checks = []
+        for term, var in ((a, s), (b, d)):
+            kind, pterm, extra = term
+            pvar = self._rule_pvar(var)
+            if kind == "r":
+                if extra != var:
+                    return None  # distinct rule variables are distinct symbols
+            elif kind == "c":
+                if var in created:
+                    return None
+                checks.append(("=", pvar, pterm))
+            else:  # quantified: ranges over symbols of the state before the rule
+                if var in created:
+                    return None
+                if pterm in subst and subst[pterm] != pvar:
+                    return None
+                subst[pterm] = pvar
+        cond = _subst(_and(list(conds)), subst) if conds else ("and",)
+        rest = tuple(q for q, _ in qvars if q not in subst)
+        if rest:
+            cond = ("exists", rest, cond)
+        return _and([*checks, cond]) if checks or cond != ("and",) else ("and",)
+
+    def _rule_pvar(self, var: str) -> str:
+        return self._current_params[var]
+
+    # -- the whole task --------------------------------------------------------------
+    def compile(self, pool: int | None) -> PddlTask:
+        reachable, estimate = relaxed_analysis(self)
+        if pool is None:
+            pool = estimate
+        if pool < 0:
+            raise ValueError("pool size must be >= 0")
+        self.referenced: set[int] = set()
+        self._cpreds: list[str] = []
+        can_create = any(r.created for r in self._all_plain())
+        if not can_create:
+            pool = 0
+        actions_txt: list[str] = []
+        infos: dict[str, ActionInfo] = {}
+        costs = {}
+        for r in self.rules:
+            costs[r.name] = r.plan_cost
+        for c in self.combos:
+            costs[c.name] = c.plan_cost
+        values = set(costs.values())
+        action_costs = len(values) > 1
+        scale = _cost_scale(values) if action_costs else 1
+        idle = bool(self.combos)
+        bodies = []  # (name, info, params, pre, eff, cost)
+
+        for r in self.rules:
+            params, pre, eff = self.rule_body(r)
+            if idle:
+                pre = [("idle",), *pre]
+            name = self.action_name[r.name]
+            bodies.append((name, ActionInfo("rule", r.name, [v for v, _ in params]), params, pre, eff,
+                           costs[r.name]))
+        for c in self.combos:
+            bodies += self._combo_actions(c, costs[c.name])
+        goal_action, goal = self._mission(idle)
+        if goal_action is not None:
+            bodies.append(goal_action)
+
+        req = {":strips"}
+        for name, info, params, pre, eff, cost in bodies:
+            pre_e = _and(pre) if pre else ("and",)
+            eff_l = list(eff)
+            if action_costs and cost:
+                eff_l.append(("increase", ("total-cost",), str(round(cost * scale))))
+            eff_e = _and(eff_l) if eff_l else ("and",)
+            _requirements(pre_e, eff_e, req)
+            infos[name] = info
+            ptxt = " ".join(pv for _, pv in params)
+            actions_txt.append(
+                f"  (:action {name}\n"
+                f"    :parameters ({ptxt})\n"
+                f"    :precondition {_pretty(pre_e, 4)}\n"
+                f"    :effect {_pretty(eff_e, 4)})")
+        _requirements(goal, ("and",), req)
+        if action_costs:
+            req.add(":action-costs")
+
+        # Predicates.
+        preds = [f"({p} ?x)" for p in sorted(self.type_pred.values())]
+        preds += [f"({p} ?src ?dst)" for p in sorted(self.link_pred.values())]
+        if can_create:
+            preds += ["(next-free ?p)", "(pool-succ ?p ?q)"]
+        preds += [f"({p})" for p in sorted(self.activated_pred.values())]
+        preds += self._cpreds + (["(idle)"] if idle else [])
+        if goal_action is not None:
+            preds.append("(mission-achieved)")
+
+        # Objects: world symbols that can matter (carry a type predicate or are
+        # named by a formula / the mission), pool objects.
+        objects = {}
+        for sid, typ in sorted(self.start.types.items()):
+            if self.preds_of(typ) or sid in self.referenced:
+                objects[self.obj(sid)] = sid
+        for sid in self.referenced:
+            objects.setdefault(self.obj(sid), sid)
+        pool_objs = [f"new{k}" for k in range(1, pool + 1)]
+        constants = sorted((self.obj(s) for s in self.referenced), key=_natural)
+        others = [o for o in sorted(objects, key=_natural) if objects[o] not in self.referenced]
+
+        init = []
+        for o in sorted(objects, key=_natural):
+            for t in sorted(self.preds_of(self.start.types[objects[o]])):
+                init.append(f"({self.type_pred[t]} {o})")
+        for s, d, l in sorted(self.start.links):
+            if l in self.link_pred and self.obj(s) in objects and self.obj(d) in objects:
+                init.append(f"({self.link_pred[l]} {self.obj(s)} {self.obj(d)})")
+        if pool_objs:
+            init.append(f"(next-free {pool_objs[0]})")
+            init += [f"(pool-succ {a} {b})" for a, b in zip(pool_objs, pool_objs[1:])]
+        if idle:
+            init.append("(idle)")
+        if action_costs:
+            init.append("(= (total-cost) 0)")
+
+        dom_name = _SAN.sub("_", (self.g.name or "grammar").lower()) or "grammar"
+        lines = [f"; AGM grammar '{self.g.name}' compiled by agm.pddl", f"(define (domain {dom_name})",
+                 f"  (:requirements {' '.join(sorted(req, key=_REQ_ORDER.index))})"]
+        if constants:
+            lines.append(f"  (:constants {' '.join(constants)})")
+        lines.append("  (:predicates\n    " + "\n    ".join(preds) + ")")
+        if action_costs:
+            lines.append("  (:functions (total-cost))")
+        lines += actions_txt
+        lines.append(")")
+        domain = "\n".join(lines) + "\n"
+
+        objs = others + pool_objs
+        plines = [f"(define (problem {dom_name}-mission)", f"  (:domain {dom_name})"]
+        if objs:
+            plines.append(f"  (:objects {' '.join(objs)})")
+        plines.append("  (:init\n    " + "\n    ".join(init) + ")")
+        plines.append(f"  (:goal {_pretty(goal, 2)})")
+        if action_costs:
+            plines.append("  (:metric minimize (total-cost))")
+        plines.append(")")
+        problem = "\n".join(plines) + "\n"
+        hier = {r.name: r.hierarchical for r in self.rules}
+        return PddlTask(domain, problem, pool, estimate, self.base_id, scale, action_costs, can_create,
+                        reachable, infos, objects, pool_objs, {c.name: c.hierarchical for c in self.combos},
+                        hier)
+
+    # -- combos ------------------------------------------------------------------
+    def _combo_actions(self, c: ComboRule, cost: float) -> list:
+        cname = self.action_name[c.name]
+        n = len(c.parts)
+        at = [self.preds.get(("C", c.name, "at", k), f"{cname}-at-{k}", raw=True) for k in range(n + 1)]
+        applied = self.preds.get(("C", c.name, "applied"), f"{cname}-applied", raw=True)
+        classes: dict[tuple[str, str], int] = {}
+        for i, eq in enumerate(c.where):
+            for ref in eq:
+                classes[ref] = i  # later lines win, as in agm.rewrite
+        used = sorted(set(classes.values()))
+        bound = {i: self.preds.get(("C", c.name, "bound", i), f"{cname}-bound-{i}", raw=True) for i in used}
+        bind = {i: self.preds.get(("C", c.name, "bind", i), f"{cname}-bind-{i}", raw=True) for i in used}
+        self._cpreds += [f"({p})" for p in at] + [f"({applied})"]
+        self._cpreds += [f"({bound[i]})" for i in used] + [f"({bind[i]} ?x)" for i in used]
+        out = []
+        begin_pre = [("idle",)]
+        if c.dormant:
+            begin_pre.append((self.activated_pred[c.name],))
+        out.append((self.act_names.get(("B", c.name), f"begin-{cname}", raw=True), ActionInfo("combo-begin", c.name, []),
+                    [], begin_pre, [("not", ("idle",)), (at[0],)], cost))
+        # Class status before each part: 'no' (never bound yet), 'yes', 'maybe'.
+        for k, part in enumerate(c.parts):
+            r: Rule = self.g.rules[part.rule]
+            status = {}
+            for i in used:
+                earlier = [p for p in c.parts[:k] if any(classes.get((p.alias, v)) == i
+                                                         for v in self.g.rules[p.rule].variables)]
+                if not earlier:
+                    status[i] = "no"
+                elif any(not p.optional for p in earlier):
+                    status[i] = "yes"
+                else:
+                    status[i] = "maybe"
+            mine: dict[int, list[str]] = {}
+            for v in r.variables:
+                i = classes.get((part.alias, v))
+                if i is not None:
+                    mine.setdefault(i, []).append(v)
+            possible = all(len(vs) == 1 for vs in mine.values())
+            if possible:
+                options = []
+                for i, vs in mine.items():
+                    v = vs[0]
+                    opts = []
+                    if status[i] in ("yes", "maybe") and v not in r.created:
+                        opts.append((i, v, True))
+                    if status[i] in ("no", "maybe"):
+                        opts.append((i, v, False))
+                    options.append(opts)
+                variants = _product(options)
+                for vi, variant in enumerate(variants):
+                    params, pre, eff = self.rule_body(r, check_dormant=False)
+                    P = dict(params)
+                    pre = [(at[k],), *pre]
+                    eff = [*eff, ("not", (at[k],)), (at[k + 1],), (applied,)]
+                    for i, v, is_bound in variant:
+                        if is_bound:
+                            pre.append((bind[i], P[v]))
+                        else:
+                            if status[i] == "maybe":
+                                pre.append(("not", (bound[i],)))
+                            eff += [(bound[i],), (bind[i], P[v])]
+                    suffix = f"-{_SAN.sub('_', part.alias.lower())}" + (f"-v{vi + 1}" if len(variants) > 1 else "")
+                    name = self.act_names.get(("P", c.name, k, vi), f"{cname}-{k + 1}{suffix}", raw=True)
+                    out.append((name, ActionInfo("combo-part", c.name, [v for v, _ in params], part.alias),
+                                params, pre, eff, 0))
+            if part.optional:
+                name = self.act_names.get(("S", c.name, k), f"{cname}-{k + 1}-skip-{_SAN.sub('_', part.alias.lower())}", raw=True)
+                out.append((name, ActionInfo("combo-skip", c.name, []), [], [(at[k],)],
+                            [("not", (at[k],)), (at[k + 1],)], 0))
+        end_eff = [("not", (at[n],)), ("not", (applied,)), ("idle",)]
+        for i in used:
+            end_eff += [("not", (bound[i],)), ("forall", ("?x",), ("not", (bind[i], "?x")))]
+        out.append((self.act_names.get(("E", c.name), f"end-{cname}", raw=True), ActionInfo("combo-end", c.name, []),
+                    [], [(at[n],), (applied,)], end_eff, 0))
+        return out
+
+    # -- mission ---------------------------------------------------------------------
+    def _mission(self, idle: bool):
+        m = self.mission
+        nodes = m.pattern.nodes
+        vnames = _Names()
+        env = {}
+        params = []
+        for v in m.variables:
+            pv = "?" + vnames.get(v, v)
+            env[v] = ("r", pv, v)
+            params.append((v, pv))
+        for c, sid in m.constants.items():
+            env[c] = ("c", self.obj(sid), None)
+            self.referenced.add(sid)
+        T = {n: env[n][1] for n in nodes}
+        pre = [("idle",)] if idle else []
+        for n, node in nodes.items():
+            pre.append((self.type_pred[node.type], T[n]))
+        names = list(nodes)
+        consts = set(m.constants)
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                if a in consts and b in consts:
+                    continue  # distinct ids are distinct objects
+                if self.overlap(nodes[a].type, nodes[b].type):
+                    pre.append(("not", ("=", T[a], T[b])))
+        for l in m.pattern.links:
+            atom = (self.link_pred[l.label], T[l.src], T[l.dst])
+            pre.append(("not", atom) if l.negated else atom)
+        if m.precondition is not None:
+            self.qcount = 0
+            c = self.condition(m.precondition, env, "mission precondition")
+            if c != ("and",):
+                pre.append(c)
+        if not params and all(_is_literal(p) for p in pre):
+            return None, _and(pre) if pre else ("and",)
+        action = ("achieve-mission", ActionInfo("goal", None, [v for v, _ in params]), params, pre,
+                  [("mission-achieved",)], 0)
+        return action, ("mission-achieved",)
+
+
+def _product(options: list[list]) -> list[list]:
+    out = [[]]
+    for opts in options:
+        out = [o + [x] for o in out for x in opts]
+    return out
+
+
+def _natural(name: str):
+    m = re.match(r"([a-z]+)(\d+)$", name)
+    return (m.group(1), int(m.group(2))) if m else (name, 0)
+
+
+def _is_int(s: str) -> bool:
+    try:
+        int(s)
+        return True
+    except ValueError:
+        return False
+
+
+def _cost_scale(values) -> int:
+    den = 1
+    for v in values:
+        fr = Fraction(v).limit_denominator(_MAX_SCALE)
+        den = den * fr.denominator // math.gcd(den, fr.denominator)
+        if den > _MAX_SCALE:
+            return _MAX_SCALE
+    return den
+
+
+_REQ_ORDER = [":strips", ":negative-preconditions", ":equality", ":disjunctive-preconditions",
+              ":existential-preconditions", ":universal-preconditions", ":conditional-effects",
+              ":action-costs"]
+
+
+def _requirements(pre, eff, req: set) -> None:
+    def gd(e, neg=False):
+        if isinstance(e, str):
+            return
+        h = e[0]
+        if h == "not":
+            inner = e[1]
+            if _is_literal(inner):
+                if inner[0] == "=":
+                    req.add(":equality")
+                else:
+                    req.add(":negative-preconditions")
+            else:
+                req.add(":disjunctive-preconditions")
+                gd(inner, not neg)
+        elif h == "and":
+            for x in e[1:]:
+                gd(x, neg)
+        elif h in ("or", "imply"):
+            req.add(":disjunctive-preconditions")
+            for x in e[1:]:
+                gd(x, neg)
+        elif h == "exists":
+            req.add(":existential-preconditions")
+            gd(e[2], neg)
+        elif h == "forall":
+            req.add(":universal-preconditions")
+            gd(e[2], neg)
+        elif h == "=":
+            req.add(":equality")
+
+    def ef(e):
+        h = e[0]
+        if h == "and":
+            for x in e[1:]:
+                ef(x)
+        elif h == "forall":
+            req.add(":conditional-effects")
+            ef(e[2])
+        elif h == "when":
+            req.add(":conditional-effects")
+            gd(e[1])
+            ef(e[2])
+
+    gd(pre)
+    ef(eff)
+
+
+# -- relaxed analysis: reachability and the default pool ---------------------------
+
+def relaxed_analysis(comp: _Compiler) -> tuple[bool, int]:
+    """(is the mission reachable in the delete relaxation, pool estimate).
+    See the module docstring for the rule."""
+    th = comp.th
+    start = comp.start
+    rules = comp._all_plain()
+    parts = {p.rule for c in comp.combos for p in c.parts}  # no dormant check inside combos
+    facts: dict[tuple, int] = {}
+    for t in set(start.types.values()):
+        facts[("T", t)] = 0
+    for s, d, l in start.links:
+        facts.setdefault(("L", l, start.types[s], start.types[d]), 0)
+    achiever: dict[tuple, tuple] = {}  # fact -> (rule, supports, carry)
+
+    def reach_types(t):
+        return sorted((c for c in th.descendants(t) if ("T", c) in facts), key=lambda c: (facts[("T", c)], c))
+
+    def link_cands(label, ts, td):
+        ds, dd = th.descendants(ts), th.descendants(td)
+        return sorted((f for f in facts if f[0] == "L" and f[1] == label and f[2] in ds and f[3] in dd),
+                      key=lambda f: (facts[f], f))
+
+    level = 0
+    while True:
+        new: dict[tuple, tuple] = {}
+        all_types = sorted(t for (k, *rest) in facts if k == "T" for t in rest)
+        for r in rules:
+            cands = {}
+            supports = []
+            ok = True
+            for v, n in r.lhs.nodes.items():
+                c = reach_types(n.type)
+                if not c:
+                    ok = False
+                    break
+                cands[v] = c
+                supports.append(("T", c[0]))
+            if not ok:
+                continue
+            for l in r.lhs.positive:
+                c = link_cands(l.label, r.lhs.nodes[l.src].type, r.lhs.nodes[l.dst].type)
+                if not c:
+                    ok = False
+                    break
+                supports.append(c[0])
+            if not ok:
+                continue
+            if r.dormant and r.name not in parts:
+                a = ("A", r.name)
+                if a not in facts:
+                    continue
+                supports.append(a)
+            supports = tuple(dict.fromkeys(supports))
+            products: list[tuple[tuple, tuple | None, tuple]] = []
+
+            def post_types(v):
+                if v in r.created or v in r.retyped:
+                    return [r.rhs.nodes[v].type]
+                return cands[v]
+
+            for v in r.created:
+                products.append((("T", r.rhs.nodes[v].type), None, supports))
+            for v, new_t in r.retyped.items():
+                products.append((("T", new_t), ("T", cands[v][0]), supports))
+                for f in [f for f in facts if f[0] == "L"]:
+                    if f[2] in cands[v]:
+                        products.append((("L", f[1], new_t, f[3]), None, supports + (f,)))
+                    if f[3] in cands[v]:
+                        products.append((("L", f[1], f[2], new_t), None, supports + (f,)))
+            for s, d, l in r.links_created:
+                for a in post_types(s):
+                    for b in post_types(d):
+                        products.append((("L", l, a, b), None, supports))
+            if r.effect is not None:
+                qtypes = F.quantified_types(r.effect)
+                for atom, positive in F.link_atoms(r.effect):
+                    if not positive:
+                        continue
+                    ends = []
+                    for t in (atom.src, atom.dst):
+                        if t in r.rhs.nodes:
+                            ends.append(post_types(t))
+                        elif t in qtypes:
+                            ends.append(reach_types(qtypes[t]))
+                        else:
+                            ends.append(all_types)
+                    for a in ends[0]:
+                        for b in ends[1]:
+                            products.append((("L", atom.label, a, b), None, supports))
+            for a in r.activates:
+                products.append((("A", a), None, supports))
+            for f, carry, sup in products:
+                if f not in achiever:
+                    achiever[f] = (r, sup, carry)
+                if f not in facts and f not in new:
+                    new[f] = (r, sup, carry)
+        if not new:
+            break
+        level += 1
+        for f in new:
+            facts[f] = level
+
+    m = comp.mission
+    nodes = m.pattern.nodes
+    for n in nodes.values():
+        if not reach_types(n.type):
+            return False, 0
+    for l in m.pattern.positive:
+        if not link_cands(l.label, nodes[l.src].type, nodes[l.dst].type):
+            return False, 0
+
+    # Backchain a relaxed plan, carrying the mission variables each type serves.
+    world_count: dict[str, int] = {}
+    for t in start.types.values():
+        world_count[t] = world_count.get(t, 0) + 1
+    demand: dict[str, set] = {}
+    rule_of: dict[str, Rule] = {}
+    todo: list[tuple] = []
+    variables = set(m.variables)
+    for name, n in nodes.items():
+        todo.append(("T", n.type, (name,) if name in variables else ()))
+    for l in m.pattern.positive:
+        todo.append(("L", l.label, nodes[l.src].type, nodes[l.dst].type))
+    seen = set()
+    while todo:
+        goal = todo.pop()
+        if goal in seen:
+            continue
+        seen.add(goal)
+        if goal[0] == "T":
+            _, typ, vs = goal
+            avail = sum(world_count.get(c, 0) for c in th.descendants(typ))
+            if vs:
+                if len(vs) <= avail:
+                    continue
+                need = tuple(sorted(vs))[avail:]
+            else:
+                if avail:
+                    continue
+                need = ()
+            cands = [c for c in reach_types(typ) if ("T", c) in achiever]
+            if not cands:
+                continue
+            r, sup, carry = achiever[("T", cands[0])]
+            rule_of[r.name] = r
+            d = demand.setdefault(r.name, set())
+            if carry is None:
+                d.update(need)
+            else:
+                todo.append(("T", carry[1], need))
+            for s in sup:
+                todo.append(_as_goal(s))
+        elif goal[0] == "L":
+            c = link_cands(goal[1], goal[2], goal[3])
+            if not c or facts[c[0]] == 0 or c[0] not in achiever:
+                continue
+            r, sup, _ = achiever[c[0]]
+            rule_of[r.name] = r
+            demand.setdefault(r.name, set())
+            for s in sup:
+                todo.append(_as_goal(s))
+        else:  # activation
+            f = ("A", goal[1])
+            if f in achiever:
+                r, sup, _ = achiever[f]
+                rule_of[r.name] = r
+                demand.setdefault(r.name, set())
+                for s in sup:
+                    todo.append(_as_goal(s))
+    pool = sum(len(rule_of[n].created) * max(1, len(vs)) for n, vs in demand.items())
+    return True, pool
+
+
+def _as_goal(fact: tuple) -> tuple:
+    if fact[0] == "T":
+        return ("T", fact[1], ())
+    if fact[0] == "L":
+        return fact
+    return ("A", fact[1])
+
+
+# -- entry points ----------------------------------------------------------------------
+
+def compile_pddl(grammar: Grammar, world: WorldModel | State, mission: Mission,
+                 pool: int | None = None) -> PddlTask:
+    """Compile to PDDL.  ``pool``: number of spare objects for created symbols
+    (default: the relaxed estimate of the module docstring)."""
+    return _Compiler(grammar, world, mission).compile(pool)
+
+
+def estimate_pool(grammar: Grammar, world: WorldModel | State, mission: Mission) -> int:
+    """The default pool size (see the module docstring)."""
+    return relaxed_analysis(_Compiler(grammar, world, mission))[1]

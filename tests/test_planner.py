@@ -1,0 +1,180 @@
+"""The native planner: the paper's plan, modes, outcomes, creation, hierarchy."""
+
+import threading
+
+import pytest
+
+from agm import parse_mission
+from agm.model import model_from_structure
+from agm.planner import MissionError, Status, plan, replay
+from agm.rewrite import Engine
+from agm.state import State
+
+from conftest import grammar
+
+PAPER_PLAN = ["modelYaw", "lookFirstWall", "modelWall", "lookNextWall", "modelWall", "lookNextWall", "modelWall",
+              "lookNextWall", "modelLastWall", "detectObstacle", "approachObstacle", "modelTable",
+              "detectObjectInTable", "modelMugInTable"]
+
+
+def test_paper_mug_plan(mug):
+    g, w, m = mug
+    res = plan(g, w, m)
+    assert res.status is Status.SOLVED
+    assert [s.rule for s in res.steps] == PAPER_PLAN
+    assert res.cost == 15  # approachObstacle costs 2
+    # Ids the created symbols will get are in the plan: walls 3..6, obstacle 7, object 8.
+    assert res.steps[1].params == {"r": 1, "f": 2, "w1": 3, "w2": 4, "w3": 5, "w4": 6}
+    assert res.steps[9].params["o"] == 7 and res.steps[12].params["o"] == 8
+    final = replay(Engine(g), State.from_model(w), res.steps)
+    assert final.types[2] == "room" and final.types[7] == "table" and final.types[8] == "mug"
+    assert sorted(t for i, t in final.types.items() if t == "wall") == ["wall"] * 4
+
+
+def test_fast_mode_finds_the_paper_plan_too(mug):
+    g, w, m = mug
+    res = plan(g, w, m, mode="fast")
+    assert res.solved and len(res.steps) == 14
+
+
+def test_optimal_prefers_cheaper_plan_over_shorter():
+    g = grammar("""
+direct : active(10)
+{
+	{ a:place b:place r:robot r->a(in) }
+	=>
+	{ a:place b:place r:robot r->b(in) }
+}
+step : active(1)
+{
+	{ a:place b:place r:robot r->a(in) a->b(way) }
+	=>
+	{ a:place b:place r:robot r->b(in) a->b(way) }
+}
+""")
+    w = model_from_structure({1: "robot", 2: "place", 3: "place", 4: "place"},
+                             [(1, 2, "in"), (2, 3, "way"), (3, 4, "way")])
+    m = parse_mission("{ 1:robot 4:place 1->4(in) }")
+    res = plan(g, w, m)
+    assert [s.rule for s in res.steps] == ["step", "step"] and res.cost == 2
+
+
+def test_only_active_rules_plan():
+    g = grammar("appear : passive(1)\n{\n{ r:room }\n=>\n{ r:room m:mug m->r(in) }\n}\n")
+    w = model_from_structure({1: "room"}, [])
+    res = plan(g, w, parse_mission("{ 1:room m:mug m->1(in) }"))
+    assert res.status is Status.UNSOLVABLE
+
+
+def test_unsolvable_when_search_space_exhausted():
+    g = grammar("toggle : active(1)\n{\n{ r:robot r->r(off) }\n=>\n{ r:robot r->r(on) }\n}\n"
+                "untoggle : active(1)\n{\n{ r:robot r->r(on) }\n=>\n{ r:robot r->r(off) }\n}\n")
+    w = model_from_structure({1: "robot"}, [(1, 1, "off")])
+    res = plan(g, w, parse_mission("{ 1:robot 1->1(on) 1->1(off) }"))  # on and off at once: never
+    assert res.status is Status.UNSOLVABLE and "exhausted" in res.message
+
+
+def test_missing_constant_is_a_clear_error(mug):
+    g, w, _ = mug
+    with pytest.raises(MissionError, match="mission constant 42 is not a symbol of the world"):
+        plan(g, w, parse_mission("{ 42:robot }", "m.aggt"))
+
+
+COUNTER = """
+more : active(1)
+{
+	{ r:room }
+	=>
+	{ r:room o:obstacle o->r(in) }
+}
+"""
+
+
+def test_creation_is_not_capped_and_repeated_states_are_merged():
+    g = grammar(COUNTER)
+    w = model_from_structure({1: "room"}, [])
+    pattern = " ".join(f"o{i}:obstacle o{i}->1(in)" for i in range(12))
+    res = plan(g, w, parse_mission("{ 1:room " + pattern + " }"))
+    assert res.solved and len(res.steps) == 12
+    # Merged up to renaming: one state per number of obstacles.
+    assert res.expanded <= 13
+
+
+def test_relaxed_analysis_proves_unsolvable_at_once():
+    g = grammar(COUNTER)
+    w = model_from_structure({1: "room"}, [])
+    res = plan(g, w, parse_mission("{ 1:room x:mug }"), time_limit=5)
+    assert res.status is Status.UNSOLVABLE and res.expanded == 0
+
+
+def test_time_limit_and_cancellation():
+    # Obstacles can be created without end, and the mission wants one outside
+    # the room: relaxed-reachable (negation is ignored), never true.
+    g = grammar(COUNTER)
+    w = model_from_structure({1: "room"}, [])
+    m = parse_mission("{ 1:room a:obstacle b:obstacle a->1(in) b->1(in)* }")
+    res = plan(g, w, m, time_limit=0.3)
+    assert res.status is Status.TIMEOUT and "time limit" in res.message
+    cancel = threading.Event()
+    threading.Timer(0.2, cancel.set).start()
+    res = plan(g, w, m, cancel=cancel)
+    assert res.status is Status.CANCELLED
+
+
+HIER = """
+hierarchical goThere : active(1)
+{
+	{ r:robot a:place b:place r->a(in) }
+	=>
+	{ r:robot a:place b:place r->b(in) }
+}
+step : active(3)
+{
+	{ r:robot a:place b:place r->a(in) a->b(way) }
+	=>
+	{ r:robot a:place b:place r->b(in) a->b(way) }
+}
+"""
+
+
+def test_hierarchical_steps_decompose_into_executable_rules():
+    g = grammar(HIER)
+    w = model_from_structure({1: "robot", 2: "place", 3: "place", 4: "place"},
+                             [(1, 2, "in"), (2, 3, "way"), (3, 4, "way")])
+    m = parse_mission("{ 1:robot 4:place 1->4(in) }")
+    abstract = plan(g, w, m, decompose=False)
+    assert [s.rule for s in abstract.steps] == ["goThere"] and abstract.steps[0].hierarchical
+    res = plan(g, w, m)
+    assert [s.rule for s in res.steps] == ["step", "step"]
+    assert all(s.parent == "goThere" for s in res.steps)
+    assert res.cost == 6
+    final = replay(Engine(g), State.from_model(w), res.steps)
+    assert (1, 4, "in") in final.links
+
+
+def test_dormant_rule_needs_activation():
+    g = grammar("""
+unlock : active(1) activates(open)
+{
+	{ d:door }
+	=>
+	{ d:door d->d(unlocked) }
+}
+dormant open : active(1)
+{
+	{ d:door d->d(unlocked) }
+	=>
+	{ d:door d->d(open) }
+}
+""")
+    w = model_from_structure({1: "door"}, [(1, 1, "unlocked")])
+    res = plan(g, w, parse_mission("{ 1:door 1->1(open) }"))
+    assert [s.rule for s in res.steps] == ["unlock", "open"]
+
+
+def test_mission_with_negated_link_and_precondition():
+    g = grammar(COUNTER + "\nmark : active(1)\n{\n{ o:obstacle }\n=>\n{ o:obstacle o->o(seen) }\n}\n")
+    w = model_from_structure({1: "room"}, [])
+    m = parse_mission("{ 1:room a:obstacle b:obstacle a->1(in) b->1(in) a->a(seen) b->b(seen)* }")
+    res = plan(g, w, m)
+    assert res.solved and sorted(s.rule for s in res.steps) == ["mark", "more", "more"]

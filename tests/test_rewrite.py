@@ -1,0 +1,171 @@
+"""Rewriting semantics (the paper's section 4.1), one rule at a time."""
+
+from agm.model import model_from_structure
+from agm.rewrite import Engine
+from agm.state import State
+
+from conftest import grammar
+
+
+def apply_all(g, types, links, rule):
+    st = State.from_model(model_from_structure(types, links))
+    eng = Engine(g)
+    out = []
+    cr = eng.compiled[rule]
+    for m in cr.matches(st):
+        nxt, b = cr.apply(st, m)
+        out.append((b, nxt))
+    return out
+
+
+def test_matching_is_injective():
+    g = grammar("pair : active(1)\n{\n{ a:place b:place }\n=>\n{ a:place b:place a->b(seen) }\n}\n")
+    res = apply_all(g, {1: "place"}, [], "pair")
+    assert res == []  # one place cannot play both a and b
+    res = apply_all(g, {1: "place", 2: "place"}, [], "pair")
+    assert sorted((b["a"], b["b"]) for b, _ in res) == [(1, 2), (2, 1)]
+
+
+def test_created_symbols_get_fresh_ids_and_deleted_lose_their_links():
+    g = grammar("""
+swap : active(1)
+{
+	{ r:robot o:old r->o(has) }
+	=>
+	{ r:robot n:new r->n(has) }
+}
+""")
+    [(b, st)] = apply_all(g, {1: "robot", 5: "old", 7: "other"}, [(1, 5, "has"), (5, 7, "next"), (7, 5, "back")],
+                          "swap")
+    assert b["n"] == 8  # past the largest id of the world
+    assert st.types == {1: "robot", 7: "other", 8: "new"}
+    assert st.links == frozenset({(1, 8, "has")})  # dangling links of the deleted symbol are gone
+
+
+def test_retyping_keeps_id_and_links():
+    g = grammar("""
+recognise : active(1)
+{
+	{ r:robot o:obstacle r->o(close) }
+	=>
+	{ r:robot o:table r->o(close) }
+}
+""")
+    [(b, st)] = apply_all(g, {1: "robot", 2: "obstacle", 3: "room"}, [(1, 2, "close"), (2, 3, "in")], "recognise")
+    assert st.types[2] == "table"
+    assert st.links == frozenset({(1, 2, "close"), (2, 3, "in")})
+
+
+def test_subtype_matches_parent_type_node_and_keeps_its_type():
+    g = grammar("""
+load : active(1)
+{
+	{ v:vhcl o:obj o->o(free) }
+	=>
+	{ v:vhcl o:obj o->v(at) }
+}
+""", types="(vhcl)\n(trck arpl : vhcl)\n(obj)")
+    res = apply_all(g, {1: "trck", 2: "arpl", 3: "obj"}, [(3, 3, "free")], "load")
+    assert sorted(b["v"] for b, _ in res) == [1, 2]
+    for b, st in res:
+        assert st.types[b["v"]] in ("trck", "arpl")  # not retyped to the pattern's vhcl
+
+
+def test_negated_lhs_link_must_be_absent():
+    g = grammar("approach : active(1)\n{\n{ r:robot o:obstacle r->o(close)* }\n=>\n"
+                "{ r:robot o:obstacle r->o(close) }\n}\n")
+    assert len(apply_all(g, {1: "robot", 2: "obstacle"}, [], "approach")) == 1
+    assert apply_all(g, {1: "robot", 2: "obstacle"}, [(1, 2, "close")], "approach") == []
+
+
+def test_negated_rhs_only_link_is_deleted_if_present():
+    g = grammar("clean : active(1)\n{\n{ t:table }\n=>\n{ t:table t->t(dirty)* t->t(clean) }\n}\n")
+    [(_, st)] = apply_all(g, {1: "table"}, [(1, 1, "dirty")], "clean")
+    assert st.links == frozenset({(1, 1, "clean")})
+    [(_, st)] = apply_all(g, {1: "table"}, [], "clean")  # and applies when absent too
+    assert st.links == frozenset({(1, 1, "clean")})
+
+
+def test_self_links_and_parallel_links_with_different_labels():
+    g = grammar("flip : active(1)\n{\n{ r:robot r->r(off) }\n=>\n{ r:robot r->r(on) }\n}\n")
+    [(_, st)] = apply_all(g, {1: "robot", 2: "x"}, [(1, 1, "off"), (1, 2, "a"), (1, 2, "b")], "flip")
+    assert st.links == frozenset({(1, 1, "on"), (1, 2, "a"), (1, 2, "b")})
+
+
+def test_effect_forall_when_reads_the_state_before_the_rule():
+    g = grammar("""
+move : active(1)
+{
+	{ r:robot a:place b:place r->a(in) }
+	=>
+	{ r:robot a:place b:place r->b(in) }
+	effect
+	{
+		(forall thing:object
+			(when (in thing r)
+				(and (not (at thing a)) (at thing b))))
+	}
+}
+""")
+    types = {1: "robot", 2: "place", 3: "place", 4: "object", 5: "object"}
+    links = [(1, 2, "in"), (4, 1, "in"), (4, 2, "at"), (5, 2, "at")]
+    res = {b["b"]: st for b, st in apply_all(g, types, links, "move")}
+    st = res[3]
+    assert (4, 3, "at") in st.links and (4, 2, "at") not in st.links  # carried along
+    assert (5, 2, "at") in st.links and (5, 3, "at") not in st.links  # not held: stays
+
+
+def test_precondition_filters_matches():
+    g = grammar("""
+go : active(1)
+{
+	{ r:robot a:place b:place r->a(in) }
+	=>
+	{ r:robot a:place b:place r->b(in) }
+	precondition
+	{
+		(not (blocked a b))
+	}
+}
+""")
+    res = apply_all(g, {1: "robot", 2: "place", 3: "place", 4: "place"}, [(1, 2, "in"), (2, 3, "blocked")], "go")
+    assert sorted(b["b"] for b, _ in res) == [4]
+
+
+def test_state_key_ignores_names_of_created_symbols():
+    g = grammar("spawn : active(1)\n{\n{ r:room }\n=>\n{ r:room o:obstacle o->r(in) }\n}\n")
+    eng = Engine(g)
+    st = State.from_model(model_from_structure({1: "room"}, []))
+    cr = eng.compiled["spawn"]
+    a, _ = cr.apply(st, {"r": 1})
+    ab, _ = cr.apply(a, {"r": 1})
+    # The same two obstacles with their ids swapped are the same state.
+    swapped = State({1: "room", 2: "obstacle", 3: "obstacle"}, frozenset({(3, 1, "in"), (2, 1, "in")}), 4, 2)
+    assert ab.key() == swapped.key()
+    assert a.key() != ab.key()
+
+
+def test_combo_applies_parts_in_sequence_with_where_bindings():
+    g = grammar("""
+move : active(1)
+{
+	{ r:robot a:place b:place r->a(in) a->b(way) }
+	=>
+	{ r:robot a:place b:place r->b(in) a->b(way) }
+}
+twice : active(1)
+{
+	move as m1
+	move as m2
+	where:
+	m1.b = m2.a
+}
+""")
+    eng = Engine(g)
+    st = State.from_model(model_from_structure({1: "robot", 2: "place", 3: "place", 4: "place"},
+                                               [(1, 2, "in"), (2, 3, "way"), (3, 4, "way")]))
+    apps = list(eng.combo_applications(eng.combos["twice"], st))
+    assert len(apps) == 1
+    params, nxt = apps[0]
+    assert params["m1.a"] == 2 and params["m2.b"] == 4
+    assert (1, 4, "in") in nxt.links

@@ -1,0 +1,194 @@
+"""Run the original AGM corpus (../shared/agm-corpus): load every grammar,
+solve every mission, replay every reference plan; print or write the table.
+
+    python tools/corpus.py [--corpus DIR] [--markdown docs/corpus.md] [--time-limit S]
+
+The manifest below pairs each grammar with its worlds and missions, the way
+the original's directories do.  Grammars that cannot load say why in
+REFUSED; the test suite checks these reasons stay true.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from agm.aggl import GrammarError, load_grammar, load_mission  # noqa: E402
+from agm.planner import Goal, plan
+from agm.rewrite import Engine  # noqa: E402
+from agm.plans import load_plan  # noqa: E402
+from agm.problem import align_types, check_mission  # noqa: E402
+from agm.state import State  # noqa: E402
+from agm.worldio import load_world  # noqa: E402
+
+DEFAULT_CORPUS = ROOT.parent / "shared" / "agm-corpus"
+
+
+@dataclass
+class Case:
+    grammar: str
+    world: str
+    mission: str
+    plan: str | None = None     # the original's reference plan, if any
+    include: str | None = None  # extra include directory
+
+
+# Grammars the corpus has that cannot load, and why (checked by the tests).
+REFUSED = {
+    "AGGLPlanner/example_HRI/clean_table_hard_combo/HRI.aggl":
+        "combo rule 'MOVEtoCLEAN': rule 'setTableClean' has no variable 'sr'",
+    "examples/egg/grammar.aggl": "included file 'general.aggl' not found",
+    "examples/egg/grammar_combo.aggl": "included file 'general.aggl' not found",
+    "examples/egg/grammar_no_hierarchy.aggl": "included file 'general.aggl' not found",
+    "examples/hri/domain_combo.aggl": "combo rule 'findGrannyAndDeliver' uses unknown rule 'deliverObject'",
+    "examples/hri/domain_hierarchical.aggl":
+        "combo rule 'findGrannyAndDeliver' uses unknown rule 'deliverObject'",
+    "examples/unstable/domain.aggl": "combo rule 'reachAndGrasp': rule 'graspObject' has no variable 'status'",
+    "examples/unstable/hierarchical.aggl": "syntax error: found 'recognizeObjFails', expected",
+    "examples/workingCopy/domain.aggl":
+        "combo rule 'reachAndGrasp': rule 'graspObject' has no variable 'status'",
+    "examples/workingCopy/domain_combo.aggl":
+        "combo rule 'reachAndGrasp': rule 'graspObject' has no variable 'status'",
+    "examples/workingCopy/domain_hierarchical.aggl":
+        "combo rule 'reachAndGrasp': rule 'graspObject' has no variable 'status'",
+}
+
+H = "AGGLPlanner/example_HRI"
+E = "examples"
+HRI_TESTS = [("deliver/deliverKnown/initialModel.xml", f"deliver/deliverKnown/target{i}.xml") for i in range(3)] + [
+    ("deliver/moveObject/initialModel.xml", "deliver/moveObject/target.xml"),
+    ("grasp/initialModel1.xml", "grasp/target1.xml"),
+    ("grasp/initialModel2.xml", "grasp/target2.xml"),
+    ("navigation/hallToPatio/initialModel.xml", "navigation/hallToPatio/target.xml"),
+    ("perception/findGranny/initialModel.xml", "perception/findGranny/target.xml"),
+]
+
+CASES: list[Case] = (
+    [Case(f"{H}/clean_table_easy/HRI.aggl", f"{H}/clean_table_easy/init.xml", f"{H}/clean_table_easy/target{i}.xml",
+          f"{H}/clean_table_easy/target{i}.plan" if i in (2, 3) else None) for i in range(4)]
+    + [Case(f"{H}/clean_table_hard/HRI.aggl", f"{H}/clean_table_hard/init.xml", f"{H}/clean_table_hard/target.xml",
+            f"{H}/clean_table_hard/result.plan")]
+    + [Case(f"{E}/basic/grammar.aggl", f"{E}/basic/initialModel.xml", f"{E}/basic/targetModel.aggt")]
+    + [Case(f"{E}/workingCopy/egg/{g}", f"{E}/workingCopy/egg/init{i}.xml", f"{E}/workingCopy/egg/goal{i}.xml")
+       for g in ("grammar.aggl", "grammar_no_hierarchy.aggl", "grammar_combo.aggl") for i in ("", "0", "1")]
+    + [Case(f"{E}/egg/grammar.aggl", f"{E}/egg/init.xml", f"{E}/egg/goal.xml", f"{E}/egg/p0.plan",
+            include=f"{E}/workingCopy/egg")]
+    + [Case(f"{E}/ejemplosMer/crearSimbolos/crearFigurasGrammar.aggl",
+            f"{E}/ejemplosMer/crearSimbolos/ejemploSencillo_2/AGGL/init.xml",
+            f"{E}/ejemplosMer/crearSimbolos/ejemploSencillo_2/AGGL/objetivo.xml")]
+    + [Case(f"{E}/{d}/domain.aggl", f"{E}/{d}/init{i}.xml", f"{E}/{d}/goal{i}.xml")
+       for d in ("logistics", "logisticsTyped") for i in ("", "0", "1", "2")]
+    + [Case(f"{E}/hri/{g}", f"{E}/hri/planningTests/{w}", f"{E}/hri/planningTests/{m}")
+       for g in ("domain_basic.aggl", "domain.aggl") for w, m in HRI_TESTS]
+    + [Case(f"{E}/hri/domain_basic.aggl", f"{E}/hri/planningTests/hri/coffee/initialModel.xml",
+            f"{E}/hri/planningTests/hri/coffee/target{i}.xml") for i in range(7)]
+    + [Case(f"{E}/makeMeCoffee/{g}", f"{E}/makeMeCoffee/{w}", f"{E}/makeMeCoffee/{m}")
+       for g in ("domain_basic.aggl", "domain.aggl") for w, m in HRI_TESTS]
+    + [Case(f"{E}/makeMeCoffee/navigation/oneStep/domain.aggl", f"{E}/makeMeCoffee/navigation/oneStep/initialModel.xml",
+            f"{E}/makeMeCoffee/navigation/oneStep/target.xml")]
+    + [Case(f"{E}/workingCopy/domain_basic.aggl", f"{E}/workingCopy/initialModel.xml", f"{E}/workingCopy/target6.xml")]
+)
+
+
+@dataclass
+class Row:
+    case: Case
+    rules: int | str
+    status: str
+    length: int | None = None
+    cost: float | None = None
+    seconds: float | None = None
+    reference: str = ""
+    note: str = ""
+
+
+def run_case(corpus: Path, case: Case, time_limit: float, mode: str = "optimal") -> Row:
+    inc = [str(corpus / case.include)] if case.include else []
+    try:
+        g = load_grammar(corpus / case.grammar, inc)
+    except GrammarError as e:
+        return Row(case, "-", "refused", note=str(e).split(": ", 1)[-1])
+    try:
+        w = load_world(corpus / case.world)
+        m = load_mission(corpus / case.mission)
+        align_types(g, w, m)
+        check_mission(w, m)
+    except Exception as e:  # noqa: BLE001 - the table reports any input error
+        return Row(case, len(g.rules), "bad input", note=str(e))
+    res = plan(g, w, m, mode=mode, time_limit=time_limit)
+    row = Row(case, len(g.rules), res.status.value, len(res.steps) if res.solved else None,
+              res.cost if res.solved else None, res.seconds, note=res.message if not res.solved else "")
+    if case.plan:
+        row.reference = replay_reference(corpus, case, g, w, m)
+    return row
+
+
+def replay_reference(corpus: Path, case: Case, g, w, m) -> str:
+    """Replay the original's .plan with our engine: does it apply and reach the mission?"""
+    steps = load_plan(corpus / case.plan)
+    engine = Engine(g)
+    st = State.from_model(w)
+    cost = 0.0
+    for i, s in enumerate(steps, 1):
+        if s.rule not in g.rules:
+            return f"{len(steps)} steps; step {i} uses unknown rule {s.rule}"
+        try:
+            st = engine.apply_step(st, s)
+        except ValueError as e:
+            return f"{len(steps)} steps; step {i} ({s.rule}) does not apply: {e}"
+        cost += g.rules[s.rule].plan_cost
+    ok = Goal(g, m, State.from_model(w))(st)
+    return f"{len(steps)} steps, cost {cost:g}, " + ("reaches the mission" if ok else "does not reach the mission")
+
+
+def markdown(rows: list[Row]) -> str:
+    out = ["| grammar | rules | world | mission | status | plan length | cost | time (s) | original .plan | note |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        c = r.case
+        out.append(f"| `{c.grammar}` | {r.rules} | `{Path(c.world).name}` | `{Path(c.mission).name}` | {r.status} | "
+                   f"{'' if r.length is None else r.length} | {'' if r.cost is None else f'{r.cost:g}'} | "
+                   f"{'' if r.seconds is None else f'{r.seconds:.3f}'} | {r.reference} | {r.note} |")
+    return "\n".join(out) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--corpus", default=os.environ.get("AGM_CORPUS", str(DEFAULT_CORPUS)))
+    ap.add_argument("--time-limit", type=float, default=30.0)
+    ap.add_argument("--mode", choices=["optimal", "fast"], default="optimal")
+    ap.add_argument("--markdown", help="write the table to this file")
+    args = ap.parse_args(argv)
+    corpus = Path(args.corpus)
+    rows = []
+    grammars_seen = set()
+    for case in CASES:
+        grammars_seen.add(case.grammar)
+        t0 = time.perf_counter()
+        row = run_case(corpus, case, args.time_limit, args.mode)
+        rows.append(row)
+        print(f"{row.status:10} {time.perf_counter() - t0:7.3f}s {case.grammar} {Path(case.mission).name} "
+              f"{row.length} {row.cost} {row.reference} {row.note[:100]}", flush=True)
+    # Grammars with no mission of their own: just load them.
+    for gpath in sorted(p.relative_to(corpus).as_posix() for p in corpus.rglob("*.aggl")):
+        if gpath in grammars_seen:
+            continue
+        try:
+            g = load_grammar(corpus / gpath)
+            rows.append(Row(Case(gpath, "-", "-"), len(g.rules), "loads", note="no mission in the corpus"))
+        except GrammarError as e:
+            rows.append(Row(Case(gpath, "-", "-"), "-", "refused", note=str(e).split(": ", 1)[-1]))
+    if args.markdown:
+        Path(args.markdown).write_text(markdown(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
