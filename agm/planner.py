@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 from math import inf
 
-from .grammar import Grammar, Mission
+from .grammar import Grammar, Mission, Pattern, PatternLink, PatternNode
 from .heuristic import RelaxedHeuristic
 from .matching import Matcher
 from .model import WorldModel
@@ -103,7 +103,7 @@ def plan(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: st
 
 def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | None,
            cancel: threading.Event | None, active_only: bool = True,
-           include_hierarchical: bool = True) -> PlanResult:
+           include_hierarchical: bool = True, forbidden: set | None = None) -> PlanResult:
     if mode not in ("optimal", "fast"):
         raise ValueError(f"unknown planning mode '{mode}' (use 'optimal' or 'fast')")
     optimal = mode == "optimal"
@@ -133,6 +133,8 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
                                   message="the time limit was reached")
         for step, nxt, cost in engine.successors(st, active_only, include_hierarchical):
             generated += 1
+            if forbidden and step.hierarchical and _step_key(engine, step) in forbidden:
+                continue
             ng = g + cost
             nk = nxt.key()
             if ng >= best_g.get(nk, inf):
@@ -166,29 +168,47 @@ def _path(parents: dict, k) -> list[Step]:
     return steps
 
 
+DECOMPOSITION_BUDGET = 2.0  # seconds for one hierarchical step before trying another plan
+
+
+def _step_key(engine: Engine, step: Step):
+    lhs = engine.grammar.rules[step.rule].lhs.nodes
+    return (step.rule, frozenset((k, v) for k, v in step.params.items() if k in lhs))
+
+
 def _decompose(engine: Engine, start: State, result: PlanResult, goal, h, mode: str, deadline,
                cancel) -> PlanResult:
-    """Turn a plan with hierarchical steps into one of executable rules: plan
-    each hierarchical step's outcome with the other rules, then replan the
-    rest of the mission from where that leaves the world."""
-    from .verify import ExactGoal  # verify builds on the planner
-
+    """Turn a plan with hierarchical steps into one of executable rules: for the
+    first hierarchical step, plan (with the other rules) to its right-hand
+    side, bound to the step's symbols; then replan the rest of the mission from
+    where that leaves the world, and repeat.  A hierarchical step that cannot
+    be decomposed (within DECOMPOSITION_BUDGET) is forbidden and the mission
+    replanned without it."""
     out: list[Step] = []
     state, current = start, result
     expanded, generated = result.expanded, result.generated
+    grammar = engine.grammar
+    forbidden: set = set()
     while True:
         for step in current.steps:
             if not step.hierarchical:
                 out.append(step)
                 state = engine.apply_step(state, step)
                 continue
-            target = ExactGoal(engine.apply_step(state, step))
-            sub = search(engine, state, target, target.heuristic, mode, deadline, cancel,
-                         include_hierarchical=False)
+            sub_mission = _outcome_pattern(grammar.rules[step.rule], step)
+            sub_goal = Goal(grammar, sub_mission, state)
+            sub_h = RelaxedHeuristic(grammar, sub_mission, state)
+            budget = time.perf_counter() + DECOMPOSITION_BUDGET
+            sub_deadline = budget if deadline is None else min(deadline, budget)
+            sub = search(engine, state, sub_goal, sub_h, mode, sub_deadline, cancel, include_hierarchical=False)
             expanded += sub.expanded
+            if sub.status is Status.CANCELLED or (deadline is not None and time.perf_counter() > deadline):
+                return PlanResult(Status.CANCELLED if sub.status is Status.CANCELLED else Status.TIMEOUT, out,
+                                  expanded=expanded, generated=generated,
+                                  message=f"stopped while decomposing hierarchical step {step}")
             if not sub.solved:
-                return PlanResult(sub.status, out, expanded=expanded, generated=generated,
-                                  message=f"hierarchical step {step} could not be decomposed: {sub.message}")
+                forbidden.add(_step_key(engine, step))
+                break
             for s in sub.steps:
                 out.append(Step(s.rule, s.params, False, parent=step.rule))
                 state = engine.apply_step(state, s)
@@ -196,12 +216,25 @@ def _decompose(engine: Engine, start: State, result: PlanResult, goal, h, mode: 
         else:
             cost = sum(engine.cost_of(s.rule) for s in out)
             return PlanResult(Status.SOLVED, out, cost, expanded=expanded, generated=generated)
-        current = search(engine, state, goal, h, mode, deadline, cancel)
+        current = search(engine, state, goal, h, mode, deadline, cancel, forbidden=forbidden)
         expanded += current.expanded
         generated += current.generated
         if not current.solved:
             return PlanResult(current.status, out, expanded=expanded, generated=generated,
                               message=current.message)
+
+
+def _outcome_pattern(rule, step: Step) -> Mission:
+    """A hierarchical rule's RHS as a mission: kept symbols are the step's
+    constants, created ones variables, and links it deletes must be absent."""
+    kept = set(rule.kept)
+    name = {n: (str(step.params[n]) if n in kept else n) for n in rule.rhs.nodes}
+    p = Pattern({name[n]: PatternNode(name[n], node.type) for n, node in rule.rhs.nodes.items()},
+                [PatternLink(name[l.src], name[l.dst], l.label, l.negated) for l in rule.rhs.links])
+    for s, d, l in rule.links_deleted:
+        if s in kept and d in kept and not any(x.key == (name[s], name[d], l) for x in p.links):
+            p.links.append(PatternLink(name[s], name[d], l, True))
+    return Mission(p, source=f"outcome of hierarchical rule {rule.name}")
 
 
 def replay(engine: Engine, start: State, steps: list[Step]) -> State:

@@ -1,0 +1,140 @@
+"""Verification of proposals: reachable by the grammar, or why not."""
+
+from agm.model import model_from_structure
+from agm.planner import plan
+from agm.rewrite import Engine
+from agm.state import State
+from agm.verify import Verifier
+
+from conftest import grammar
+
+
+def mug_state_after(g, w, m, n):
+    """The model after the first ``n`` steps of the paper's plan."""
+    res = plan(g, w, m)
+    eng = Engine(g)
+    st = State.from_model(w)
+    for s in res.steps[:n]:
+        st = eng.apply_step(st, s)
+    return st, res.steps
+
+
+def test_each_step_of_the_paper_plan_verifies_as_that_rule(mug):
+    g, w, m = mug
+    v = Verifier(g)
+    res = plan(g, w, m)
+    eng = Engine(g)
+    st = State.from_model(w)
+    for step in res.steps:
+        nxt = eng.apply_step(st, step)
+        out = v.verify(st.to_model(), nxt.to_model())
+        assert out.valid, (step, out.reason)
+        assert [s.rule for s in out.steps] == [step.rule]
+        st = nxt
+
+
+def test_several_steps_in_one_proposal(mug):
+    g, w, m = mug
+    start, _ = mug_state_after(g, w, m, 9)   # the room is modelled
+    end, _ = mug_state_after(g, w, m, 14)    # the mug is found
+    out = Verifier(g).verify(start.to_model(), end.to_model())
+    assert out.valid
+    assert [s.rule for s in out.steps] == ["detectObstacle", "approachObstacle", "modelTable",
+                                           "detectObjectInTable", "modelMugInTable"]
+
+
+def test_no_change_is_valid(mug):
+    g, w, _ = mug
+    out = Verifier(g).verify(w, w)
+    assert out.valid and out.steps == []
+
+
+def test_mug_on_something_that_is_not_a_table_is_rejected(mug):
+    g, w, m = mug
+    st, _ = mug_state_after(g, w, m, 11)  # obstacle 7 approached, not yet modelled
+    prop = st.to_model()
+    prop.add_symbol(8, "mug")
+    prop.add_link(8, 7, "in")
+    out = Verifier(g).verify(st.to_model(), prop)
+    assert not out.valid
+    assert "symbol 8 (mug) is new, but no rule creates a 'mug'" in out.reason or "8" in out.reason
+
+
+def test_retype_no_rule_allows_is_explained(mug):
+    g, w, m = mug
+    st, _ = mug_state_after(g, w, m, 10)  # obstacle 7 detected
+    prop = st.to_model()
+    prop.symbols[7].type = "mug"
+    out = Verifier(g).verify(st.to_model(), prop)
+    assert not out.valid
+    assert "symbol 7 changes type obstacle -> mug, but no rule retypes 'obstacle' into 'mug'" in out.reason
+
+
+def test_out_of_order_proposal_is_rejected_with_the_differences(mug):
+    g, w, m = mug
+    st, _ = mug_state_after(g, w, m, 10)  # obstacle 7 detected but not approached
+    prop = st.to_model()
+    prop.symbols[7].type = "table"        # modelTable needs the robot close first
+    out = Verifier(g).verify(st.to_model(), prop)
+    assert not out.valid
+    assert "symbol 7: obstacle->table" in out.reason
+
+
+def test_unknown_link_kind_is_explained(mug):
+    g, w, _ = mug
+    prop = w.copy()
+    prop.add_link(2, 1, "carries")
+    out = Verifier(g).verify(w, prop)
+    assert not out.valid and "link 2->1(carries) is new, but no rule creates a 'carries' link" in out.reason
+
+
+def test_passive_rules_explain_proposals_but_do_not_plan():
+    g = grammar("""
+fall : passive(1)
+{
+	{ m:mug t:table m->t(in) }
+	=>
+	{ m:mug t:table }
+}
+""")
+    w = model_from_structure({1: "mug", 2: "table"}, [(1, 2, "in")])
+    prop = model_from_structure({1: "mug", 2: "table"}, [])
+    out = Verifier(g).verify(w, prop)
+    assert out.valid and [s.rule for s in out.steps] == ["fall"]
+
+
+def test_created_symbols_take_the_proposed_ids():
+    g = grammar("spawn : active(1)\n{\n{ r:room }\n=>\n{ r:room o:obstacle o->r(in) }\n}\n")
+    w = model_from_structure({1: "room", 5: "room"}, [])
+    prop = model_from_structure({1: "room", 5: "room", 40: "obstacle", 41: "obstacle"},
+                                [(40, 5, "in"), (41, 1, "in")])
+    out = Verifier(g).verify(w, prop)
+    assert out.valid
+    assert sorted((s.params["o"], s.params["r"]) for s in out.steps) == [(40, 5), (41, 1)]
+
+
+def test_detour_through_an_intermediate_state():
+    # a -> b -> c: the proposal's only change (a to c) needs two moves through b.
+    g = grammar("""
+move : active(1)
+{
+	{ r:robot a:place b:place r->a(in) a->b(way) }
+	=>
+	{ r:robot a:place b:place r->b(in) a->b(way) }
+}
+""")
+    links = [(2, 3, "way"), (3, 4, "way")]
+    w = model_from_structure({1: "robot", 2: "place", 3: "place", 4: "place"}, links + [(1, 2, "in")])
+    prop = model_from_structure({1: "robot", 2: "place", 3: "place", 4: "place"}, links + [(1, 4, "in")])
+    out = Verifier(g).verify(w, prop)
+    assert out.valid and [s.params["b"] for s in out.steps] == [3, 4]
+    backwards = model_from_structure({1: "robot", 2: "place", 3: "place", 4: "place"}, links + [(1, 2, "in")])
+    out = Verifier(g).verify(prop, backwards)
+    assert not out.valid
+
+
+def test_verification_ignores_attributes(mug):
+    g, w, _ = mug
+    prop = w.copy()
+    prop.symbols[1].attributes["x"] = "3.5"
+    assert Verifier(g).verify(w, prop).valid
