@@ -244,7 +244,7 @@ def _attempt(task: PddlTask, mode: str, deadline: float | None, keep_dir: str | 
 
 
 def solve(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: str = "optimal",
-          time_limit: float | None = None, pool: int | None = None, max_pool: int = 64,
+          time_limit: float | None = None, pool: int | dict[str, int] | None = None, max_instances: int = 32,
           search: str | None = None, keep_dir: str | None = None) -> FDResult:
     """Plan with Fast Downward.  ``mode``: ``optimal`` or ``fast`` (see the
     module docstring); ``pool``: initial pool size (default: the relaxed
@@ -263,16 +263,20 @@ def solve(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: s
     attempts = []
     while True:
         status, acts, pcost, label, msg, secs = _attempt(task, mode, deadline, keep_dir, search)
-        attempts.append({"pool": task.pool, "status": status.value, "seconds": secs, "search": label})
-        if (status is FDStatus.UNSOLVABLE and task.pool_limited and task.pool < max_pool
+        attempts.append({"pool": task.pool, "instances": dict(task.instances), "status": status.value,
+                         "seconds": secs, "search": label})
+        if (status is FDStatus.UNSOLVABLE and task.pool_limited
                 and (deadline is None or time.perf_counter() < deadline)):
-            task = compile_pddl(grammar, start, mission, min(max_pool, max(1, 2 * task.pool)))
-            continue
+            bigger = {r: min(max_instances, max(1, 2 * n)) for r, n in task.instances.items()}
+            if bigger != task.instances:
+                task = compile_pddl(grammar, start, mission, bigger)
+                continue
         break
     result = FDResult(status, pool=task.pool, search=label, message=msg, pddl_cost=pcost, attempts=attempts,
                       task=task)
     if status is FDStatus.UNSOLVABLE and task.pool_limited:
-        result.message = f"{msg}; no plan creating at most {task.pool} symbols"
+        result.message = (f"{msg}; no plan in which each creating rule fires at most as often as its pool "
+                          f"allows ({task.instances})")
     if status is FDStatus.SOLVED:
         result.steps = task.map_plan(acts)
         result.cost = _check(grammar, start, mission, task, acts, result.steps, pcost)

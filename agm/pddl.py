@@ -213,14 +213,16 @@ class ActionInfo:
     rule: str | None    # rule (or combo) name
     params: list[str]   # grammar variable of each PDDL parameter, in order
     alias: str | None = None  # combo part alias
+    created: list[str] = field(default_factory=list)  # created variables, in rule.created order
 
 
 @dataclass
 class PddlTask:
     domain: str
     problem: str
-    pool: int                      # number of spare objects for created symbols
-    estimated_pool: int            # the relaxed estimate (the default pool)
+    pool: int                      # number of spare objects for created symbols (all rules)
+    instances: dict[str, int]      # creating rule -> how many times it may fire (its pool)
+    estimated: dict[str, int]      # the relaxed estimate of ``instances`` (the default)
     base_id: int                   # id the first created symbol gets
     cost_scale: int                # PDDL cost = plan cost * cost_scale (action_costs only)
     action_costs: bool
@@ -231,33 +233,45 @@ class PddlTask:
     pool_objects: list[str] = field(default_factory=list)
     combos: dict[str, bool] = field(default_factory=dict)      # combo name -> hierarchical
     hierarchical: dict[str, bool] = field(default_factory=dict)  # rule name -> hierarchical
+    created_counts: dict[str, int] = field(default_factory=dict)  # creating rule -> symbols per firing
 
     @property
     def pool_limited(self) -> bool:
         """Whether a larger pool could make an unsolvable task solvable."""
         return self.can_create and self.relaxed_reachable
 
-    def symbol(self, obj: str) -> int:
-        obj = obj.lower()
-        if obj in self.objects:
-            return self.objects[obj]
-        if obj.startswith("new") and obj[3:].isdigit():
-            return self.base_id + int(obj[3:]) - 1
-        raise KeyError(f"unknown PDDL object '{obj}'")
+    @property
+    def estimated_pool(self) -> int:
+        """Number of pool objects of the relaxed estimate."""
+        return sum(n * self.created_counts.get(r, 0) for r, n in self.estimated.items())
 
     def map_plan(self, plan: list[tuple[str, list[str]]]) -> list[Step]:
         """Turn a PDDL plan (action name, arguments) into grammar steps with
-        the symbol ids the native engine would give (see the module doc)."""
+        the symbol ids the native engine would give: created symbols get
+        ``base_id``, ``base_id + 1``, ... in the order the plan creates them
+        (within a step, the order of ``rule.created``)."""
         steps: list[Step] = []
         combo_params: dict[str, int] | None = None
         combo_name = None
+        ids = dict(self.objects)
+        next_id = self.base_id
         for name, args in plan:
             info = self.actions.get(name.lower())
             if info is None:
                 raise KeyError(f"plan uses unknown action '{name}'")
             if len(args) != len(info.params):
                 raise ValueError(f"action {name} has {len(args)} arguments, expected {len(info.params)}")
-            binding = {v: self.symbol(a) for v, a in zip(info.params, args)}
+            args = [a.lower() for a in args]
+            arg_of = dict(zip(info.params, args))
+            for v in info.created:
+                if arg_of[v] in ids:
+                    raise ValueError(f"action {name} creates '{arg_of[v]}', which already exists")
+                ids[arg_of[v]] = next_id
+                next_id += 1
+            try:
+                binding = {v: ids[a] for v, a in zip(info.params, args)}
+            except KeyError as e:
+                raise ValueError(f"action {name} uses object {e} before it is created") from None
             if info.kind == "rule":
                 steps.append(Step(info.rule, binding, self.hierarchical.get(info.rule, False)))
             elif info.kind == "combo-begin":
@@ -382,6 +396,17 @@ class _Compiler:
         self.act_names = acts
         self.preds = preds
         self.activated_pred = {n: preds.get(("A", n), n, "activated-") for n in sorted(self.dormant)}
+        # Per creating rule: (pool-free-R ?first) the next free instance, (pool-slot-R ?v1 .. ?vn)
+        # the objects of each instance, (pool-succ-R ?a ?b) the order of instances.
+        self.pool_preds = {}
+        self.pool_obj_base = {}
+        objs = _Names()
+        for r in self._all_plain():
+            if r.created:
+                base = _SAN.sub("_", r.name.lower())
+                self.pool_preds[r.name] = tuple(preds.get(("P", k, r.name), f"pool-{k}-{base}", raw=True)
+                                                for k in ("free", "slot", "succ"))
+                self.pool_obj_base[r.name] = objs.get(r.name, r.name)
 
     # -- type helpers --------------------------------------------------------------
     def types_of(self, pattern_type: str) -> set[str]:
@@ -511,16 +536,17 @@ class _Compiler:
             c = self.condition(r.precondition, env, ctx + " precondition")
             if c != ("and",):
                 pre.append(c)
-        # Creation: consecutive pool objects from next-free.
+        # Creation: the rule's next free pool instance.
         created = r.created
         if created:
             cv = [P[v] for v in created]
-            pre.append(("next-free", cv[0]))
-            for a, b in zip(cv, cv[1:]):
-                pre.append(("pool-succ", a, b))
-            eff.append(("not", ("next-free", cv[0])))
-            eff.append(("forall", ("?pool-next",), ("when", ("pool-succ", cv[-1], "?pool-next"),
-                                                     ("next-free", "?pool-next"))))
+            free, slot, succ = self.pool_preds[r.name]
+            pre.append((free, cv[0]))
+            if len(cv) > 1:
+                pre.append((slot, *cv))
+            eff.append(("not", (free, cv[0])))
+            eff.append(("forall", ("?pool-next",), ("when", (succ, cv[0], "?pool-next"),
+                                                     (free, "?pool-next"))))
             for v in created:
                 for t in sorted(self.preds_of(r.rhs.nodes[v].type)):
                     eff.append((self.type_pred[t], P[v]))
@@ -622,17 +648,21 @@ class _Compiler:
         return self._current_params[var]
 
     # -- the whole task --------------------------------------------------------------
-    def compile(self, pool: int | None) -> PddlTask:
+    def compile(self, pool: int | dict[str, int] | None) -> PddlTask:
         reachable, estimate = relaxed_analysis(self)
+        creating = {r.name: len(r.created) for r in self._all_plain() if r.created}
         if pool is None:
-            pool = estimate
-        if pool < 0:
-            raise ValueError("pool size must be >= 0")
+            instances = dict(estimate)
+        elif isinstance(pool, int):
+            instances = {name: pool for name in creating}
+        else:
+            instances = {name: int(pool.get(name, 0)) for name in creating}
+        if any(n < 0 for n in instances.values()):
+            raise ValueError("pool sizes must be >= 0")
+        instances = {name: instances.get(name, 0) for name in creating}
         self.referenced: set[int] = set()
         self._cpreds: list[str] = []
-        can_create = any(r.created for r in self._all_plain())
-        if not can_create:
-            pool = 0
+        can_create = bool(creating)
         actions_txt: list[str] = []
         infos: dict[str, ActionInfo] = {}
         costs = {}
@@ -651,8 +681,8 @@ class _Compiler:
             if idle:
                 pre = [("idle",), *pre]
             name = self.action_name[r.name]
-            bodies.append((name, ActionInfo("rule", r.name, [v for v, _ in params]), params, pre, eff,
-                           costs[r.name]))
+            bodies.append((name, ActionInfo("rule", r.name, [v for v, _ in params], created=list(r.created)),
+                           params, pre, eff, costs[r.name]))
         for c in self.combos:
             bodies += self._combo_actions(c, costs[c.name])
         goal_action, goal = self._mission(idle)
@@ -681,8 +711,12 @@ class _Compiler:
         # Predicates.
         preds = [f"({p} ?x)" for p in sorted(self.type_pred.values())]
         preds += [f"({p} ?src ?dst)" for p in sorted(self.link_pred.values())]
-        if can_create:
-            preds += ["(next-free ?p)", "(pool-succ ?p ?q)"]
+        for name in creating:
+            free, slot, succ = self.pool_preds[name]
+            preds.append(f"({free} ?p)")
+            if creating[name] > 1:
+                preds.append(f"({slot} " + " ".join(f"?p{i + 1}" for i in range(creating[name])) + ")")
+            preds.append(f"({succ} ?p ?q)")
         preds += [f"({p})" for p in sorted(self.activated_pred.values())]
         preds += self._cpreds + (["(idle)"] if idle else [])
         if goal_action is not None:
@@ -696,7 +730,24 @@ class _Compiler:
                 objects[self.obj(sid)] = sid
         for sid in self.referenced:
             objects.setdefault(self.obj(sid), sid)
-        pool_objs = [f"new{k}" for k in range(1, pool + 1)]
+        pool_objs = []
+        pool_init = []
+        for name, n in instances.items():
+            r = self.g.rules[name]
+            free, slot, succ = self.pool_preds[name]
+            base = self.pool_obj_base[name]
+            vn = _Names()
+            cvars = [vn.get(v, v) for v in r.created]
+            firsts = []
+            for k in range(1, n + 1):
+                inst = [f"{base}-{k}-{v}" for v in cvars]
+                pool_objs += inst
+                firsts.append(inst[0])
+                if len(inst) > 1:
+                    pool_init.append(f"({slot} {' '.join(inst)})")
+            if firsts:
+                pool_init.append(f"({free} {firsts[0]})")
+                pool_init += [f"({succ} {a} {b})" for a, b in zip(firsts, firsts[1:])]
         constants = sorted((self.obj(s) for s in self.referenced), key=_natural)
         others = [o for o in sorted(objects, key=_natural) if objects[o] not in self.referenced]
 
@@ -707,9 +758,7 @@ class _Compiler:
         for s, d, l in sorted(self.start.links):
             if l in self.link_pred and self.obj(s) in objects and self.obj(d) in objects:
                 init.append(f"({self.link_pred[l]} {self.obj(s)} {self.obj(d)})")
-        if pool_objs:
-            init.append(f"(next-free {pool_objs[0]})")
-            init += [f"(pool-succ {a} {b})" for a, b in zip(pool_objs, pool_objs[1:])]
+        init += pool_init
         if idle:
             init.append("(idle)")
         if action_costs:
@@ -738,9 +787,9 @@ class _Compiler:
         plines.append(")")
         problem = "\n".join(plines) + "\n"
         hier = {r.name: r.hierarchical for r in self.rules}
-        return PddlTask(domain, problem, pool, estimate, self.base_id, scale, action_costs, can_create,
-                        reachable, infos, objects, pool_objs, {c.name: c.hierarchical for c in self.combos},
-                        hier)
+        return PddlTask(domain, problem, len(pool_objs), instances, estimate, self.base_id, scale,
+                        action_costs, can_create, reachable, infos, objects, pool_objs,
+                        {c.name: c.hierarchical for c in self.combos}, hier, creating)
 
     # -- combos ------------------------------------------------------------------
     def _combo_actions(self, c: ComboRule, cost: float) -> list:
@@ -807,8 +856,8 @@ class _Compiler:
                             eff += [(bound[i],), (bind[i], P[v])]
                     suffix = f"-{_SAN.sub('_', part.alias.lower())}" + (f"-v{vi + 1}" if len(variants) > 1 else "")
                     name = self.act_names.get(("P", c.name, k, vi), f"{cname}-{k + 1}{suffix}", raw=True)
-                    out.append((name, ActionInfo("combo-part", c.name, [v for v, _ in params], part.alias),
-                                params, pre, eff, 0))
+                    out.append((name, ActionInfo("combo-part", c.name, [v for v, _ in params], part.alias,
+                                                 list(r.created)), params, pre, eff, 0))
             if part.optional:
                 name = self.act_names.get(("S", c.name, k), f"{cname}-{k + 1}-skip-{_SAN.sub('_', part.alias.lower())}", raw=True)
                 out.append((name, ActionInfo("combo-skip", c.name, []), [], [(at[k],)],
@@ -946,60 +995,48 @@ def _requirements(pre, eff, req: set) -> None:
 
 # -- relaxed analysis: reachability and the default pool ---------------------------
 
-def relaxed_analysis(comp: _Compiler) -> tuple[bool, int]:
-    """(is the mission reachable in the delete relaxation, pool estimate).
-    See the module docstring for the rule."""
+def relaxed_analysis(comp: _Compiler) -> tuple[bool, dict[str, int]]:
+    """(is the mission reachable in the delete relaxation, instances per
+    creating rule).  See "Object pool" in the module docstring."""
     th = comp.th
     start = comp.start
     rules = comp._all_plain()
     parts = {p.rule for c in comp.combos for p in c.parts}  # no dormant check inside combos
-    facts: dict[tuple, int] = {}
-    for t in set(start.types.values()):
-        facts[("T", t)] = 0
-    for s, d, l in start.links:
-        facts.setdefault(("L", l, start.types[s], start.types[d]), 0)
-    achiever: dict[tuple, tuple] = {}  # fact -> (rule, supports, carry)
+    facts: set[tuple] = {("T", t) for t in start.types.values()}
+    facts |= {("L", l, start.types[s], start.types[d]) for s, d, l in start.links}
+    world = set(facts)
+    # fact -> {(rule name, how, detail)}: every rule application that yields it.
+    producers: dict[tuple, set] = {}
+    links_by_label: dict[str, set] = {}
+    for f in facts:
+        if f[0] == "L":
+            links_by_label.setdefault(f[1], set()).add(f)
 
     def reach_types(t):
-        return sorted((c for c in th.descendants(t) if ("T", c) in facts), key=lambda c: (facts[("T", c)], c))
+        return sorted(c for c in th.descendants(t) if ("T", c) in facts)
 
     def link_cands(label, ts, td):
         ds, dd = th.descendants(ts), th.descendants(td)
-        return sorted((f for f in facts if f[0] == "L" and f[1] == label and f[2] in ds and f[3] in dd),
-                      key=lambda f: (facts[f], f))
+        return sorted(f for f in links_by_label.get(label, ()) if f[2] in ds and f[3] in dd)
 
-    level = 0
-    while True:
-        new: dict[tuple, tuple] = {}
-        all_types = sorted(t for (k, *rest) in facts if k == "T" for t in rest)
+    applicable: set[str] = set()
+    changed = True
+    while changed:
+        changed = False
+        all_types = sorted(f[1] for f in facts if f[0] == "T")
+        produced: list[tuple[tuple, tuple]] = []
         for r in rules:
             cands = {}
-            supports = []
-            ok = True
             for v, n in r.lhs.nodes.items():
-                c = reach_types(n.type)
-                if not c:
-                    ok = False
-                    break
-                cands[v] = c
-                supports.append(("T", c[0]))
-            if not ok:
+                cands[v] = reach_types(n.type)
+            if not all(cands.values()):
                 continue
-            for l in r.lhs.positive:
-                c = link_cands(l.label, r.lhs.nodes[l.src].type, r.lhs.nodes[l.dst].type)
-                if not c:
-                    ok = False
-                    break
-                supports.append(c[0])
-            if not ok:
+            if not all(link_cands(l.label, r.lhs.nodes[l.src].type, r.lhs.nodes[l.dst].type)
+                       for l in r.lhs.positive):
                 continue
-            if r.dormant and r.name not in parts:
-                a = ("A", r.name)
-                if a not in facts:
-                    continue
-                supports.append(a)
-            supports = tuple(dict.fromkeys(supports))
-            products: list[tuple[tuple, tuple | None, tuple]] = []
+            if r.dormant and r.name not in parts and ("A", r.name) not in facts:
+                continue
+            applicable.add(r.name)
 
             def post_types(v):
                 if v in r.created or v in r.retyped:
@@ -1007,18 +1044,18 @@ def relaxed_analysis(comp: _Compiler) -> tuple[bool, int]:
                 return cands[v]
 
             for v in r.created:
-                products.append((("T", r.rhs.nodes[v].type), None, supports))
+                produced.append((("T", r.rhs.nodes[v].type), (r.name, "create", v)))
             for v, new_t in r.retyped.items():
-                products.append((("T", new_t), ("T", cands[v][0]), supports))
+                produced.append((("T", new_t), (r.name, "retype", v)))
                 for f in [f for f in facts if f[0] == "L"]:
                     if f[2] in cands[v]:
-                        products.append((("L", f[1], new_t, f[3]), None, supports + (f,)))
+                        produced.append((("L", f[1], new_t, f[3]), (r.name, "move", f)))
                     if f[3] in cands[v]:
-                        products.append((("L", f[1], f[2], new_t), None, supports + (f,)))
+                        produced.append((("L", f[1], f[2], new_t), (r.name, "move", f)))
             for s, d, l in r.links_created:
                 for a in post_types(s):
                     for b in post_types(d):
-                        products.append((("L", l, a, b), None, supports))
+                        produced.append((("L", l, a, b), (r.name, "link", None)))
             if r.effect is not None:
                 qtypes = F.quantified_types(r.effect)
                 for atom, positive in F.link_atoms(r.effect):
@@ -1034,41 +1071,54 @@ def relaxed_analysis(comp: _Compiler) -> tuple[bool, int]:
                             ends.append(all_types)
                     for a in ends[0]:
                         for b in ends[1]:
-                            products.append((("L", atom.label, a, b), None, supports))
+                            produced.append((("L", atom.label, a, b), (r.name, "link", None)))
             for a in r.activates:
-                products.append((("A", a), None, supports))
-            for f, carry, sup in products:
-                if f not in achiever:
-                    achiever[f] = (r, sup, carry)
-                if f not in facts and f not in new:
-                    new[f] = (r, sup, carry)
-        if not new:
-            break
-        level += 1
-        for f in new:
-            facts[f] = level
+                produced.append((("A", a), (r.name, "activate", None)))
+        for f, how in produced:
+            ps = producers.setdefault(f, set())
+            if how not in ps:
+                ps.add(how)
+                changed = True
+            if f not in facts:
+                facts.add(f)
+                if f[0] == "L":
+                    links_by_label.setdefault(f[1], set()).add(f)
+                changed = True
 
     m = comp.mission
     nodes = m.pattern.nodes
-    for n in nodes.values():
-        if not reach_types(n.type):
-            return False, 0
-    for l in m.pattern.positive:
-        if not link_cands(l.label, nodes[l.src].type, nodes[l.dst].type):
-            return False, 0
+    if not all(reach_types(n.type) for n in nodes.values()):
+        return False, {}
+    if not all(link_cands(l.label, nodes[l.src].type, nodes[l.dst].type) for l in m.pattern.positive):
+        return False, {}
 
-    # Backchain a relaxed plan, carrying the mission variables each type serves.
+    # Relevance closure from the mission.  A type goal (T, k) asks for k
+    # distinct symbols matching T (the mission's nodes of type T, or a rule's
+    # LHS nodes of type T), less those the world already has.
     world_count: dict[str, int] = {}
     for t in start.types.values():
         world_count[t] = world_count.get(t, 0) + 1
-    demand: dict[str, set] = {}
-    rule_of: dict[str, Rule] = {}
-    todo: list[tuple] = []
-    variables = set(m.variables)
-    for name, n in nodes.items():
-        todo.append(("T", n.type, (name,) if name in variables else ()))
-    for l in m.pattern.positive:
-        todo.append(("L", l.label, nodes[l.src].type, nodes[l.dst].type))
+    firings: dict[str, int] = {}
+
+    def type_goals(pattern_nodes) -> list[tuple]:
+        count: dict[str, int] = {}
+        for n in pattern_nodes:
+            count[n.type] = count.get(n.type, 0) + 1
+        return [("T", t, k) for t, k in count.items()]
+
+    def needs_of(name: str) -> list[tuple]:
+        r = comp.g.rules[name]
+        out = type_goals(r.lhs.nodes.values())
+        out += [("L", l.label, r.lhs.nodes[l.src].type, r.lhs.nodes[l.dst].type) for l in r.lhs.positive]
+        if r.dormant and name not in parts:
+            out.append(("A", name))
+        return out
+
+    def fire(name: str, times: int = 1) -> None:
+        firings[name] = max(firings.get(name, 0), times)
+
+    todo: list[tuple] = type_goals(nodes.values())
+    todo += [("L", l.label, nodes[l.src].type, nodes[l.dst].type) for l in m.pattern.positive]
     seen = set()
     while todo:
         goal = todo.pop()
@@ -1076,55 +1126,37 @@ def relaxed_analysis(comp: _Compiler) -> tuple[bool, int]:
             continue
         seen.add(goal)
         if goal[0] == "T":
-            _, typ, vs = goal
-            avail = sum(world_count.get(c, 0) for c in th.descendants(typ))
-            if vs:
-                if len(vs) <= avail:
-                    continue
-                need = tuple(sorted(vs))[avail:]
-            else:
-                if avail:
-                    continue
-                need = ()
-            cands = [c for c in reach_types(typ) if ("T", c) in achiever]
-            if not cands:
+            _, typ, k = goal
+            need = k - sum(world_count.get(c, 0) for c in th.descendants(typ))
+            if need <= 0:
                 continue
-            r, sup, carry = achiever[("T", cands[0])]
-            rule_of[r.name] = r
-            d = demand.setdefault(r.name, set())
-            if carry is None:
-                d.update(need)
-            else:
-                todo.append(("T", carry[1], need))
-            for s in sup:
-                todo.append(_as_goal(s))
+            desc = th.descendants(typ)
+            for c in reach_types(typ):
+                for name, how, v in producers.get(("T", c), ()):
+                    r = comp.g.rules[name]
+                    if how == "create":
+                        per = sum(1 for u in r.created if r.rhs.nodes[u].type in desc)
+                        fire(name, -(-need // per))
+                    else:  # retyped: the symbols had the node's LHS type before
+                        fire(name, need)
+                        todo.append(("T", r.lhs.nodes[v].type, need))
+                    todo += needs_of(name)
         elif goal[0] == "L":
-            c = link_cands(goal[1], goal[2], goal[3])
-            if not c or facts[c[0]] == 0 or c[0] not in achiever:
+            cands = link_cands(goal[1], goal[2], goal[3])
+            if any(f in world for f in cands):
                 continue
-            r, sup, _ = achiever[c[0]]
-            rule_of[r.name] = r
-            demand.setdefault(r.name, set())
-            for s in sup:
-                todo.append(_as_goal(s))
-        else:  # activation
-            f = ("A", goal[1])
-            if f in achiever:
-                r, sup, _ = achiever[f]
-                rule_of[r.name] = r
-                demand.setdefault(r.name, set())
-                for s in sup:
-                    todo.append(_as_goal(s))
-    pool = sum(len(rule_of[n].created) * max(1, len(vs)) for n, vs in demand.items())
-    return True, pool
-
-
-def _as_goal(fact: tuple) -> tuple:
-    if fact[0] == "T":
-        return ("T", fact[1], ())
-    if fact[0] == "L":
-        return fact
-    return ("A", fact[1])
+            for f in cands:
+                for name, how, src in producers.get(f, ()):
+                    fire(name)
+                    todo += needs_of(name)
+                    if how == "move":
+                        todo.append(src)
+        else:
+            for name, _, _ in producers.get(goal, ()):
+                fire(name)
+                todo += needs_of(name)
+    instances = {name: n for name, n in firings.items() if comp.g.rules[name].created and name in applicable}
+    return True, instances
 
 
 # -- entry points ----------------------------------------------------------------------
@@ -1136,6 +1168,7 @@ def compile_pddl(grammar: Grammar, world: WorldModel | State, mission: Mission,
     return _Compiler(grammar, world, mission).compile(pool)
 
 
-def estimate_pool(grammar: Grammar, world: WorldModel | State, mission: Mission) -> int:
-    """The default pool size (see the module docstring)."""
+def estimate_pool(grammar: Grammar, world: WorldModel | State, mission: Mission) -> dict[str, int]:
+    """The default pool: how many times each creating rule may fire (see the
+    module docstring)."""
     return relaxed_analysis(_Compiler(grammar, world, mission))[1]

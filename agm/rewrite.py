@@ -94,7 +94,19 @@ class CompiledRule:
             links -= dels
             links |= {k for k in adds if k[0] in types and k[1] in types}
         activated = state.activated | self.activates if self.activates else state.activated
-        return State(types, frozenset(links), nid, state.base, activated), b
+        links = frozenset(links)
+        # Keep the set of links touching created symbols up to date from the
+        # parent's (it is what the canonical key relabels).
+        base = state.base
+        ptouch = state._touch
+        if ptouch is None and not state.links:
+            ptouch = frozenset()
+        if ptouch is not None:
+            added = [k for k in links - state.links if k[0] >= base or k[1] >= base]
+            touch = (ptouch & links) | frozenset(added) if ptouch else frozenset(added)
+        else:
+            touch = None
+        return State(types, links, nid, base, activated, touch), b
 
 
 class Engine:

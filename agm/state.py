@@ -14,10 +14,10 @@ from .model import LinkKey, WorldModel, without_geometry
 
 
 class State:
-    __slots__ = ("types", "links", "next_id", "base", "activated", "_out", "_in", "_bytype", "_key")
+    __slots__ = ("types", "links", "next_id", "base", "activated", "_out", "_in", "_bytype", "_key", "_touch")
 
     def __init__(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int, base: int,
-                 activated: frozenset[str] = frozenset()):
+                 activated: frozenset[str] = frozenset(), _touch: frozenset | None = None):
         self.types = types          # never mutated once built
         self.links = links
         self.next_id = next_id      # id the next created symbol gets
@@ -27,6 +27,9 @@ class State:
         self._in = None
         self._bytype = None
         self._key = None
+        # The links with an end among the created symbols (ids >= base), when
+        # known; rule application maintains it incrementally.
+        self._touch = _touch
 
     @classmethod
     def from_model(cls, model: WorldModel, geometry: bool = False) -> "State":
@@ -72,6 +75,15 @@ class State:
             self._bytype = bt
         return self._bytype
 
+    @property
+    def touching_created(self) -> frozenset[LinkKey]:
+        """The links with at least one end created during search (id >= base)."""
+        t = self._touch
+        if t is None:
+            base = self.base
+            t = self._touch = frozenset(k for k in self.links if k[0] >= base or k[1] >= base)
+        return t
+
     # -- identity -----------------------------------------------------------
     def key(self):
         if self._key is None:
@@ -82,33 +94,49 @@ class State:
         return f"State({len(self.types)} symbols, {len(self.links)} links)"
 
 
+_EMPTY: frozenset = frozenset()
+
+
 def _canonical_key(st: State):
+    """(types, links among original symbols, links touching created symbols,
+    activated), created symbols renamed canonically (-1, -2, ...).
+
+    This is the whole state relabelled, split in parts: the links between
+    original symbols are left as they are (and compared as one frozenset, at
+    C speed); only types and links of created symbols are relabelled."""
     base = st.base
-    created = [i for i in st.types if i >= base]
+    types = st.types
+    created = [i for i in types if i >= base]
     if not created:
-        return (frozenset(st.types.items()), st.links, st.activated)
+        return (frozenset(types.items()), st.links, _EMPTY, st.activated)
+    touch = st.touching_created
     # Colour refinement over created symbols: start from the type and the links
     # to original symbols, then fold in the colours of created neighbours.
     nbrs: dict[int, list] = {c: [] for c in created}
     fixed: dict[int, list] = {c: [] for c in created}
-    for s, d, l in st.links:
+    for s, d, l in touch:
         if s >= base:
             (nbrs[s].append((l, 1, d)) if d >= base else fixed[s].append((l, 1, d)))
         if d >= base:
             (nbrs[d].append((l, 0, s)) if s >= base else fixed[d].append((l, 0, s)))
-    colour = {c: hash((st.types[c], tuple(sorted(fixed[c])))) for c in created}
-    n_colours = len(set(colour.values()))
-    for _ in range(len(created)):
-        new = {c: hash((colour[c], tuple(sorted((l, o, colour[n]) for l, o, n in nbrs[c]))))
-               for c in created}
-        k = len(set(new.values()))
-        colour = new
-        if k == n_colours:
-            break
-        n_colours = k
-    order = sorted(created, key=lambda c: (colour[c], c))
-    rename = {c: -1 - i for i, c in enumerate(order)}
+    if len(created) == 1:
+        c = created[0]
+        rename = {c: -1}
+    else:
+        colour = {c: hash((types[c], tuple(sorted(fixed[c])))) for c in created}
+        n_colours = len(set(colour.values()))
+        if any(nbrs.values()):
+            for _ in range(len(created)):
+                new = {c: hash((colour[c], tuple(sorted((l, o, colour[n]) for l, o, n in nbrs[c]))))
+                       for c in created}
+                k = len(set(new.values()))
+                colour = new
+                if k == n_colours:
+                    break
+                n_colours = k
+        order = sorted(created, key=lambda c: (colour[c], c))
+        rename = {c: -1 - i for i, c in enumerate(order)}
     r = rename.get
-    types = frozenset((r(i, i), t) for i, t in st.types.items())
-    links = frozenset((r(s, s), r(d, d), l) for s, d, l in st.links)
-    return (types, links, st.activated)
+    tkey = frozenset(types.items()) - {(c, types[c]) for c in created} | {(rename[c], types[c]) for c in created}
+    rel = frozenset((r(s, s), r(d, d), l) for s, d, l in touch)
+    return (tkey, st.links - touch, rel, st.activated)
