@@ -70,7 +70,7 @@ def _diff_size(a: State, b: State, renaming: bool = False) -> int:
 class Verifier:
     """Verifies proposals against one grammar; build once, call many times."""
 
-    def __init__(self, grammar: Grammar, engine: Engine | None = None, max_depth: int = 12,
+    def __init__(self, grammar: Grammar, engine: Engine | None = None, max_depth: int = 64,
                  detour_budget: int = 2000):
         self.grammar = grammar
         self.engine = engine or Engine(grammar)
