@@ -21,13 +21,20 @@ fit the translated task:
 Pool rule.  The task is compiled with the pool of ``agm.pddl`` (the relaxed
 estimate, or ``pool=``).  If Fast Downward proves it unsolvable, the task can
 create symbols, and the mission is reachable in the delete relaxation (so a
-bigger pool might help), the pool is doubled (``max(1, 2 * pool)``) and Fast
-Downward runs again, up to ``max_pool`` objects or the time limit.  The result
-reports the final pool size (``pool``), every attempt (``attempts``) and the
-total wall time (``seconds``: compilation, every translator and search
-process, mapping and replay).  An optimal plan is optimal among the plans that
-create at most ``pool`` symbols; the native planner has no such bound, so in
-principle a cheaper plan that creates more symbols can exist.
+bigger pool might help), every creating rule's pool is doubled (``max(1, 2n)``
+instances, so rules the estimate left out get one) and Fast Downward runs
+again, until a plan is found, no pool can grow (``max_instances`` per rule,
+default 32) or the time limit is reached.  The result reports the final pool
+(``pool``: objects, ``task.instances``: per rule), every attempt
+(``attempts``) and the total wall time (``seconds``: compilation, every
+translator and search process, mapping and replay).  An optimal plan is
+optimal among the plans that fire each creating rule at most as often as its
+pool allows; the native planner has no such bound, so a cheaper plan that
+creates more symbols can in principle exist.
+
+Hierarchical rules plan as single actions and are not decomposed here (their
+steps come back with ``hierarchical=True``), so costs compare with the native
+planner's only for grammars without them.
 """
 
 from __future__ import annotations
@@ -105,6 +112,10 @@ def find_fast_downward() -> str:
         raise FastDownwardError(f"Fast Downward driver missing at {path}")
     return path
 
+
+# Seconds the translator may spend synthesising invariants (mutexes); they only
+# make the SAS+ encoding tighter, and the combo encoding can make it slow.
+INVARIANT_TIME = 1
 
 # Fast Downward exit codes (driver/returncodes.py).
 _UNSOLVABLE = {10, 11, 12}
@@ -194,7 +205,8 @@ def _attempt(task: PddlTask, mode: str, deadline: float | None, keep_dir: str | 
 
         if deadline is not None and time.perf_counter() >= deadline:
             return FDStatus.TIMEOUT, [], None, "", "the time limit was reached", 0.0
-        rc, log = _run([sys.executable, fd, "--translate", dp, pp], wd, left())
+        rc, log = _run([sys.executable, fd, "--translate", dp, pp, "--translate-options",
+                        "--invariant-generation-max-time", str(INVARIANT_TIME)], wd, left())
         if rc is None:
             return FDStatus.TIMEOUT, [], None, "", "time limit reached in the translator", time.perf_counter() - t0
         if rc in _UNSOLVABLE:
@@ -284,6 +296,19 @@ def solve(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: s
     return result
 
 
+def _replay_step(engine: Engine, state: State, step: Step) -> State:
+    """``Engine.apply_step``, except that a combo step must match an
+    application exactly: ``apply_step`` accepts any application whose
+    bindings include the step's, which replays a step that skipped an
+    optional part as one that applies it."""
+    if step.rule in engine.combos:
+        for b, nxt in engine.combo_applications(engine.combos[step.rule], state):
+            if b == step.params:
+                return nxt
+        raise ValueError(f"combo step {step} does not apply")
+    return engine.apply_step(state, step)
+
+
 def _check(grammar: Grammar, start: State, mission: Mission, task: PddlTask, acts, steps: list[Step],
            pcost: int | None) -> float:
     """Replay the mapped plan natively; return its cost."""
@@ -291,7 +316,7 @@ def _check(grammar: Grammar, start: State, mission: Mission, task: PddlTask, act
     state = start
     for i, step in enumerate(steps):
         try:
-            state = engine.apply_step(state, step)
+            state = _replay_step(engine, state, step)
         except ValueError as e:
             raise PlanMappingError(f"step {i + 1} ({step}) of the Fast Downward plan does not replay: {e}") from e
     if not Goal(grammar, mission, start)(state):

@@ -9,13 +9,20 @@ negated links ignored: reaching the mission's facts in this relaxation costs
 no more than in reality, so ``hmax`` is admissible (used by the optimal
 search) and ``hadd`` informative (used by the fast one).  Retyping a
 non-constant symbol moves its links from one type node to another, which is
-modelled by conditional actions.  Built once per (grammar, mission, start);
-per state only a small Dijkstra runs, cached by the abstract state.
+modelled by conditional actions.  Built once per (grammar, mission, start)
+(``RelaxedHeuristic.cached`` reuses it across plans); per state only a small
+Dijkstra runs, for the one value the search needs, cached by the abstract
+state, whose facts are derived from the parent's when the search gives it.
+The planner keeps every symbol of the start state distinct (``distinct=
+"auto"``) while that relaxed task stays small: a finer abstraction, still a
+relaxation, far more informative on e.g. logistics.
 """
 
 from __future__ import annotations
 
+import copy
 import heapq
+import weakref
 from collections import defaultdict
 from math import inf
 
@@ -26,11 +33,70 @@ from .state import State
 Fact = tuple
 
 
+_BUILT: dict[tuple, tuple] = {}  # see RelaxedHeuristic.cached
+FINE_LIMIT = 400  # "auto" keeps every symbol distinct while the relaxed task has at most this many actions
+
+
+class _TooBig(Exception):
+    pass
+
+
+def _mission_key(mission: Mission) -> tuple:
+    p = mission.pattern
+    return (tuple((n, node.type) for n, node in p.nodes.items()),
+            tuple((l.src, l.dst, l.label, l.negated) for l in p.links))
+
+
 class RelaxedHeuristic:
-    def __init__(self, grammar: Grammar, mission: Mission, initial: State, active_only: bool = True):
+    @classmethod
+    def cached(cls, grammar: Grammar, mission: Mission, initial: State, active_only: bool = True,
+               distinct: str = "constants"):
+        """A heuristic equal to ``RelaxedHeuristic(grammar, mission, initial,
+        active_only, distinct)``, reusing the relaxed task built for an earlier
+        call on the same grammar (unchanged), mission and initial structure.
+        The returned object is private to the caller (its per-search state is
+        its own); the relaxed task and the cache of values are shared."""
+        from .rewrite import grammar_fingerprint
+        key = (id(grammar), grammar_fingerprint(grammar), _mission_key(mission),
+               frozenset(initial.types.items()), initial.links, active_only, distinct)
+        hit = _BUILT.get(key)
+        if hit is not None and hit[0]() is grammar:
+            proto = hit[1]
+        else:
+            proto = cls(grammar, mission, initial, active_only, distinct)
+            try:
+                ref = weakref.ref(grammar)
+            except TypeError:
+                return proto
+            if len(_BUILT) > 64:
+                _BUILT.clear()
+            _BUILT[key] = (ref, proto)
+        h = copy.copy(proto)
+        h._pc_state, h._pc = None, {}
+        return h
+
+    def __init__(self, grammar: Grammar, mission: Mission, initial: State, active_only: bool = True,
+                 distinct: str = "constants"):
+        """``distinct``: which symbols keep their identity in the abstraction:
+        ``"constants"`` (the mission's), ``"all"`` (every symbol of
+        ``initial``; created ones are still abstracted by type), or ``"auto"``
+        ("all" while the relaxed task stays small, FINE_LIMIT actions, else
+        "constants").  Every choice is a relaxation: hmax stays admissible."""
+        if distinct == "auto":
+            try:
+                self._build(grammar, mission, initial, active_only, set(initial.types), FINE_LIMIT)
+                return
+            except _TooBig:
+                distinct = "constants"
+        consts = set(initial.types) if distinct == "all" else \
+            {int(c) for c in mission.constants.values()} & set(initial.types)
+        self._build(grammar, mission, initial, active_only, consts, None)
+
+    def _build(self, grammar: Grammar, mission: Mission, initial: State, active_only: bool, consts: set[int],
+               limit: int | None) -> None:
         self.grammar = grammar
         self.th = grammar.types
-        self.consts = {int(c) for c in mission.constants.values()} & set(initial.types)
+        self.consts = consts
         self.fact_id: dict[Fact, int] = {}
         self.actions: list[tuple[list[int], list[int], float]] = []
         self._seen_actions: set = set()
@@ -58,13 +124,21 @@ class RelaxedHeuristic:
             n_before = len(self.reach)
             for r, cost in rules:
                 self._ground_rule(r, cost, retypes)
+                if limit is not None and len(self.actions) > limit:
+                    raise _TooBig
             self._retype_transfers(retypes)
             changed = len(self.reach) != n_before
         self.goal = self._fact(("GOAL",))
         for sigma in self._groundings(mission.pattern, {n: (f"#{c}") for n, c in mission.constants.items()}):
             self.actions.append((self._pattern_facts(mission.pattern, sigma), [self.goal], 0.0))
+        if limit is not None and len(self.actions) > limit:
+            raise _TooBig
         self._index()
-        self._cache: dict[frozenset, tuple[float, float]] = {}
+        self.n_facts = len(self.fact_id)
+        self._cmax: dict[frozenset, float] = {}
+        self._cadd: dict[frozenset, float] = {}
+        self._pc_state = None  # the state whose abstract counts are in _pc
+        self._pc: dict[int, int] = {}
 
     # -- facts ----------------------------------------------------------------
     def label(self, sid: int, typ: str) -> str:
@@ -239,52 +313,149 @@ class RelaxedHeuristic:
 
     # -- evaluation ---------------------------------------------------------
     def abstract(self, state: State) -> frozenset[int]:
+        return frozenset(self._counts(state))
+
+    def _counts(self, state: State) -> dict[int, int]:
+        """How many concrete facts of ``state`` map to each known abstract fact."""
         fid = self.fact_id
-        return frozenset(i for i in (fid.get(f) for f in self.abstract_facts(state)) if i is not None)
+        consts = self.consts
+        types = state.types
+        lab = {i: (f"#{i}" if i in consts else t) for i, t in types.items()} if consts else types
+        counts: dict[int, int] = {}
+        get = counts.get
+        for i, t in types.items():
+            f = fid.get(("T", lab[i], t))
+            if f is not None:
+                counts[f] = get(f, 0) + 1
+        for s, d, l in state.links:
+            f = fid.get(("L", lab[s], l, lab[d]))
+            if f is not None:
+                counts[f] = get(f, 0) + 1
+        return counts
+
+    def _child_facts(self, parent: State, state: State) -> frozenset[int]:
+        """The abstraction of ``state``, from that of ``parent`` and their difference."""
+        if self._pc_state is not parent:
+            self._pc_state = parent
+            self._pc = self._counts(parent)
+        fid = self.fact_id
+        consts = self.consts
+        pt, ct = parent.types, state.types
+        counts = dict(self._pc)
+        get = counts.get
+        if pt is ct:
+            t_gone = t_new = ()
+        else:
+            t_gone = pt.items() - ct.items()
+            t_new = ct.items() - pt.items()
+        plinks, clinks = parent.links, state.links
+        removed = plinks - clinks
+        added = clinks - plinks
+        if t_gone or t_new:
+            # A kept symbol whose label changes (retyped, not a constant) moves
+            # all its links from one abstract node to another.
+            moved = {i for i, _ in t_gone if i in ct and i not in consts}
+            if moved:
+                pout, pinc = parent.out, parent.inc
+                extra = set()
+                for (s, l), ds in pout.items():
+                    if s in moved:
+                        extra.update((s, d, l) for d in ds)
+                for (d, l), ss in pinc.items():
+                    if d in moved:
+                        extra.update((s, d, l) for s in ss)
+                removed = removed | extra
+                added = added | (extra & clinks)
+            for i, t in t_gone:
+                f = fid.get(("T", f"#{i}" if i in consts else t, t))
+                if f is not None:
+                    k = counts[f] - 1
+                    if k:
+                        counts[f] = k
+                    else:
+                        del counts[f]
+            for i, t in t_new:
+                f = fid.get(("T", f"#{i}" if i in consts else t, t))
+                if f is not None:
+                    counts[f] = get(f, 0) + 1
+        for s, d, l in removed:
+            f = fid.get(("L", f"#{s}" if s in consts else pt[s], l, f"#{d}" if d in consts else pt[d]))
+            if f is not None:
+                k = counts[f] - 1
+                if k:
+                    counts[f] = k
+                else:
+                    del counts[f]
+        for s, d, l in added:
+            f = fid.get(("L", f"#{s}" if s in consts else ct[s], l, f"#{d}" if d in consts else ct[d]))
+            if f is not None:
+                counts[f] = get(f, 0) + 1
+        return frozenset(counts)
 
     def __call__(self, state: State) -> tuple[float, float]:
         """(hmax, hadd) of ``state``; inf when the mission is unreachable even relaxed."""
         facts = self.abstract(state)
-        hit = self._cache.get(facts)
-        if hit is None:
-            hmax = self._solve(facts, max)
-            hit = self._cache[facts] = (hmax, hmax if hmax == inf else self._solve(facts, _sum2))
-        return hit
+        return (self._value(facts, True), self._value(facts, False))
 
-    def _solve(self, facts: frozenset[int], combine) -> float:
-        cost = {f: 0.0 for f in facts}
-        heap = [(0.0, f) for f in facts]
+    def hmax(self, state: State, parent: State | None = None) -> float:
+        """hmax of ``state`` (``parent``, a state it was generated from, speeds up the abstraction)."""
+        facts = self.abstract(state) if parent is None else self._child_facts(parent, state)
+        return self._value(facts, True)
+
+    def hadd(self, state: State, parent: State | None = None) -> float:
+        facts = self.abstract(state) if parent is None else self._child_facts(parent, state)
+        return self._value(facts, False)
+
+    def _value(self, facts: frozenset[int], use_max: bool) -> float:
+        cache = self._cmax if use_max else self._cadd
+        v = cache.get(facts)
+        if v is None:
+            v = cache[facts] = self._solve(facts, use_max)
+        return v
+
+    def _solve(self, facts: frozenset[int], use_max: bool) -> float:
+        """Generalised Dijkstra over the relaxed task: hmax (max of the
+        preconditions' costs) or hadd (their sum)."""
+        cost = [inf] * self.n_facts
+        heap = []
+        for f in facts:
+            cost[f] = 0.0
+            heap.append((0.0, f))
+        heapq.heapify(heap)
         unsat = list(self.n_pre)
         acc = [0.0] * len(self.actions)
         actions = self.actions
         goal = self.goal
-
-        def fire(ai: int, base: float):
-            _, add, c0 = actions[ai]
-            c = base + c0
-            for e in add:
-                if c < cost.get(e, inf):
-                    cost[e] = c
-                    heapq.heappush(heap, (c, e))
-
-        for ai in self.free:
-            fire(ai, 0.0)
-        done = set()
         pre_of = self.pre_of
+        push, pop = heapq.heappush, heapq.heappop
+        for ai in self.free:
+            _, add, c = actions[ai]
+            for e in add:
+                if c < cost[e]:
+                    cost[e] = c
+                    push(heap, (c, e))
+        done = [False] * self.n_facts
         while heap:
-            c, f = heapq.heappop(heap)
-            if f in done:
+            c, f = pop(heap)
+            if done[f]:
                 continue
-            done.add(f)
+            done[f] = True
             if f == goal:
                 return c
             for ai in pre_of[f]:
-                acc[ai] = combine(acc[ai], c)
-                unsat[ai] -= 1
-                if unsat[ai] == 0:
-                    fire(ai, acc[ai])
+                a = acc[ai]
+                if use_max:
+                    if c > a:
+                        acc[ai] = a = c
+                else:
+                    acc[ai] = a = a + c
+                u = unsat[ai] - 1
+                unsat[ai] = u
+                if u == 0:
+                    _, add, c0 = actions[ai]
+                    nc = a + c0
+                    for e in add:
+                        if nc < cost[e]:
+                            cost[e] = nc
+                            push(heap, (nc, e))
         return inf
-
-
-def _sum2(a: float, b: float) -> float:
-    return a + b

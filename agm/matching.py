@@ -14,6 +14,8 @@ from .grammar import Pattern, TypeHierarchy
 from .state import State
 
 Binding = dict[str, int]
+_CODE_CACHE: dict[str, object] = {}  # generated matcher source -> code object
+_NOTHING = iter(())  # an exhausted iterator: "no match"
 
 
 class Matcher:
@@ -32,6 +34,7 @@ class Matcher:
             need[self.allowed[n]] = need.get(self.allowed[n], 0) + 1
         self.need = [(a, k) for a, k in need.items() if k > 1]
         self.steps = self._plan(frozenset(fixed_vars))
+        self._code: dict[frozenset[str], object] = {}
 
     def _plan(self, fixed_vars: frozenset[str]) -> list:
         """Match order and per-variable checks, for a given set of pre-bound variables."""
@@ -78,30 +81,110 @@ class Matcher:
     def matches(self, state: State, fixed: Binding | None = None) -> Iterator[Binding]:
         """Yield every injective binding of the pattern into ``state``
         (extending ``fixed``, whose variables outside the pattern are ignored)."""
-        fixed = {n: v for n, v in (fixed or {}).items() if n in self.allowed}
-        for n, v in fixed.items():
-            if state.types.get(v) not in self.allowed[n]:
-                return
-        if len(set(fixed.values())) != len(fixed):
-            return
+        allowed = self.allowed
+        if fixed:
+            fixed = {n: v for n, v in fixed.items() if n in allowed}
+            for n, v in fixed.items():
+                if state.types.get(v) not in allowed[n]:
+                    return _NOTHING
+            if len(set(fixed.values())) != len(fixed):
+                return _NOTHING
+        else:
+            fixed = {}
         if self.need:
             by_type = state.by_type
-            for allowed, k in self.need:
-                if sum(len(by_type.get(t, ())) for t in allowed) < k:
-                    return
-        steps = self._plan(frozenset(fixed))
+            for allowed_types, k in self.need:
+                if sum(len(by_type.get(t, ())) for t in allowed_types) < k:
+                    return _NOTHING
+        key = frozenset(fixed)
+        fn = self._code.get(key)
+        if fn is None:
+            fn = self._code[key] = self._compile(self._plan(key), key)
+        return fn(state, fixed)
+
+    def _compile(self, steps: list, fixed_names: frozenset[str]):
+        """Python code for one match order: nested loops over the link index,
+        with the checks of each variable inlined."""
+        if self.precondition is not None:
+            pre_fn = compile_condition(self.precondition, self.hierarchy)
+        else:
+            pre_fn = None
+        if len(steps) > 18:  # Python caps statically nested blocks at 20
+            return lambda state, fixed: self._matches_rec(state, fixed, steps, pre_fn)
+        env: dict = {"pre": pre_fn, "_EMPTY": ()}
+        var = {}
+        body: list[str] = []
+        uses_out = uses_in = uses_bt = False
+        for i, (n, via, checks, negs) in enumerate(steps):
+            v = f"v{i}"
+            ind = "    " * (i + 1)
+            a = f"A{i}"
+            env[a] = self.allowed[n]
+            if via is not None:
+                other, label, n_is_dst = via
+                idx = "out" if n_is_dst else "inc"
+                uses_out |= n_is_dst
+                uses_in |= not n_is_dst
+                env[f"K{i}"] = label
+                cands = f"{idx}.get(({var[other]}, K{i}), _EMPTY)"
+            else:
+                cands = None
+            if n in fixed_names:
+                body.append(f"{ind}for {v} in (fixed[{n!r}],):")
+                if cands is not None:
+                    body.append(f"{ind}    if {v} not in {cands}: continue")
+            elif cands is not None:
+                body.append(f"{ind}for {v} in {cands}:")
+                body.append(f"{ind}    if types.get({v}) not in {a}: continue")
+            else:
+                uses_bt = True
+                body.append(f"{ind}for {v} in [c for t in {a} for c in bt.get(t, _EMPTY)]:")
+            prev = [var[m] for m in var]
+            if prev:
+                body.append(f"{ind}    if {v} in ({', '.join(prev)},): continue")
+            var[n] = v
+            for j, (cs, cd, cl) in enumerate(checks):
+                env[f"P{i}_{j}"] = cl
+                body.append(f"{ind}    if ({var[cs]}, {var[cd]}, P{i}_{j}) not in links: continue")
+            for j, (cs, cd, cl) in enumerate(negs):
+                env[f"N{i}_{j}"] = cl
+                body.append(f"{ind}    if ({var[cs]}, {var[cd]}, N{i}_{j}) in links: continue")
+        ind = "    " * (len(steps) + 1)
+        items = ", ".join(f"{n!r}: {v}" for n, v in var.items())
+        body.append(f"{ind}b = {{{items}}}")
+        if pre_fn is None:
+            body.append(f"{ind}yield b")
+        else:
+            body.append(f"{ind}if pre(state, b): yield b")
+        head = ["def match(state, fixed):", "    types = state.types", "    links = state.links"]
+        if uses_out:
+            head.append("    out = state.out")
+        if uses_in:
+            head.append("    inc = state.inc")
+        if uses_bt:
+            head.append("    bt = state.by_type")
+        if not steps:
+            body = ["    b = {}", "    if pre is None or pre(state, b): yield b"]
+        src = "\n".join(head + body) + "\n"
+        code = _CODE_CACHE.get(src)
+        if code is None:
+            if len(_CODE_CACHE) > 4096:
+                _CODE_CACHE.clear()
+            code = _CODE_CACHE[src] = compile(src, "<agm matcher>", "exec")
+        exec(code, env)
+        return env["match"]
+
+    def _matches_rec(self, state: State, fixed: Binding, steps, pre_fn) -> Iterator[Binding]:
         binding: Binding = {}
         used: set[int] = set()
         types = state.types
         links = state.links
         last = len(steps)
-        pre = self.precondition
-        hierarchy = self.hierarchy
         allowed_of = self.allowed
 
         def rec(i: int):
             if i == last:
-                if pre is None or holds(pre, state, binding, hierarchy):
+                if pre_fn is None or pre_fn(state, binding):
                     yield dict(binding)
                 return
             n, via, checks, negs = steps[i]
@@ -220,3 +303,174 @@ def effect_changes(f: F.Formula, state: State, binding: Binding, hierarchy: Type
         raise ValueError(f"'=' cannot be an effect: {F.to_text(f)}")
     else:
         raise ValueError(f"'{type(f).__name__.lower()}' cannot be an effect: {F.to_text(f)}")
+
+
+# -- formulas compiled to closures --------------------------------------------
+# The same meaning as ``holds`` and ``effect_changes``, without re-reading the
+# formula tree at every evaluation.
+
+def _term_getter(t: str):
+    try:
+        n = int(t)
+    except ValueError:
+        return lambda b: b.get(t)
+
+    def get(b):
+        v = b.get(t)
+        return n if v is None else v
+    return get
+
+
+def _domain_fn(typ: str, hierarchy: TypeHierarchy):
+    def dom(state):
+        bt = state.by_type
+        return [i for t in hierarchy.descendants(typ) for i in bt.get(t, ())]
+    return dom
+
+
+def compile_condition(f: F.Formula, hierarchy: TypeHierarchy):
+    """``f`` as a function ``(state, binding) -> bool``, equal to ``holds``."""
+    if isinstance(f, F.LinkAtom):
+        gs, gd, label = _term_getter(f.src), _term_getter(f.dst), f.label
+
+        def link(state, b):
+            s, d = gs(b), gd(b)
+            return s is not None and d is not None and (s, d, label) in state.links
+        return link
+    if isinstance(f, F.Eq):
+        ga, gb = _term_getter(f.a), _term_getter(f.b)
+        return lambda state, b: ga(b) == gb(b)
+    if isinstance(f, F.Not):
+        inner = compile_condition(f.arg, hierarchy)
+        return lambda state, b: not inner(state, b)
+    if isinstance(f, F.And):
+        parts = [compile_condition(a, hierarchy) for a in f.args]
+        if len(parts) == 1:
+            return parts[0]
+        return lambda state, b: all(p(state, b) for p in parts)
+    if isinstance(f, F.Or):
+        parts = [compile_condition(a, hierarchy) for a in f.args]
+        return lambda state, b: any(p(state, b) for p in parts)
+    if isinstance(f, (F.Forall, F.Exists)):
+        want_all = isinstance(f, F.Forall)
+        body = compile_condition(f.body, hierarchy)
+        quant = _quantifier(f.vars, hierarchy)
+
+        def q(state, b):
+            for b2 in quant(state, b):
+                if body(state, b2) != want_all:
+                    return not want_all
+            return want_all
+        return q
+    if isinstance(f, F.When):
+        cond = compile_condition(f.cond, hierarchy)
+        eff = compile_condition(f.effect, hierarchy)
+        return lambda state, b: (not cond(state, b)) or eff(state, b)
+
+    def bad(state, b):
+        raise TypeError(f)
+    return bad
+
+
+def _quantifier(vars_, hierarchy: TypeHierarchy):
+    """A function yielding ``binding`` extended over every value of ``vars_``
+    (in ``_quantify``'s order)."""
+    doms = [(name, _domain_fn(typ, hierarchy)) for name, typ in vars_]
+    if len(doms) == 1:
+        name, dom = doms[0]
+
+        def one(state, b):
+            b2 = dict(b)
+            for sym in dom(state):
+                b2[name] = sym
+                yield b2
+        return one
+
+    def many(state, b):
+        yield from _quantify(vars_, state, b, hierarchy)
+    return many
+
+
+def compile_effect(f: F.Formula, hierarchy: TypeHierarchy):
+    """``f`` as a function ``(state, binding, adds, dels)``, equal to ``effect_changes``."""
+    if isinstance(f, F.LinkAtom):
+        gs, gd, label = _term_getter(f.src), _term_getter(f.dst), f.label
+
+        def add(state, b, adds, dels):
+            s, d = gs(b), gd(b)
+            if s is not None and d is not None:
+                adds.add((s, d, label))
+        return add
+    if isinstance(f, F.Not) and isinstance(f.arg, F.LinkAtom):
+        a = f.arg
+        gs, gd, label = _term_getter(a.src), _term_getter(a.dst), a.label
+
+        def delete(state, b, adds, dels):
+            s, d = gs(b), gd(b)
+            if s is not None and d is not None:
+                dels.add((s, d, label))
+        return delete
+    if isinstance(f, F.And):
+        parts = [compile_effect(a, hierarchy) for a in f.args]
+
+        def both(state, b, adds, dels):
+            for p in parts:
+                p(state, b, adds, dels)
+        return both
+    if isinstance(f, F.Forall):
+        body = compile_effect(f.body, hierarchy)
+        fast = _indexed_forall(f, hierarchy)
+        if fast is not None:
+            return fast
+        quant = _quantifier(f.vars, hierarchy)
+
+        def every(state, b, adds, dels):
+            for b2 in quant(state, b):
+                body(state, b2, adds, dels)
+        return every
+    if isinstance(f, F.When):
+        cond = compile_condition(f.cond, hierarchy)
+        eff = compile_effect(f.effect, hierarchy)
+
+        def when(state, b, adds, dels):
+            if cond(state, b):
+                eff(state, b, adds, dels)
+        return when
+
+    # Not an effect: fail when applied, as effect_changes does.
+    def bad(state, b, adds, dels):
+        effect_changes(f, state, b, hierarchy, adds, dels)
+    return bad
+
+
+def _indexed_forall(f: F.Forall, hierarchy: TypeHierarchy):
+    """``forall x:T (when (L x t) E)`` (or ``(L t x)``), t not x: only the x
+    linked to t can satisfy the condition, so take them from the link index
+    (those of a type under T) instead of testing every symbol of type T."""
+    if len(f.vars) != 1 or not isinstance(f.body, F.When) or not isinstance(f.body.cond, F.LinkAtom):
+        return None
+    name, typ = f.vars[0]
+    c = f.body.cond
+    if (c.src == name) == (c.dst == name):
+        return None
+    x_is_src = c.src == name
+    other = _term_getter(c.dst if x_is_src else c.src)
+    label = c.label
+    eff = compile_effect(f.body.effect, hierarchy)
+
+    def every(state, b, adds, dels):
+        t = other(b)
+        if t is None:
+            return
+        idx = state.inc if x_is_src else state.out
+        xs = idx.get((t, label))
+        if not xs:
+            return
+        allowed = hierarchy.descendants(typ)
+        types = state.types
+        b2 = dict(b)
+        for sym in xs:
+            if types.get(sym) in allowed:
+                b2[name] = sym
+                eff(state, b2, adds, dels)
+    return every

@@ -7,8 +7,9 @@ costs, the same symbol ids once mapped back by ``agm.fastdownward``).
 
 Encoding
 --------
-* **Symbols** are PDDL objects: world symbol ``N`` is ``sN``; symbols created
-  during planning come from a pool of spare objects ``new1 .. newK``.
+* **Symbols** are PDDL objects: world symbol ``N`` is ``sN`` (world symbols
+  of types no pattern reads are left out); symbols created during planning
+  come from per-rule pools of spare objects (below).
 * **Types** are predicates, not PDDL types, because rules retype symbols:
   ``(is-T ?x)`` holds when ``T`` is the symbol's concrete type or one of its
   ancestors, so a rule node of type ``T`` (precondition ``(is-T ?x)``) matches
@@ -67,32 +68,50 @@ Encoding
 
 Object pool
 -----------
-Created symbols take pool objects in a fixed order: the pool is the chain
-``new1 -> new2 -> ...`` of the static ``(pool-succ ?a ?b)``, ``(next-free ?p)``
-marks its first unused object, and a rule that creates ``k`` symbols takes
-``k`` consecutive objects starting at ``next-free`` and moves the pointer past
-them (``(forall (?n) (when (pool-succ ?last ?n) (next-free ?n)))``, which Fast
-Downward grounds to a plain effect because ``pool-succ`` is static).  So the
-pool never adds symmetric states, and the k-th created symbol of a plan is
-always ``newk``, which maps back to id ``base + k - 1`` (``base`` = the world's
-largest id + 1), the id the native engine gives it.  Rules that create nothing
-get no pool parameter at all.
+Symbols created during planning need objects that exist from the start, so
+each creating rule ``R`` gets its own pool: ``n`` *instances*, an instance
+being one object per node ``R`` creates (``R-k-VAR``, k = 1..n).  The static
+``(pool-slot-R ?v1 .. ?vm)`` groups an instance's objects, the static
+``(pool-succ-R ?a ?b)`` orders the instances, and ``(pool-free-R ?v1)`` marks
+the first unused one.  ``R`` takes that instance and moves the pointer on
+(``(forall (?n) (when (pool-succ-R ?v1 ?n) (pool-free-R ?n)))``, which Fast
+Downward grounds to a plain effect because ``pool-succ-R`` is static).  So the
+pool adds no symmetric states (a rule's instances are used in order), rules
+that create nothing get no pool parameter at all, and because an object can
+only ever be what its rule makes of it, Fast Downward's grounding stays small
+(a single shared chain of objects, the original AGM's firstunknown /
+unknownorder scheme, makes every pool object a candidate for every created
+role and made the HRI grammars' translation time out).  Created symbols get
+their ids when the plan is mapped back, in the order the plan creates them:
+the world's largest id + 1, + 2, ..., as in the native engine.  ``pool`` (the
+number reported) is the total number of pool objects.
 
-Default pool size, "no larger than the mission can need": a delete-relaxed
-reachability analysis over a type-level abstraction of states (facts "some
-symbol of concrete type t", "some link t1 -label-> t2", "rule R activated";
-retyping copies link facts to the new type) computes which rules can apply.
-From the mission's goals (each mission node's type, each mission link) a
-relaxed plan is extracted backwards, choosing for every goal its earliest
-achiever.  A type goal carries the set of mission variables it serves (less as
-many as the world already has symbols of a compatible type); the goal of a
-retyped node passes that set down to the type it was retyped from, so the
-rule that finally creates the symbol learns how many distinct symbols the
-mission needs from it.  The pool is the sum, over the rules of the relaxed
-plan, of the symbols each creates times that multiplicity (at least 1).  For
-the mug mission this gives 4 walls + 1 obstacle + 1 object = 6.  The estimate
-can be too small; ``agm.fastdownward.solve`` then doubles the pool while Fast
-Downward reports the pool-limited task unsolvable (see there).
+Default pool, "no larger than the mission can need" (``estimate_pool``):
+
+1. Delete-relaxed reachability over a type-level abstraction of states: facts
+   "some symbol of concrete type t", "some link t1 -label-> t2", "rule R
+   activated"; a rule applies when each LHS node has a reachable type among
+   its type's descendants and each positive LHS link a reachable link fact;
+   retyping copies link facts to the new type; negated links, preconditions
+   and effect conditions are ignored.  Each fact gets its h_max cost and its
+   cheapest producer (h_max rather than h_add, which counts shared supports
+   many times and so prefers the wrong achievers).  If a mission node type or
+   link is unreachable, the task is unsolvable whatever the pool.
+2. A relaxed plan, backwards from the mission along each goal's cheapest
+   producer.  A type goal asks for k distinct symbols of a type: k is the
+   number of mission nodes (or, for a rule's preconditions, LHS nodes) of that
+   type, less the world's symbols of a compatible type.  A retyping producer
+   passes the count on to the type it retypes from; a creating producer fires
+   ceil(k / symbols of that type it creates per firing) times.
+3. Each creating rule of the relaxed plan gets as many instances as its
+   largest number of firings; other creating rules get none.
+
+For the mug mission this is lookFirstWall x1 (4 walls), detectObstacle x1 and
+detectObjectInTable x1: 6 objects.  The estimate can be too small;
+``agm.fastdownward.solve`` then doubles every rule's pool while Fast Downward
+reports the pool-limited task unsolvable (see there).  ``compile_pddl(...,
+pool=N)`` gives every creating rule N instances, ``pool={rule: n}`` sets them
+one by one.
 """
 
 from __future__ import annotations
@@ -176,6 +195,65 @@ def _is_literal(e) -> bool:
     if isinstance(e, tuple) and e and e[0] == "not":
         e = e[1]
     return isinstance(e, tuple) and e[0] not in ("and", "or", "not", "imply", "forall", "exists", "when")
+
+
+TRUE, FALSE = ("and",), ("or",)
+
+
+def _simplify(e, true: set, false: set):
+    """Simplify a condition knowing literals that hold (``true``) or do not
+    (``false``) whenever it is evaluated: the action's precondition."""
+    if _is_literal(e) and e[0] != "not":
+        return TRUE if e in true else FALSE if e in false else e
+    h = e[0]
+    if h == "not":
+        r = _simplify(e[1], true, false)
+        return FALSE if r == TRUE else TRUE if r == FALSE else _not(r)
+    if h == "and":
+        parts = [_simplify(x, true, false) for x in e[1:]]
+        if FALSE in parts:
+            return FALSE
+        parts = [x for x in parts if x != TRUE]
+        return _and(parts) if parts else TRUE
+    if h == "or":
+        parts = [_simplify(x, true, false) for x in e[1:]]
+        if TRUE in parts:
+            return TRUE
+        parts = [x for x in parts if x != FALSE]
+        return _or(parts) if parts else FALSE
+    if h == "imply":
+        a, b = _simplify(e[1], true, false), _simplify(e[2], true, false)
+        if a == FALSE or b == TRUE:
+            return TRUE
+        if a == TRUE:
+            return b
+        return ("imply", a, b) if b != FALSE else _not(a)
+    if h in ("forall", "exists"):
+        body = _simplify(e[2], true, false)
+        return body if body in (TRUE, FALSE) else (h, e[1], body)
+    return e
+
+
+def _simplify_effect(e, true: set, false: set):
+    """Simplify the conditions of an effect; None when it never applies."""
+    h = e[0]
+    if h == "and":
+        parts = [x for x in (_simplify_effect(a, true, false) for a in e[1:]) if x is not None]
+        return _and(parts) if parts else None
+    if h == "forall":
+        body = _simplify_effect(e[2], true, false)
+        return None if body is None else ("forall", e[1], body)
+    if h == "when":
+        c = _simplify(e[1], true, false)
+        if c == FALSE:
+            return None
+        body = _simplify_effect(e[2], true, false)
+        if body is None:
+            return None
+        if c == TRUE or body == ("not", c):  # (when L (not L)) is (not L)
+            return body
+        return ("when", c, body)
+    return e
 
 
 _SAN = re.compile(r"[^a-z0-9_]")
@@ -416,6 +494,13 @@ class _Compiler:
             out |= self.th.ancestors(t)
         return out & self.ptypes
 
+    def surely_of(self, pattern_type: str) -> set[str]:
+        """Type predicates every symbol matching ``pattern_type`` carries."""
+        out = None
+        for t in self.th.descendants(pattern_type):
+            out = self.preds_of(t) if out is None else out & self.preds_of(t)
+        return out or set()
+
     def preds_of(self, concrete: str) -> set[str]:
         """Type predicates true for a symbol of concrete type ``concrete``."""
         return self.th.ancestors(concrete) & self.ptypes
@@ -555,7 +640,7 @@ class _Compiler:
             keep = self.preds_of(new)
             for t in sorted(self.types_of(lhs[v].type) - keep):
                 eff.append(("not", (self.type_pred[t], P[v])))
-            for t in sorted(keep):
+            for t in sorted(keep - self.surely_of(lhs[v].type)):
                 eff.append((self.type_pred[t], P[v]))
         # Deletion: every type predicate and every link touching the symbol.
         for v in r.deleted:
@@ -614,7 +699,19 @@ class _Compiler:
         for a in r.activates:
             if a in self.activated_pred:
                 eff.append((self.activated_pred[a],))
-        return params, pre, eff
+        return params, pre, self._simplified(pre, eff)
+
+    @staticmethod
+    def _simplified(pre: list, eff: list) -> list:
+        """Effects with the conditions the precondition decides removed."""
+        true = {p for p in pre if _is_literal(p) and p[0] != "not"}
+        false = {p[1] for p in pre if _is_literal(p) and p[0] == "not"}
+        out = []
+        for e in eff:
+            e = _simplify_effect(e, true, false)
+            if e is not None:
+                out.extend(e[1:] if e[0] == "and" else [e])
+        return out
 
     def _clash(self, entry, s: str, d: str, created: set[str]):
         """The condition (pre-state) under which an effect deletion removes the
@@ -671,7 +768,8 @@ class _Compiler:
         for c in self.combos:
             costs[c.name] = c.plan_cost
         values = set(costs.values())
-        action_costs = len(values) > 1
+        # Combos need real costs: their begin action carries the cost, the rest is free.
+        action_costs = len(values) > 1 or bool(self.combos)
         scale = _cost_scale(values) if action_costs else 1
         idle = bool(self.combos)
         bodies = []  # (name, info, params, pre, eff, cost)
@@ -764,7 +862,9 @@ class _Compiler:
         if action_costs:
             init.append("(= (total-cost) 0)")
 
-        dom_name = _SAN.sub("_", (self.g.name or "grammar").lower()) or "grammar"
+        dom_name = _SAN.sub("_", (self.g.name or "").lower()).strip("_") or "grammar"
+        if not dom_name[0].isalpha():
+            dom_name = "g" + dom_name
         lines = [f"; AGM grammar '{self.g.name}' compiled by agm.pddl", f"(define (domain {dom_name})",
                  f"  (:requirements {' '.join(sorted(req, key=_REQ_ORDER.index))})"]
         if constants:
@@ -793,52 +893,56 @@ class _Compiler:
 
     # -- combos ------------------------------------------------------------------
     def _combo_actions(self, c: ComboRule, cost: float) -> list:
+        """begin / part (one per binding variant) / skip / end actions of a combo."""
         cname = self.action_name[c.name]
         n = len(c.parts)
-        at = [self.preds.get(("C", c.name, "at", k), f"{cname}-at-{k}", raw=True) for k in range(n + 1)]
-        applied = self.preds.get(("C", c.name, "applied"), f"{cname}-applied", raw=True)
         classes: dict[tuple[str, str], int] = {}
         for i, eq in enumerate(c.where):
             for ref in eq:
-                classes[ref] = i  # later lines win, as in agm.rewrite
-        used = sorted(set(classes.values()))
-        bound = {i: self.preds.get(("C", c.name, "bound", i), f"{cname}-bound-{i}", raw=True) for i in used}
-        bind = {i: self.preds.get(("C", c.name, "bind", i), f"{cname}-bind-{i}", raw=True) for i in used}
-        self._cpreds += [f"({p})" for p in at] + [f"({applied})"]
-        self._cpreds += [f"({bound[i]})" for i in used] + [f"({bind[i]} ?x)" for i in used]
+                classes[ref] = i  # a reference in two lines: the later wins, as in agm.rewrite
+        touches = [{classes[(p.alias, v)] for v in self.g.rules[p.rule].variables if (p.alias, v) in classes}
+                   for p in c.parts]
+        # Whether a class is bound before part k: 'no', 'yes' (an earlier
+        # mandatory part binds it) or 'maybe' (only optional ones do).
+        status = []
+        for k in range(n):
+            st = {}
+            for i in touches[k]:
+                earlier = [c.parts[j] for j in range(k) if i in touches[j]]
+                st[i] = "no" if not earlier else "yes" if any(not p.optional for p in earlier) else "maybe"
+            status.append(st)
+        read = {i for k in range(n) for i, x in status[k].items() if x != "no"}       # needs (bind-I ?x)
+        maybe = {i for k in range(n) for i, x in status[k].items() if x == "maybe"}  # needs (bound-I)
+        at = [self.preds.get(("C", c.name, "at", k), f"{cname}-at-{k}", raw=True) for k in range(n + 1)]
+        guard = all(p.optional for p in c.parts)  # else a mandatory part guarantees one was applied
+        applied = self.preds.get(("C", c.name, "applied"), f"{cname}-applied", raw=True) if guard else None
+        bound = {i: self.preds.get(("C", c.name, "bound", i), f"{cname}-bound-{i}", raw=True)
+                 for i in sorted(maybe)}
+        bind = {i: self.preds.get(("C", c.name, "bind", i), f"{cname}-bind-{i}", raw=True) for i in sorted(read)}
+        self._cpreds += [f"({p})" for p in at] + ([f"({applied})"] if guard else [])
+        self._cpreds += [f"({p})" for p in bound.values()] + [f"({p} ?x)" for p in bind.values()]
         out = []
         begin_pre = [("idle",)]
         if c.dormant:
             begin_pre.append((self.activated_pred[c.name],))
-        out.append((self.act_names.get(("B", c.name), f"begin-{cname}", raw=True), ActionInfo("combo-begin", c.name, []),
-                    [], begin_pre, [("not", ("idle",)), (at[0],)], cost))
-        # Class status before each part: 'no' (never bound yet), 'yes', 'maybe'.
+        out.append((self.act_names.get(("B", c.name), f"begin-{cname}", raw=True),
+                    ActionInfo("combo-begin", c.name, []), [], begin_pre, [("not", ("idle",)), (at[0],)], cost))
         for k, part in enumerate(c.parts):
             r: Rule = self.g.rules[part.rule]
-            status = {}
-            for i in used:
-                earlier = [p for p in c.parts[:k] if any(classes.get((p.alias, v)) == i
-                                                         for v in self.g.rules[p.rule].variables)]
-                if not earlier:
-                    status[i] = "no"
-                elif any(not p.optional for p in earlier):
-                    status[i] = "yes"
-                else:
-                    status[i] = "maybe"
+            alias = _SAN.sub("_", part.alias.lower())
+            later = set().union(*touches[k + 1:]) if k + 1 < n else set()
             mine: dict[int, list[str]] = {}
             for v in r.variables:
-                i = classes.get((part.alias, v))
-                if i is not None:
-                    mine.setdefault(i, []).append(v)
-            possible = all(len(vs) == 1 for vs in mine.values())
-            if possible:
+                if (part.alias, v) in classes:
+                    mine.setdefault(classes[(part.alias, v)], []).append(v)
+            # Two variables of one part in one class would be one symbol: never applies.
+            if all(len(vs) == 1 for vs in mine.values()):
                 options = []
-                for i, vs in mine.items():
-                    v = vs[0]
+                for i, (v,) in mine.items():
                     opts = []
-                    if status[i] in ("yes", "maybe") and v not in r.created:
+                    if status[k][i] != "no" and v not in r.created:  # a created symbol is new
                         opts.append((i, v, True))
-                    if status[i] in ("no", "maybe"):
+                    if status[k][i] != "yes":
                         opts.append((i, v, False))
                     options.append(opts)
                 variants = _product(options)
@@ -846,27 +950,33 @@ class _Compiler:
                     params, pre, eff = self.rule_body(r, check_dormant=False)
                     P = dict(params)
                     pre = [(at[k],), *pre]
-                    eff = [*eff, ("not", (at[k],)), (at[k + 1],), (applied,)]
+                    eff = [*eff, ("not", (at[k],)), (at[k + 1],)] + ([(applied,)] if guard else [])
                     for i, v, is_bound in variant:
                         if is_bound:
                             pre.append((bind[i], P[v]))
-                        else:
-                            if status[i] == "maybe":
-                                pre.append(("not", (bound[i],)))
-                            eff += [(bound[i],), (bind[i], P[v])]
-                    suffix = f"-{_SAN.sub('_', part.alias.lower())}" + (f"-v{vi + 1}" if len(variants) > 1 else "")
+                            continue
+                        if status[k][i] == "maybe":
+                            pre.append(("not", (bound[i],)))
+                        if i in later:
+                            eff.append((bind[i], P[v]))
+                            if i in maybe:
+                                eff.append((bound[i],))
+                    suffix = f"-{alias}" + (f"-v{vi + 1}" if len(variants) > 1 else "")
                     name = self.act_names.get(("P", c.name, k, vi), f"{cname}-{k + 1}{suffix}", raw=True)
                     out.append((name, ActionInfo("combo-part", c.name, [v for v, _ in params], part.alias,
                                                  list(r.created)), params, pre, eff, 0))
             if part.optional:
-                name = self.act_names.get(("S", c.name, k), f"{cname}-{k + 1}-skip-{_SAN.sub('_', part.alias.lower())}", raw=True)
+                name = self.act_names.get(("S", c.name, k), f"{cname}-{k + 1}-skip-{alias}", raw=True)
                 out.append((name, ActionInfo("combo-skip", c.name, []), [], [(at[k],)],
                             [("not", (at[k],)), (at[k + 1],)], 0))
-        end_eff = [("not", (at[n],)), ("not", (applied,)), ("idle",)]
-        for i in used:
-            end_eff += [("not", (bound[i],)), ("forall", ("?x",), ("not", (bind[i], "?x")))]
-        out.append((self.act_names.get(("E", c.name), f"end-{cname}", raw=True), ActionInfo("combo-end", c.name, []),
-                    [], [(at[n],), (applied,)], end_eff, 0))
+        end_pre = [(at[n],)] + ([(applied,)] if guard else [])
+        end_eff = [("not", (at[n],)), ("idle",)] + ([("not", (applied,))] if guard else [])
+        for i in sorted(maybe):
+            end_eff.append(("not", (bound[i],)))
+        for i in sorted(read):
+            end_eff.append(("forall", ("?x",), ("not", (bind[i], "?x"))))
+        out.append((self.act_names.get(("E", c.name), f"end-{cname}", raw=True),
+                    ActionInfo("combo-end", c.name, []), [], end_pre, end_eff, 0))
         return out
 
     # -- mission ---------------------------------------------------------------------
@@ -1002,41 +1112,55 @@ def relaxed_analysis(comp: _Compiler) -> tuple[bool, dict[str, int]]:
     start = comp.start
     rules = comp._all_plain()
     parts = {p.rule for c in comp.combos for p in c.parts}  # no dormant check inside combos
-    facts: set[tuple] = {("T", t) for t in start.types.values()}
-    facts |= {("L", l, start.types[s], start.types[d]) for s, d, l in start.links}
-    world = set(facts)
-    # fact -> {(rule name, how, detail)}: every rule application that yields it.
-    producers: dict[tuple, set] = {}
+    inf = math.inf
+    cost: dict[tuple, float] = {("T", t): 0.0 for t in start.types.values()}
+    for s, d, l in start.links:
+        cost[("L", l, start.types[s], start.types[d])] = 0.0
+    world = set(cost)
+    best: dict[tuple, tuple[float, tuple]] = {}  # fact -> (h_max, (rule, how, detail)) of its best producer
     links_by_label: dict[str, set] = {}
-    for f in facts:
+    for f in cost:
         if f[0] == "L":
             links_by_label.setdefault(f[1], set()).add(f)
 
     def reach_types(t):
-        return sorted(c for c in th.descendants(t) if ("T", c) in facts)
+        return sorted((c for c in th.descendants(t) if ("T", c) in cost), key=lambda c: (cost[("T", c)], c))
 
     def link_cands(label, ts, td):
         ds, dd = th.descendants(ts), th.descendants(td)
-        return sorted(f for f in links_by_label.get(label, ()) if f[2] in ds and f[3] in dd)
+        return sorted((f for f in links_by_label.get(label, ()) if f[2] in ds and f[3] in dd),
+                      key=lambda f: (cost[f], f))
 
     applicable: set[str] = set()
-    changed = True
-    while changed:
-        changed = False
-        all_types = sorted(f[1] for f in facts if f[0] == "T")
-        produced: list[tuple[tuple, tuple]] = []
+    changed, rounds = True, 0
+    while changed and rounds < 10000:
+        changed, rounds = False, rounds + 1
+        all_types = sorted(f[1] for f in cost if f[0] == "T")
+        produced: list[tuple[tuple, float, tuple]] = []
         for r in rules:
-            cands = {}
+            cands, pre_cost, ok = {}, 0.0, True
             for v, n in r.lhs.nodes.items():
                 cands[v] = reach_types(n.type)
-            if not all(cands.values()):
+                if not cands[v]:
+                    ok = False
+                    break
+                pre_cost = max(pre_cost, cost[("T", cands[v][0])])
+            if not ok:
                 continue
-            if not all(link_cands(l.label, r.lhs.nodes[l.src].type, r.lhs.nodes[l.dst].type)
-                       for l in r.lhs.positive):
+            for l in r.lhs.positive:
+                c = link_cands(l.label, r.lhs.nodes[l.src].type, r.lhs.nodes[l.dst].type)
+                if not c:
+                    ok = False
+                    break
+                pre_cost = max(pre_cost, cost[c[0]])
+            if not ok:
                 continue
-            if r.dormant and r.name not in parts and ("A", r.name) not in facts:
-                continue
+            if r.dormant and r.name not in parts:
+                if ("A", r.name) not in cost:
+                    continue
+                pre_cost = max(pre_cost, cost[("A", r.name)])
             applicable.add(r.name)
+            base = pre_cost + r.plan_cost
 
             def post_types(v):
                 if v in r.created or v in r.retyped:
@@ -1044,18 +1168,19 @@ def relaxed_analysis(comp: _Compiler) -> tuple[bool, dict[str, int]]:
                 return cands[v]
 
             for v in r.created:
-                produced.append((("T", r.rhs.nodes[v].type), (r.name, "create", v)))
+                produced.append((("T", r.rhs.nodes[v].type), base, (r.name, "create", v)))
             for v, new_t in r.retyped.items():
-                produced.append((("T", new_t), (r.name, "retype", v)))
-                for f in [f for f in facts if f[0] == "L"]:
+                produced.append((("T", new_t), base, (r.name, "retype", v)))
+                for f in [f for f in cost if f[0] == "L"]:
+                    c = max(pre_cost, cost[f]) + r.plan_cost
                     if f[2] in cands[v]:
-                        produced.append((("L", f[1], new_t, f[3]), (r.name, "move", f)))
+                        produced.append((("L", f[1], new_t, f[3]), c, (r.name, "move", f)))
                     if f[3] in cands[v]:
-                        produced.append((("L", f[1], f[2], new_t), (r.name, "move", f)))
+                        produced.append((("L", f[1], f[2], new_t), c, (r.name, "move", f)))
             for s, d, l in r.links_created:
                 for a in post_types(s):
                     for b in post_types(d):
-                        produced.append((("L", l, a, b), (r.name, "link", None)))
+                        produced.append((("L", l, a, b), base, (r.name, "link", None)))
             if r.effect is not None:
                 qtypes = F.quantified_types(r.effect)
                 for atom, positive in F.link_atoms(r.effect):
@@ -1071,18 +1196,17 @@ def relaxed_analysis(comp: _Compiler) -> tuple[bool, dict[str, int]]:
                             ends.append(all_types)
                     for a in ends[0]:
                         for b in ends[1]:
-                            produced.append((("L", atom.label, a, b), (r.name, "link", None)))
+                            produced.append((("L", atom.label, a, b), base, (r.name, "link", None)))
             for a in r.activates:
-                produced.append((("A", a), (r.name, "activate", None)))
-        for f, how in produced:
-            ps = producers.setdefault(f, set())
-            if how not in ps:
-                ps.add(how)
+                produced.append((("A", a), base, (r.name, "activate", None)))
+        for f, c, how in produced:
+            if c < best.get(f, (inf,))[0] - 1e-9:
+                best[f] = (c, how)
                 changed = True
-            if f not in facts:
-                facts.add(f)
-                if f[0] == "L":
+            if c < cost.get(f, inf) - 1e-9:
+                if f not in cost and f[0] == "L":
                     links_by_label.setdefault(f[1], set()).add(f)
+                cost[f] = c
                 changed = True
 
     m = comp.mission
@@ -1092,9 +1216,10 @@ def relaxed_analysis(comp: _Compiler) -> tuple[bool, dict[str, int]]:
     if not all(link_cands(l.label, nodes[l.src].type, nodes[l.dst].type) for l in m.pattern.positive):
         return False, {}
 
-    # Relevance closure from the mission.  A type goal (T, k) asks for k
-    # distinct symbols matching T (the mission's nodes of type T, or a rule's
-    # LHS nodes of type T), less those the world already has.
+    # Relaxed plan, backwards from the mission along each goal's best (h_max)
+    # producer.  A type goal (T, k) asks for k distinct symbols matching T (the
+    # mission's nodes of type T, or a rule's LHS nodes of type T), less those
+    # the world already has.
     world_count: dict[str, int] = {}
     for t in start.types.values():
         world_count[t] = world_count.get(t, 0) + 1
@@ -1106,19 +1231,21 @@ def relaxed_analysis(comp: _Compiler) -> tuple[bool, dict[str, int]]:
             count[n.type] = count.get(n.type, 0) + 1
         return [("T", t, k) for t, k in count.items()]
 
-    def needs_of(name: str) -> list[tuple]:
-        r = comp.g.rules[name]
-        out = type_goals(r.lhs.nodes.values())
-        out += [("L", l.label, r.lhs.nodes[l.src].type, r.lhs.nodes[l.dst].type) for l in r.lhs.positive]
-        if r.dormant and name not in parts:
-            out.append(("A", name))
-        return out
-
-    def fire(name: str, times: int = 1) -> None:
+    def use(name: str, times: int = 1) -> None:
         firings[name] = max(firings.get(name, 0), times)
+        r = comp.g.rules[name]
+        todo.extend(type_goals(r.lhs.nodes.values()))
+        todo.extend(("L", l.label, r.lhs.nodes[l.src].type, r.lhs.nodes[l.dst].type) for l in r.lhs.positive)
+        if r.dormant and name not in parts:
+            todo.append(("A", name))
 
+    # A mission variable no single world symbol can play (given its links to
+    # constants and to neighbours of the right types) must be made: its link
+    # goals are pursued even where the world has a link of the same types.
+    fresh = {v for v in m.variables if not _world_can_play(comp, v)}
     todo: list[tuple] = type_goals(nodes.values())
-    todo += [("L", l.label, nodes[l.src].type, nodes[l.dst].type) for l in m.pattern.positive]
+    todo += [("L", l.label, nodes[l.src].type, nodes[l.dst].type, l.src in fresh or l.dst in fresh)
+             for l in m.pattern.positive]
     seen = set()
     while todo:
         goal = todo.pop()
@@ -1127,36 +1254,64 @@ def relaxed_analysis(comp: _Compiler) -> tuple[bool, dict[str, int]]:
         seen.add(goal)
         if goal[0] == "T":
             _, typ, k = goal
-            need = k - sum(world_count.get(c, 0) for c in th.descendants(typ))
-            if need <= 0:
-                continue
             desc = th.descendants(typ)
-            for c in reach_types(typ):
-                for name, how, v in producers.get(("T", c), ()):
-                    r = comp.g.rules[name]
-                    if how == "create":
-                        per = sum(1 for u in r.created if r.rhs.nodes[u].type in desc)
-                        fire(name, -(-need // per))
-                    else:  # retyped: the symbols had the node's LHS type before
-                        fire(name, need)
-                        todo.append(("T", r.lhs.nodes[v].type, need))
-                    todo += needs_of(name)
+            need = k - sum(world_count.get(c, 0) for c in desc)
+            made = sorted((best[("T", c)][0], c) for c in desc if ("T", c) in best)
+            if need <= 0 or not made:
+                continue
+            name, how, v = best[("T", made[0][1])][1]
+            r = comp.g.rules[name]
+            if how == "create":
+                per = sum(1 for u in r.created if r.rhs.nodes[u].type in desc)
+                use(name, -(-need // per))
+            else:  # retyped: the symbols had the node's LHS type before
+                use(name, need)
+                todo.append(("T", r.lhs.nodes[v].type, need))
         elif goal[0] == "L":
             cands = link_cands(goal[1], goal[2], goal[3])
-            if any(f in world for f in cands):
+            made = sorted((best[f][0], f) for f in cands if f in best)
+            forced = len(goal) > 4 and goal[4]
+            if (not forced and any(f in world for f in cands)) or not made:
                 continue
-            for f in cands:
-                for name, how, src in producers.get(f, ()):
-                    fire(name)
-                    todo += needs_of(name)
-                    if how == "move":
-                        todo.append(src)
-        else:
-            for name, _, _ in producers.get(goal, ()):
-                fire(name)
-                todo += needs_of(name)
+            name, how, src = best[made[0][1]][1]
+            use(name)
+            if how == "move":
+                todo.append(src)
+        elif goal in best:  # activation
+            use(best[goal][1][0])
     instances = {name: n for name, n in firings.items() if comp.g.rules[name].created and name in applicable}
     return True, instances
+
+
+def _world_can_play(comp: _Compiler, var: str) -> bool:
+    """Whether some world symbol matches mission variable ``var``'s type and
+    each of its links (to the constant, or to some symbol of the other end's
+    type)."""
+    m, th, st = comp.mission, comp.th, comp.start
+    nodes, consts = m.pattern.nodes, m.constants
+    allowed = th.descendants(nodes[var].type)
+
+    def ends(name, sym_of_var):
+        if name == var:
+            return [sym_of_var]
+        if name in consts:
+            return [consts[name]]
+        ok = th.descendants(nodes[name].type)
+        return [i for i, t in st.types.items() if t in ok]
+
+    for s, t in st.types.items():
+        if t not in allowed:
+            continue
+        good = True
+        for l in m.pattern.positive:
+            if var not in (l.src, l.dst):
+                continue
+            if not any((a, b, l.label) in st.links for a in ends(l.src, s) for b in ends(l.dst, s)):
+                good = False
+                break
+        if good:
+            return True
+    return False
 
 
 # -- entry points ----------------------------------------------------------------------

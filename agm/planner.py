@@ -90,9 +90,9 @@ def plan(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: st
          decompose: bool = True, engine: Engine | None = None) -> PlanResult:
     t0 = time.perf_counter()
     start = world if isinstance(world, State) else State.from_model(world)
-    engine = engine or Engine(grammar)
+    engine = engine or Engine.for_grammar(grammar)
     goal = Goal(grammar, mission, start)
-    h = RelaxedHeuristic(grammar, mission, start)
+    h = RelaxedHeuristic.cached(grammar, mission, start, distinct="auto")
     deadline = None if time_limit is None else t0 + time_limit
     result = search(engine, start, goal, h, mode, deadline, cancel)
     if result.solved and decompose and any(s.hierarchical for s in result.steps):
@@ -108,8 +108,13 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
         raise ValueError(f"unknown planning mode '{mode}' (use 'optimal' or 'fast')")
     optimal = mode == "optimal"
     tie = itertools.count()
-    h0 = h(start)
-    if h0[0] == inf:
+    # One number per state: hmax for the optimal search, hadd for the fast one.
+    hfun = getattr(h, "hmax" if optimal else "hadd", None)
+    if hfun is None:
+        idx = 0 if optimal else 1
+        hfun = lambda s, parent=None: h(s)[idx]  # noqa: E731
+    h0 = hfun(start)
+    if h0 == inf:
         return PlanResult(Status.UNSOLVABLE, message="the mission is unreachable even ignoring deletions")
     # Entries: (priority, -g or g tie-break, counter, g, state, parent-entry, step)
     parents: dict = {start.key(): (None, None, 0.0)}
@@ -139,8 +144,8 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
             nk = nxt.key()
             if ng >= best_g.get(nk, inf):
                 continue
-            hv = h(nxt)
-            if hv[0] == inf:
+            hv = hfun(nxt, st)
+            if hv == inf:
                 continue
             best_g[nk] = ng
             parents[nk] = (k, step, ng)
@@ -152,8 +157,8 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
 FAST_WEIGHT = 3.0  # fast mode: weighted A* on hadd, greedy enough yet no absurd detours
 
 
-def _prio(optimal: bool, g: float, hv: tuple[float, float]) -> float:
-    return g + hv[0] if optimal else g + FAST_WEIGHT * hv[1]
+def _prio(optimal: bool, g: float, hv: float) -> float:
+    return g + hv if optimal else g + FAST_WEIGHT * hv
 
 
 def _path(parents: dict, k) -> list[Step]:
@@ -197,7 +202,7 @@ def _decompose(engine: Engine, start: State, result: PlanResult, goal, h, mode: 
                 continue
             sub_mission = _outcome_pattern(grammar.rules[step.rule], step)
             sub_goal = Goal(grammar, sub_mission, state)
-            sub_h = RelaxedHeuristic(grammar, sub_mission, state)
+            sub_h = RelaxedHeuristic.cached(grammar, sub_mission, state, distinct="auto")
             budget = time.perf_counter() + DECOMPOSITION_BUDGET
             sub_deadline = budget if deadline is None else min(deadline, budget)
             sub = search(engine, state, sub_goal, sub_h, mode, sub_deadline, cancel, include_hierarchical=False)

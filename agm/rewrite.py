@@ -11,11 +11,12 @@ after the graph rewrite, and atoms that mention a deleted symbol are dropped.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 from typing import Iterator
 
 from .grammar import ComboRule, Grammar, Rule
-from .matching import Binding, Matcher, effect_changes
+from .matching import Binding, Matcher, compile_effect
 from .state import State
 
 
@@ -55,6 +56,7 @@ class CompiledRule:
         self.links_deleted = rule.links_deleted
         self.links_created = rule.links_created
         self.effect = rule.effect
+        self._effect_fn = compile_effect(rule.effect, grammar.types) if rule.effect is not None else None
         self.activates = frozenset(rule.activates)
 
     def matches(self, state: State, fixed: Binding | None = None) -> Iterator[Binding]:
@@ -65,7 +67,10 @@ class CompiledRule:
         the ids of created symbols (taken from ``new_ids`` when given)."""
         b = dict(binding)
         nid = state.next_id
-        types = dict(state.types)
+        # Types are never mutated once in a State: share the parent's when the
+        # rule creates, deletes and retypes nothing.
+        same_types = not (self.created or self.deleted or self.retyped)
+        types = state.types if same_types else dict(state.types)
         for n, t in self.created:
             if new_ids and n in new_ids:
                 i = new_ids[n]
@@ -90,7 +95,7 @@ class CompiledRule:
         if self.effect is not None:
             adds: set = set()
             dels: set = set()
-            effect_changes(self.effect, state, b, self.hierarchy, adds, dels)
+            self._effect_fn(state, b, adds, dels)
             links -= dels
             links |= {k for k in adds if k[0] in types and k[1] in types}
         activated = state.activated | self.activates if self.activates else state.activated
@@ -106,7 +111,21 @@ class CompiledRule:
             touch = (ptouch & links) | frozenset(added) if ptouch else frozenset(added)
         else:
             touch = None
-        return State(types, links, nid, base, activated, touch), b
+        nxt = State(types, links, nid, base, activated, touch)
+        if same_types:
+            nxt._bytype = state._bytype
+            nxt._tkey = state._tkey
+        return nxt, b
+
+
+def grammar_fingerprint(grammar: Grammar) -> tuple:
+    """What compiled structures depend on: the rules (by identity, with the
+    fields read at compile time) and the type hierarchy."""
+    return (tuple((n, id(r), r.active, r.plan_cost, r.dormant, r.hierarchical) for n, r in grammar.rules.items()),
+            id(grammar.types), tuple(grammar.types.parents.items()), grammar.types.declared)
+
+
+_ENGINES: dict[int, tuple] = {}  # id(grammar) -> (weakref, fingerprint, engine)
 
 
 class Engine:
@@ -116,6 +135,25 @@ class Engine:
         self.grammar = grammar
         self.compiled = {r.name: CompiledRule(r, grammar) for r in grammar.plain_rules}
         self.combos = {r.name: r for r in grammar.rules.values() if isinstance(r, ComboRule)}
+
+    @classmethod
+    def for_grammar(cls, grammar: Grammar) -> "Engine":
+        """The engine of ``grammar``, compiled once and reused while the
+        grammar's rules and types stay the same."""
+        fp = grammar_fingerprint(grammar)
+        hit = _ENGINES.get(id(grammar))
+        if hit is not None and hit[0]() is grammar and hit[1] == fp:
+            return hit[2]
+        eng = cls(grammar)
+        try:
+            ref = weakref.ref(grammar)
+        except TypeError:
+            return eng
+        if len(_ENGINES) > 64:
+            for k in [k for k, v in _ENGINES.items() if v[0]() is None] or list(_ENGINES)[:32]:
+                _ENGINES.pop(k, None)
+        _ENGINES[id(grammar)] = (ref, fp, eng)
+        return eng
 
     def cost_of(self, name: str) -> float:
         return self.grammar.rules[name].plan_cost

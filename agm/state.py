@@ -14,7 +14,7 @@ from .model import LinkKey, WorldModel, without_geometry
 
 
 class State:
-    __slots__ = ("types", "links", "next_id", "base", "activated", "_out", "_in", "_bytype", "_key", "_touch")
+    __slots__ = ("types", "links", "next_id", "base", "activated", "_out", "_in", "_bytype", "_key", "_touch", "_tkey")
 
     def __init__(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int, base: int,
                  activated: frozenset[str] = frozenset(), _touch: frozenset | None = None):
@@ -30,6 +30,7 @@ class State:
         # The links with an end among the created symbols (ids >= base), when
         # known; rule application maintains it incrementally.
         self._touch = _touch
+        self._tkey = None  # frozenset(types.items()), cached
 
     @classmethod
     def from_model(cls, model: WorldModel, geometry: bool = False) -> "State":
@@ -106,9 +107,12 @@ def _canonical_key(st: State):
     C speed); only types and links of created symbols are relabelled."""
     base = st.base
     types = st.types
+    tall = st._tkey
+    if tall is None:
+        tall = st._tkey = frozenset(types.items())
     created = [i for i in types if i >= base]
     if not created:
-        return (frozenset(types.items()), st.links, _EMPTY, st.activated)
+        return (tall, st.links, _EMPTY, st.activated)
     touch = st.touching_created
     # Colour refinement over created symbols: start from the type and the links
     # to original symbols, then fold in the colours of created neighbours.
@@ -137,6 +141,6 @@ def _canonical_key(st: State):
         order = sorted(created, key=lambda c: (colour[c], c))
         rename = {c: -1 - i for i, c in enumerate(order)}
     r = rename.get
-    tkey = frozenset(types.items()) - {(c, types[c]) for c in created} | {(rename[c], types[c]) for c in created}
+    tkey = tall - {(c, types[c]) for c in created} | {(rename[c], types[c]) for c in created}
     rel = frozenset((r(s, s), r(d, d), l) for s, d, l in touch)
     return (tkey, st.links - touch, rel, st.activated)

@@ -178,3 +178,54 @@ def test_mission_with_negated_link_and_precondition():
     m = parse_mission("{ 1:room a:obstacle b:obstacle a->1(in) b->1(in) a->a(seen) b->b(seen)* }")
     res = plan(g, w, m)
     assert res.solved and sorted(s.rule for s in res.steps) == ["mark", "more", "more"]
+
+
+def test_engine_is_reused_per_grammar_and_rebuilt_when_it_changes(mug):
+    g, _, _ = mug
+    e1 = Engine.for_grammar(g)
+    assert Engine.for_grammar(g) is e1
+    rule = next(iter(g.rules.values()))
+    old = rule.cost
+    try:
+        rule.cost = old + 1  # a changed cost must not be served from the cache
+        assert Engine.for_grammar(g) is not e1
+    finally:
+        rule.cost = old
+
+
+def test_repeated_plans_agree(mug):
+    g, w, m = mug
+    a, b = plan(g, w, m), plan(g, w, m)
+    assert [s.to_dict() for s in a.steps] == [s.to_dict() for s in b.steps] and a.cost == b.cost == 15
+
+
+def test_heuristic_abstractions_are_relaxations(mug):
+    from agm.heuristic import RelaxedHeuristic
+    g, w, m = mug
+    st = State.from_model(w)
+    for distinct in ("constants", "all", "auto"):
+        h = RelaxedHeuristic(g, m, st, distinct=distinct)
+        assert h.hmax(st) <= 15 and h(st)[0] == h.hmax(st) and h(st)[1] == h.hadd(st)
+        # The abstraction computed from a parent equals the one computed from scratch.
+        for _, nxt, _ in Engine(g).successors(st):
+            assert h._child_facts(st, nxt) == h.abstract(nxt)
+
+
+def test_compiled_matcher_agrees_with_generic_one():
+    from agm.matching import Matcher
+    g = grammar("""
+r : active(1)
+{
+	{ a:place b:place c:place a->b(way) b->c(way) a->c(way)* }
+	=>
+	{ a:place b:place c:place a->c(way) }
+}
+""")
+    w = model_from_structure({i: "place" for i in range(1, 6)},
+                             [(1, 2, "way"), (2, 3, "way"), (3, 4, "way"), (2, 4, "way"), (1, 3, "way"), (4, 5, "way")])
+    st = State.from_model(w)
+    mt = Matcher(g.rules["r"].lhs, g.types)
+    fast = list(mt.matches(st))
+    slow = list(mt._matches_rec(st, {}, mt._plan(frozenset()), None))
+    assert fast == slow and {(b["a"], b["b"], b["c"]) for b in fast} == {(1, 2, 4), (1, 3, 4), (2, 4, 5), (3, 4, 5)}
+    assert list(mt.matches(st, {"a": 2})) == [b for b in slow if b["a"] == 2]

@@ -1,0 +1,129 @@
+"""LM-cut (Helmert & Domshlak 2009): an admissible heuristic much stronger
+than hmax, for the optimal search.
+
+It works on a delete-relaxed task given as actions ``(pre, add, cost)`` over
+integer facts.  Repeatedly: compute hmax; build the justification graph (each
+action's costliest precondition to its effects); cut the actions that enter the
+goal's zero-cost zone from the start's side; add the cheapest cut cost to the
+estimate and subtract it from every action in the cut.  The sum of the cuts is
+a lower bound on the relaxed (hence real) optimal cost.
+"""
+
+from __future__ import annotations
+
+import heapq
+from math import inf
+
+
+def lmcut(actions: list[tuple[list[int], list[int], float]], pre_of: list[list[int]], facts, goal: int,
+          free: list[int]) -> float:
+    """LM-cut value of the state whose true facts are ``facts``."""
+    cost = [a[2] for a in actions]
+    total = 0.0
+    n_facts = len(pre_of)
+    for _ in range(len(actions) + 1):
+        hmax, pcf = _hmax(actions, pre_of, facts, goal, free, cost, n_facts)
+        hg = hmax[goal]
+        if hg == inf:
+            return inf
+        if hg == 0:
+            return total
+        # Goal zone: facts from which the goal is reached through zero-cost
+        # justification edges (an action's pcf -> each of its effects).
+        zone = {goal}
+        # Reverse edges: effect -> actions adding it.
+        adders: dict[int, list[int]] = {}
+        for ai, (pre, add, _) in enumerate(actions):
+            if pcf[ai] is None:
+                continue
+            for e in add:
+                adders.setdefault(e, []).append(ai)
+        todo = [goal]
+        while todo:
+            f = todo.pop()
+            for ai in adders.get(f, ()):
+                if cost[ai] == 0:
+                    p = pcf[ai]
+                    if p >= 0 and p not in zone:
+                        zone.add(p)
+                        todo.append(p)
+        # Facts reachable from the start without entering the zone; the cut is
+        # the actions from there into the zone.
+        reached = set()
+        todo = [f for f in facts if f not in zone]
+        reached.update(todo)
+        cut = []
+        fired = set()
+        starters = [ai for ai in free if pcf[ai] == -1]
+        for ai in starters:
+            todo.append(("a", ai))
+        stack = list(todo)
+        while stack:
+            item = stack.pop()
+            if isinstance(item, tuple):
+                ai = item[1]
+                if ai in fired:
+                    continue
+                fired.add(ai)
+                if any(e in zone for e in actions[ai][1]):
+                    cut.append(ai)
+                for e in actions[ai][1]:
+                    if e not in zone and e not in reached:
+                        reached.add(e)
+                        stack.append(e)
+                continue
+            f = item
+            for ai in pre_of[f]:
+                if pcf[ai] == f and ai not in fired:
+                    stack.append(("a", ai))
+        if not cut:
+            return total  # cannot happen with hmax(goal) > 0; be safe
+        m = min(cost[ai] for ai in cut)
+        if m <= 0:
+            return total
+        total += m
+        for ai in set(cut):
+            cost[ai] -= m
+    return total
+
+
+def _hmax(actions, pre_of, facts, goal, free, cost, n_facts):
+    """hmax values of all facts and each action's precondition choice
+    (-1: no precondition; None: unreachable)."""
+    h = [inf] * n_facts
+    pcf: list = [None] * len(actions)
+    unsat = [len(a[0]) for a in actions]
+    best = [-1.0] * len(actions)
+    heap = []
+    for f in facts:
+        h[f] = 0.0
+        heap.append((0.0, f))
+    heapq.heapify(heap)
+
+    def fire(ai, base):
+        c = base + cost[ai]
+        for e in actions[ai][1]:
+            if c < h[e]:
+                h[e] = c
+                heapq.heappush(heap, (c, e))
+
+    for ai in free:
+        pcf[ai] = -1
+        fire(ai, 0.0)
+    done = [False] * n_facts
+    while heap:
+        c, f = heapq.heappop(heap)
+        if done[f]:
+            continue
+        done[f] = True
+        for ai in pre_of[f]:
+            unsat[ai] -= 1
+            if c >= best[ai]:
+                best[ai] = c
+                pcf[ai] = f
+            if unsat[ai] == 0:
+                fire(ai, c)
+    for ai in range(len(actions)):
+        if unsat[ai] > 0:
+            pcf[ai] = None
+    return h, pcf
