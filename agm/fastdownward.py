@@ -182,8 +182,10 @@ def _parse_plan(path: str) -> tuple[list[tuple[str, list[str]]], int | None]:
     return acts, cost
 
 
-def _attempt(task: PddlTask, mode: str, deadline: float | None, keep_dir: str | None, search: str | None):
-    """One Fast Downward run: (status, plan actions, pddl cost, search config, message, seconds)."""
+def _attempt(task: PddlTask, mode: str, deadline: float | None, keep_dir: str | None, search: str | None,
+             phases: dict):
+    """One Fast Downward run: (status, plan actions, pddl cost, search config, message, seconds);
+    ``phases`` receives the translator's and the search's wall times."""
     fd = find_fast_downward()
     t0 = time.perf_counter()
     tmp = None
@@ -205,8 +207,10 @@ def _attempt(task: PddlTask, mode: str, deadline: float | None, keep_dir: str | 
 
         if deadline is not None and time.perf_counter() >= deadline:
             return FDStatus.TIMEOUT, [], None, "", "the time limit was reached", 0.0
+        t1 = time.perf_counter()
         rc, log = _run([sys.executable, fd, "--translate", dp, pp, "--translate-options",
                         "--invariant-generation-max-time", str(INVARIANT_TIME)], wd, left())
+        phases["translate_s"] = time.perf_counter() - t1
         if rc is None:
             return FDStatus.TIMEOUT, [], None, "", "time limit reached in the translator", time.perf_counter() - t0
         if rc in _UNSOLVABLE:
@@ -234,7 +238,9 @@ def _attempt(task: PddlTask, mode: str, deadline: float | None, keep_dir: str | 
         label = " ".join(config)
         if deadline is not None and time.perf_counter() >= deadline:
             return FDStatus.TIMEOUT, [], None, label, "the time limit was reached", time.perf_counter() - t0
+        t1 = time.perf_counter()
         rc, log = _run(cmd, wd, left())
+        phases["search_s"] = time.perf_counter() - t1
         secs = time.perf_counter() - t0
         if rc is None or rc in _TIMEOUT:
             return FDStatus.TIMEOUT, [], None, label, "the time limit was reached in the search", secs
@@ -274,9 +280,10 @@ def solve(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: s
         return FDResult(FDStatus.UNSUPPORTED, seconds=time.perf_counter() - t0, message=str(e))
     attempts = []
     while True:
-        status, acts, pcost, label, msg, secs = _attempt(task, mode, deadline, keep_dir, search)
+        phases: dict = {}
+        status, acts, pcost, label, msg, secs = _attempt(task, mode, deadline, keep_dir, search, phases)
         attempts.append({"pool": task.pool, "instances": dict(task.instances), "status": status.value,
-                         "seconds": secs, "search": label})
+                         "seconds": secs, **phases, "search": label})
         if (status is FDStatus.UNSOLVABLE and task.pool_limited
                 and (deadline is None or time.perf_counter() < deadline)):
             bigger = {r: min(max_instances, max(1, 2 * n)) for r, n in task.instances.items()}

@@ -28,6 +28,7 @@ from math import inf
 
 from . import formula as F
 from .grammar import ComboRule, Grammar, Mission, Pattern, Rule
+from .lmcut import adders_of, lmcut
 from .state import State
 
 Fact = tuple
@@ -137,6 +138,8 @@ class RelaxedHeuristic:
         self.n_facts = len(self.fact_id)
         self._cmax: dict[frozenset, float] = {}
         self._cadd: dict[frozenset, float] = {}
+        self._clm: dict[frozenset, float] = {}
+        self._adders = None
         self._pc_state = None  # the state whose abstract counts are in _pc
         self._pc: dict[int, int] = {}
 
@@ -245,6 +248,12 @@ class RelaxedHeuristic:
             self._seen_actions.add(key)
             pre = self._pattern_facts(r.lhs, sigma)
             tau: dict[str, tuple[str, str]] = {}
+            # Retyping a non-constant symbol moves its links to another type
+            # node: zero-cost transfer actions enabled by this marker fact, so
+            # that one retype pays once however many links move (additive
+            # heuristics such as LM-cut stay admissible).
+            marker = ("RETYPED", key)
+            moves = []
             for n, node in r.rhs.nodes.items():
                 if n not in sigma:
                     tau[n] = (node.type, node.type)                      # created
@@ -252,10 +261,13 @@ class RelaxedHeuristic:
                     lb = sigma[n][0]
                     tau[n] = (lb if lb.startswith("#") else node.type, node.type)
                     if not lb.startswith("#"):
-                        retypes.append((pre, sigma[n][1], node.type, cost))
+                        moves.append((sigma[n][1], node.type))
                 else:
                     tau[n] = sigma[n]
             adds = {("T", lb, t) for lb, t in tau.values()}
+            if moves:
+                adds.add(marker)
+                retypes += [(marker, old, new) for old, new in moves]
             adds |= {("L", tau[l.src][0], l.label, tau[l.dst][0]) for l in r.rhs.positive}
             if r.effect is not None:
                 adds |= self._effect_adds(r, tau)
@@ -286,18 +298,19 @@ class RelaxedHeuristic:
     def _retype_transfers(self, retypes: list) -> None:
         """A retyped (non-constant) symbol keeps its links: from each reachable
         link fact on the old type node, derive the same link on the new one."""
-        for pre, old, new, cost in retypes:
+        for marker, old, new in retypes:
+            m = self.fact_id[marker]
             for f in [f for f in self.reach if f[0] == "L" and old in (f[1], f[3])]:
                 for derived in (("L", new, f[2], f[3]) if f[1] == old else None,
                                 ("L", f[1], f[2], new) if f[3] == old else None):
                     if derived is None:
                         continue
-                    key = ("transfer", tuple(pre), f, derived)
+                    key = ("transfer", marker, f, derived)
                     if key in self._seen_actions:
                         continue
                     self._seen_actions.add(key)
                     self._add_reach(derived)
-                    self.actions.append((sorted(set(pre) | {self.fact_id[f]}), [self.fact_id[derived]], cost))
+                    self.actions.append((sorted({m, self.fact_id[f]}), [self.fact_id[derived]], 0.0))
 
     def _index(self) -> None:
         n = len(self.fact_id)
@@ -401,6 +414,16 @@ class RelaxedHeuristic:
         """hmax of ``state`` (``parent``, a state it was generated from, speeds up the abstraction)."""
         facts = self.abstract(state) if parent is None else self._child_facts(parent, state)
         return self._value(facts, True)
+
+    def lmcut(self, state: State, parent: State | None = None) -> float:
+        """LM-cut of ``state``: admissible, at least hmax, usually far stronger."""
+        facts = self.abstract(state) if parent is None else self._child_facts(parent, state)
+        v = self._clm.get(facts)
+        if v is None:
+            if self._adders is None:
+                self._adders = adders_of(self.actions, self.n_facts)
+            v = self._clm[facts] = lmcut(self.actions, self.pre_of, self._adders, facts, self.goal, self.free)
+        return v
 
     def hadd(self, state: State, parent: State | None = None) -> float:
         facts = self.abstract(state) if parent is None else self._child_facts(parent, state)

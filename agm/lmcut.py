@@ -15,8 +15,17 @@ import heapq
 from math import inf
 
 
-def lmcut(actions: list[tuple[list[int], list[int], float]], pre_of: list[list[int]], facts, goal: int,
-          free: list[int]) -> float:
+def adders_of(actions, n_facts: int) -> list[list[int]]:
+    """For each fact, the actions that add it (computed once per task)."""
+    out: list[list[int]] = [[] for _ in range(n_facts)]
+    for ai, (_, add, _) in enumerate(actions):
+        for e in add:
+            out[e].append(ai)
+    return out
+
+
+def lmcut(actions: list[tuple[list[int], list[int], float]], pre_of: list[list[int]], adders: list[list[int]],
+          facts, goal: int, free: list[int]) -> float:
     """LM-cut value of the state whose true facts are ``facts``."""
     cost = [a[2] for a in actions]
     total = 0.0
@@ -31,20 +40,13 @@ def lmcut(actions: list[tuple[list[int], list[int], float]], pre_of: list[list[i
         # Goal zone: facts from which the goal is reached through zero-cost
         # justification edges (an action's pcf -> each of its effects).
         zone = {goal}
-        # Reverse edges: effect -> actions adding it.
-        adders: dict[int, list[int]] = {}
-        for ai, (pre, add, _) in enumerate(actions):
-            if pcf[ai] is None:
-                continue
-            for e in add:
-                adders.setdefault(e, []).append(ai)
         todo = [goal]
         while todo:
             f = todo.pop()
-            for ai in adders.get(f, ()):
+            for ai in adders[f]:
                 if cost[ai] == 0:
                     p = pcf[ai]
-                    if p >= 0 and p not in zone:
+                    if p is not None and p >= 0 and p not in zone:
                         zone.add(p)
                         todo.append(p)
         # Facts reachable from the start without entering the zone; the cut is

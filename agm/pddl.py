@@ -460,6 +460,17 @@ class _Compiler:
         for c in consts:
             if c not in self.start.types:
                 raise UnsupportedFeature(f"a formula refers to symbol {c}, which is not in the world")
+        # Constants an effect{} adds links to, when some rule deletes symbols: the
+        # engine drops such an atom once the symbol is gone, so these get an
+        # (alive ?x) fact that deletion removes.
+        deleting = any(r.deleted for r in self._all_plain())
+        self.alive = set()
+        if deleting:
+            for r in self._all_plain():
+                if r.effect is not None:
+                    for a, positive in F.link_atoms(r.effect):
+                        if positive:
+                            self.alive |= {int(t) for t in (a.src, a.dst) if _is_int(t) and t not in r.variables}
         self.ptypes = pattern_types
         self.labels = labels
         preds = _Names()
@@ -514,13 +525,13 @@ class _Compiler:
 
     # -- formulas --------------------------------------------------------------
     def _term(self, t: str, env: dict) -> tuple[str, str, str | None]:
-        """(kind, pddl term, type or var): kind r = rule/mission variable,
-        q = quantified variable, c = constant."""
+        """(kind, pddl term, detail): kind r = rule/mission variable (detail:
+        its name), q = quantified variable (its type), c = constant (its id)."""
         if t in env:
             return env[t]
         if _is_int(t):
             self.referenced.add(int(t))
-            return ("c", self.obj(int(t)), None)
+            return ("c", self.obj(int(t)), int(t))
         raise UnsupportedFeature(f"unknown term '{t}'")
 
     def _qvar(self, name: str) -> str:
@@ -646,6 +657,8 @@ class _Compiler:
         for v in r.deleted:
             for t in sorted(self.types_of(lhs[v].type)):
                 eff.append(("not", (self.type_pred[t], P[v])))
+            if self.alive:
+                eff.append(("not", ("alive", P[v])))
             if self.labels:
                 dels = []
                 for l in sorted(self.labels):
@@ -682,6 +695,8 @@ class _Compiler:
                 for t in (a, b):
                     if t[0] == "r":
                         continue
+                    if t[0] == "c" and t[2] in self.alive:
+                        conds.append(("alive", t[1]))
                     for dv in r.deleted:
                         if t[0] == "c" or self.overlap(t[2], lhs[dv].type):
                             conds.append(("not", ("=", t[1], P[dv])))
@@ -816,6 +831,8 @@ class _Compiler:
                 preds.append(f"({slot} " + " ".join(f"?p{i + 1}" for i in range(creating[name])) + ")")
             preds.append(f"({succ} ?p ?q)")
         preds += [f"({p})" for p in sorted(self.activated_pred.values())]
+        if self.alive:
+            preds.append("(alive ?x)")
         preds += self._cpreds + (["(idle)"] if idle else [])
         if goal_action is not None:
             preds.append("(mission-achieved)")
@@ -856,6 +873,7 @@ class _Compiler:
         for s, d, l in sorted(self.start.links):
             if l in self.link_pred and self.obj(s) in objects and self.obj(d) in objects:
                 init.append(f"({self.link_pred[l]} {self.obj(s)} {self.obj(d)})")
+        init += [f"(alive {self.obj(c)})" for c in sorted(self.alive)]
         init += pool_init
         if idle:
             init.append("(idle)")
@@ -991,7 +1009,7 @@ class _Compiler:
             env[v] = ("r", pv, v)
             params.append((v, pv))
         for c, sid in m.constants.items():
-            env[c] = ("c", self.obj(sid), None)
+            env[c] = ("c", self.obj(sid), sid)
             self.referenced.add(sid)
         T = {n: env[n][1] for n in nodes}
         pre = [("idle",)] if idle else []

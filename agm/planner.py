@@ -5,8 +5,9 @@ tells the outcomes apart: SOLVED, UNSOLVABLE (the search space was
 exhausted), TIMEOUT, CANCELLED.  Bad input raises (``MissionError``,
 ``GrammarError``) before any search.
 
-Modes: ``optimal`` is A* with the admissible hmax heuristic (plans of least
-total cost); ``fast`` is weighted A* on hadd (good plans, quickly).
+Modes: ``optimal`` is A* with the admissible LM-cut heuristic (plans of
+least total cost); ``fast`` is A* on the inadmissible hadd (good plans, far
+fewer expansions).
 States are compared up to renaming of created symbols (``State.key``), so
 rules that create symbols do not blow the search up, and there is no cap on
 how many symbols a plan may create.  Hierarchical rules plan as single steps;
@@ -108,8 +109,8 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
         raise ValueError(f"unknown planning mode '{mode}' (use 'optimal' or 'fast')")
     optimal = mode == "optimal"
     tie = itertools.count()
-    # One number per state: hmax for the optimal search, hadd for the fast one.
-    hfun = getattr(h, "hmax" if optimal else "hadd", None)
+    # One number per state: LM-cut for the optimal search, hadd for the fast one.
+    hfun = getattr(h, OPTIMAL_HEURISTIC if optimal else "hadd", None)
     if hfun is None:
         idx = 0 if optimal else 1
         hfun = lambda s, parent=None: h(s)[idx]  # noqa: E731
@@ -154,7 +155,8 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
                       message="no sequence of active rules reaches the mission (search space exhausted)")
 
 
-FAST_WEIGHT = 3.0  # fast mode: weighted A* on hadd, greedy enough yet no absurd detours
+OPTIMAL_HEURISTIC = "lmcut"  # admissible; "hmax" is cheaper per state but far weaker
+FAST_WEIGHT = 1.0  # fast mode: A* on hadd (inadmissible): far fewer expansions, near-optimal plans
 
 
 def _prio(optimal: bool, g: float, hv: float) -> float:

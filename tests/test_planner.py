@@ -229,3 +229,43 @@ r : active(1)
     slow = list(mt._matches_rec(st, {}, mt._plan(frozenset()), None))
     assert fast == slow and {(b["a"], b["b"], b["c"]) for b in fast} == {(1, 2, 4), (1, 3, 4), (2, 4, 5), (3, 4, 5)}
     assert list(mt.matches(st, {"a": 2})) == [b for b in slow if b["a"] == 2]
+
+
+def test_lmcut_is_admissible_and_at_least_hmax(mug):
+    """Along the optimal plan, hmax <= LM-cut <= the true remaining cost."""
+    from agm.heuristic import RelaxedHeuristic
+
+    g, w, m = mug
+    res = plan(g, w, m)
+    eng = Engine(g)
+    st = State.from_model(w)
+    h = RelaxedHeuristic(g, m, st)
+    remaining = res.cost
+    for step in [None, *res.steps]:
+        if step is not None:
+            st = eng.apply_step(st, step)
+            remaining -= g.rules[step.rule].plan_cost
+        assert h.hmax(st) <= h.lmcut(st) <= remaining
+    # Two independent goals: hmax takes the larger, LM-cut adds them up.
+    g2 = grammar("flip : active(1)\n{\n{ r:robot r->r(off) }\n=>\n{ r:robot r->r(on) }\n}\n")
+    w2 = model_from_structure({1: "robot", 2: "robot"}, [(1, 1, "off"), (2, 2, "off")])
+    s2 = State.from_model(w2)
+    h2 = RelaxedHeuristic(g2, parse_mission("{ 1:robot 2:robot 1->1(on) 2->2(on) }"), s2)
+    assert (h2.hmax(s2), h2.lmcut(s2)) == (1, 2)
+
+
+def test_lmcut_and_hmax_searches_find_equal_costs():
+    import agm.planner as P
+
+    g = grammar(HIER.replace("hierarchical goThere", "goThere").replace("active(1)", "active(5)"))
+    w = model_from_structure({1: "robot", 2: "place", 3: "place", 4: "place", 5: "place"},
+                             [(1, 2, "in"), (2, 3, "way"), (3, 4, "way"), (4, 5, "way"), (2, 5, "way")])
+    m = parse_mission("{ 1:robot 5:place 1->5(in) }")
+    costs = []
+    for heuristic in ("hmax", "lmcut"):
+        old, P.OPTIMAL_HEURISTIC = P.OPTIMAL_HEURISTIC, heuristic
+        try:
+            costs.append(plan(g, w, m).cost)
+        finally:
+            P.OPTIMAL_HEURISTIC = old
+    assert costs == [3, 3]
