@@ -265,10 +265,13 @@ def solve(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: s
           time_limit: float | None = None, pool: int | dict[str, int] | None = None, max_instances: int = 32,
           search: str | None = None, keep_dir: str | None = None) -> FDResult:
     """Plan with Fast Downward.  ``mode``: ``optimal`` or ``fast`` (see the
-    module docstring); ``pool``: initial pool size (default: the relaxed
-    estimate); ``search``: a Fast Downward search string overriding the mode's;
+    module docstring); ``time_limit``: seconds for everything, retries
+    included; ``pool``: the initial pool, as for ``agm.pddl.compile_pddl``
+    (default: the relaxed estimate); ``max_instances``: cap of the doubling;
+    ``search``: a Fast Downward search string overriding the mode's;
     ``keep_dir``: keep the PDDL, SAS and log files there.  A bad mission raises
-    ``agm.planner.MissionError`` like the native planner."""
+    ``agm.planner.MissionError`` like the native planner; a grammar the
+    compiler cannot express gives status ``unsupported``."""
     if mode not in ("optimal", "fast"):
         raise ValueError(f"unknown planning mode '{mode}' (use 'optimal' or 'fast')")
     t0 = time.perf_counter()
@@ -297,7 +300,10 @@ def solve(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: s
         result.message = (f"{msg}; no plan in which each creating rule fires at most as often as its pool "
                           f"allows ({task.instances})")
     if status is FDStatus.SOLVED:
-        result.steps = task.map_plan(acts)
+        try:
+            result.steps = task.map_plan(acts)
+        except (KeyError, ValueError, AssertionError) as e:
+            raise PlanMappingError(f"the Fast Downward plan cannot be mapped back: {e}") from e
         result.cost = _check(grammar, start, mission, task, acts, result.steps, pcost)
     result.seconds = time.perf_counter() - t0
     return result

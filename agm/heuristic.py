@@ -140,16 +140,43 @@ class RelaxedHeuristic:
         self._cadd: dict[frozenset, float] = {}
         self._clm: dict[frozenset, float] = {}
         self._adders = None
+        self._olabels: dict[tuple, str] = {}
         self._pc_state = None  # the state whose abstract counts are in _pc
         self._pc: dict[int, int] = {}
 
     # -- facts ----------------------------------------------------------------
-    def label(self, sid: int, typ: str) -> str:
-        return f"#{sid}" if sid in self.consts else typ
+    def label(self, sid: int, typ: str, state: State | None = None) -> str:
+        """A constant is itself (``#7``); a symbol created during search is
+        labelled by where it came from (``@rule.node[#2]``: the rule, its node,
+        and the constants it was linked to), so that "a table in room 3" and
+        "a table in room 2" stay apart; any other symbol is its type."""
+        if sid in self.consts:
+            return f"#{sid}"
+        if state is not None:
+            o = state.origin.get(sid)
+            if o is not None:
+                return self._origin_label(o)
+        return typ
+
+    def _origin_label(self, o: tuple) -> str:
+        lb = self._olabels.get(o)
+        if lb is None:
+            consts = self.consts
+            ctx = ",".join(f"#{c}" if c in consts else "" for c in o[2])
+            lb = self._olabels[o] = f"@{o[0]}.{o[1]}[{ctx}]"
+        return lb
+
+    def _labels(self, state: State) -> dict[int, str]:
+        consts, origin = self.consts, state.origin
+        if not consts and not origin:
+            return state.types
+        ol = self._origin_label
+        return {i: (f"#{i}" if i in consts else (ol(origin[i]) if i in origin else t))
+                for i, t in state.types.items()}
 
     def abstract_facts(self, state: State) -> set[Fact]:
         types = state.types
-        lab = {i: (f"#{i}" if i in self.consts else t) for i, t in types.items()}
+        lab = self._labels(state)
         out = {("T", lab[i], t) for i, t in types.items()}
         out |= {("L", lab[s], l, lab[d]) for s, d, l in state.links}
         return out
@@ -255,12 +282,15 @@ class RelaxedHeuristic:
             marker = ("RETYPED", key)
             moves = []
             for n, node in r.rhs.nodes.items():
-                if n not in sigma:
-                    tau[n] = (node.type, node.type)                      # created
+                if n not in sigma:                                       # created
+                    ctx = ",".join(sigma[u][0] if sigma[u][0].startswith("#") else ""
+                                   for u in _context(r, n))
+                    tau[n] = (f"@{r.name}.{n}[{ctx}]", node.type)
                 elif n in r.retyped:
                     lb = sigma[n][0]
-                    tau[n] = (lb if lb.startswith("#") else node.type, node.type)
-                    if not lb.startswith("#"):
+                    keeps = lb[0] in "#@"  # identity labels survive retyping
+                    tau[n] = (lb if keeps else node.type, node.type)
+                    if not keeps:
                         moves.append((sigma[n][1], node.type))
                 else:
                     tau[n] = sigma[n]
@@ -331,9 +361,8 @@ class RelaxedHeuristic:
     def _counts(self, state: State) -> dict[int, int]:
         """How many concrete facts of ``state`` map to each known abstract fact."""
         fid = self.fact_id
-        consts = self.consts
         types = state.types
-        lab = {i: (f"#{i}" if i in consts else t) for i, t in types.items()} if consts else types
+        lab = self._labels(state)
         counts: dict[int, int] = {}
         get = counts.get
         for i, t in types.items():
@@ -355,6 +384,14 @@ class RelaxedHeuristic:
         consts = self.consts
         pt, ct = parent.types, state.types
         counts = dict(self._pc)
+        po, co, ol = parent.origin, state.origin, self._origin_label
+
+        def lab_p(i, t):
+            return f"#{i}" if i in consts else (ol(po[i]) if i in po else t)
+
+        def lab_c(i, t):
+            return f"#{i}" if i in consts else (ol(co[i]) if i in co else t)
+
         get = counts.get
         if pt is ct:
             t_gone = t_new = ()
@@ -367,7 +404,7 @@ class RelaxedHeuristic:
         if t_gone or t_new:
             # A kept symbol whose label changes (retyped, not a constant) moves
             # all its links from one abstract node to another.
-            moved = {i for i, _ in t_gone if i in ct and i not in consts}
+            moved = {i for i, _ in t_gone if i in ct and i not in consts and i not in parent.origin}
             if moved:
                 pout, pinc = parent.out, parent.inc
                 extra = set()
@@ -380,7 +417,7 @@ class RelaxedHeuristic:
                 removed = removed | extra
                 added = added | (extra & clinks)
             for i, t in t_gone:
-                f = fid.get(("T", f"#{i}" if i in consts else t, t))
+                f = fid.get(("T", lab_p(i, t), t))
                 if f is not None:
                     k = counts[f] - 1
                     if k:
@@ -388,11 +425,11 @@ class RelaxedHeuristic:
                     else:
                         del counts[f]
             for i, t in t_new:
-                f = fid.get(("T", f"#{i}" if i in consts else t, t))
+                f = fid.get(("T", lab_c(i, t), t))
                 if f is not None:
                     counts[f] = get(f, 0) + 1
         for s, d, l in removed:
-            f = fid.get(("L", f"#{s}" if s in consts else pt[s], l, f"#{d}" if d in consts else pt[d]))
+            f = fid.get(("L", lab_p(s, pt[s]), l, lab_p(d, pt[d])))
             if f is not None:
                 k = counts[f] - 1
                 if k:
@@ -400,7 +437,7 @@ class RelaxedHeuristic:
                 else:
                     del counts[f]
         for s, d, l in added:
-            f = fid.get(("L", f"#{s}" if s in consts else ct[s], l, f"#{d}" if d in consts else ct[d]))
+            f = fid.get(("L", lab_c(s, ct[s]), l, lab_c(d, ct[d])))
             if f is not None:
                 counts[f] = get(f, 0) + 1
         return frozenset(counts)
@@ -482,3 +519,8 @@ class RelaxedHeuristic:
                             cost[e] = nc
                             push(heap, (nc, e))
         return inf
+
+
+def _context(rule: Rule, n: str) -> tuple[str, ...]:
+    """The LHS nodes a created node is linked to (as in ``CompiledRule.context``)."""
+    return tuple(u for u in sorted(rule.lhs.nodes) if any({l.src, l.dst} == {n, u} for l in rule.rhs.positive))

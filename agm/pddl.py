@@ -29,8 +29,10 @@ Encoding
   never matched again: no ``alive`` predicate is needed.
 * **effect{}** formulas become (universally quantified) conditional effects,
   conditions read in the state before the rule exactly like the native engine.
-  Two details keep the result identical to ``CompiledRule.apply``: additions
-  that may touch a symbol deleted by the rule are guarded by ``(not (= ..))``,
+  Three details keep the result identical to ``CompiledRule.apply``: additions
+  that may touch a symbol deleted by the rule are guarded by ``(not (= ..))``;
+  additions to a constant symbol (``(l x 5)``) are guarded by ``(alive s5)``
+  when rules delete symbols (the engine drops atoms on symbols that are gone);
   and because the engine applies effect deletions *after* the RHS's link
   creation (whereas in PDDL an add beats a delete), an RHS link that the
   effect may delete is added under the negation of the deleting condition.
@@ -124,7 +126,7 @@ from fractions import Fraction
 from . import formula as F
 from .grammar import ComboRule, Grammar, Mission, Rule
 from .model import WorldModel
-from .planner import Goal, MissionError  # noqa: F401  (MissionError is raised through Goal)
+from .planner import Goal  # raises agm.planner.MissionError for a bad mission
 from .rewrite import Step
 from .state import State
 

@@ -58,6 +58,10 @@ class CompiledRule:
         self.effect = rule.effect
         self._effect_fn = compile_effect(rule.effect, grammar.types) if rule.effect is not None else None
         self.activates = frozenset(rule.activates)
+        # For each created node, the LHS nodes the RHS links it to: where it came from.
+        lhs = sorted(rule.lhs.nodes)
+        self.context = {n: tuple(u for u in lhs if any({l.src, l.dst} == {n, u} for l in rule.rhs.positive))
+                        for n, _ in self.created}
 
     def matches(self, state: State, fixed: Binding | None = None) -> Iterator[Binding]:
         return self.matcher.matches(state, fixed)
@@ -111,7 +115,14 @@ class CompiledRule:
             touch = (ptouch & links) | frozenset(added) if ptouch else frozenset(added)
         else:
             touch = None
-        nxt = State(types, links, nid, base, activated, touch)
+        origin = state.origin
+        if self.created or (self.deleted and origin):
+            origin = dict(origin)
+            for n, _ in self.created:
+                origin[b[n]] = (self.name, n, tuple(b[u] for u in self.context[n]))
+            for n in self.deleted:
+                origin.pop(b[n], None)
+        nxt = State(types, links, nid, base, activated, touch, origin)
         if same_types:
             nxt._bytype = state._bytype
             nxt._tkey = state._tkey

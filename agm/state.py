@@ -13,16 +13,24 @@ from collections import defaultdict
 from .model import LinkKey, WorldModel, without_geometry
 
 
+_NO_ORIGIN: dict = {}
+
+
 class State:
-    __slots__ = ("types", "links", "next_id", "base", "activated", "_out", "_in", "_bytype", "_key", "_touch", "_tkey")
+    __slots__ = ("types", "links", "next_id", "base", "activated", "origin", "_out", "_in", "_bytype", "_key",
+                 "_touch", "_tkey")
 
     def __init__(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int, base: int,
-                 activated: frozenset[str] = frozenset(), _touch: frozenset | None = None):
+                 activated: frozenset[str] = frozenset(), _touch: frozenset | None = None,
+                 origin: dict | None = None):
         self.types = types          # never mutated once built
         self.links = links
         self.next_id = next_id      # id the next created symbol gets
         self.base = base            # ids >= base were created during this search
         self.activated = activated  # dormant rules switched on by ``activates``
+        # For symbols created during search: (rule, node, ids of the LHS symbols
+        # it was linked to).  Only the heuristic reads it; it is not identity.
+        self.origin = origin if origin is not None else _NO_ORIGIN
         self._out = None
         self._in = None
         self._bytype = None
