@@ -18,7 +18,7 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
 from . import formula as F
 from .grammar import (ComboPart, ComboRule, Grammar, Location, Mission, Pattern, PatternLink,
-                      PatternNode, Rule, TypeHierarchy)
+                      PatternNode, Rule, TypeHierarchy, is_int)
 from .worldio import WorldFileError, parse_xml
 
 
@@ -377,20 +377,12 @@ def check_grammar(g: Grammar) -> None:
                     raise GrammarError(f"rule '{r.name}': {what} variable '{v}' has undeclared type '{t}'",
                                        r.location)
             for term in F.free_terms(f):
-                if term not in bound and not _is_int(term):
+                if term not in bound and not is_int(term):
                     raise GrammarError(f"rule '{r.name}': {what} uses unknown variable '{term}'", r.location)
     for r in g.rules.values():
         for a in r.activates:
             if a not in g.rules:
                 raise GrammarError(f"rule '{r.name}' activates unknown rule '{a}'", r.location)
-
-
-def _is_int(s: str) -> bool:
-    try:
-        int(s)
-        return True
-    except ValueError:
-        return False
 
 
 def load_grammar(path: str | os.PathLike, search_path: list[str] | None = None,

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import time
 from pathlib import Path
@@ -181,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     from .plans import PlanFileError
 
     args = build_parser().parse_args(argv)
+    if hasattr(signal, "SIGPIPE"):
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `agm plan ... | head` ends quietly
     try:
         return args.func(args)
     except (GrammarError, ModelError, MissionError, PlanFileError) as e:

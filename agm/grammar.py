@@ -239,14 +239,15 @@ class Mission:
 
     @property
     def constants(self) -> dict[str, int]:
-        return {n: int(n) for n in self.pattern.nodes if _is_int(n)}
+        return {n: int(n) for n in self.pattern.nodes if is_int(n)}
 
     @property
     def variables(self) -> list[str]:
-        return [n for n in self.pattern.nodes if not _is_int(n)]
+        return [n for n in self.pattern.nodes if not is_int(n)]
 
 
-def _is_int(s: str) -> bool:
+def is_int(s: str) -> bool:
+    """Is ``s`` an integer literal (a symbol id, in missions and formulas)?"""
     try:
         int(s)
         return True

@@ -32,9 +32,11 @@ from .lmcut import adders_of, lmcut
 from .state import State
 
 Fact = tuple
+_NONE: dict = {}
 
 
 _BUILT: dict[tuple, tuple] = {}  # see RelaxedHeuristic.cached
+ORIGIN_LIMIT = 5000  # "auto": largest relaxed task with origin labels before falling back to types
 FINE_LIMIT = 400  # "auto" keeps every symbol distinct while the relaxed task has at most this many actions
 
 
@@ -84,18 +86,27 @@ class RelaxedHeuristic:
         ("all" while the relaxed task stays small, FINE_LIMIT actions, else
         "constants").  Every choice is a relaxation: hmax stays admissible."""
         if distinct == "auto":
-            try:
-                self._build(grammar, mission, initial, active_only, set(initial.types), FINE_LIMIT)
-                return
-            except _TooBig:
-                distinct = "constants"
-        consts = set(initial.types) if distinct == "all" else \
-            {int(c) for c in mission.constants.values()} & set(initial.types)
-        self._build(grammar, mission, initial, active_only, consts, None)
+            # Finest abstraction first; coarser ones when the relaxed task grows too big.
+            for consts, origins, limit in ((set(initial.types), True, FINE_LIMIT),
+                                           (self._mission_consts(mission, initial), True, ORIGIN_LIMIT)):
+                try:
+                    self._build(grammar, mission, initial, active_only, consts, limit, origins)
+                    return
+                except _TooBig:
+                    pass
+            distinct = "constants"
+        consts = set(initial.types) if distinct == "all" else self._mission_consts(mission, initial)
+        self._build(grammar, mission, initial, active_only, consts, None, origins=distinct != "constants")
+
+    @staticmethod
+    def _mission_consts(mission: Mission, initial: State) -> set[int]:
+        return {int(c) for c in mission.constants.values()} & set(initial.types)
 
     def _build(self, grammar: Grammar, mission: Mission, initial: State, active_only: bool, consts: set[int],
-               limit: int | None) -> None:
+               limit: int | None, origins: bool = True) -> None:
         self.grammar = grammar
+        self.origins = origins  # label created symbols by origin (else by type)
+        self._limit = limit
         self.th = grammar.types
         self.consts = consts
         self.fact_id: dict[Fact, int] = {}
@@ -152,7 +163,7 @@ class RelaxedHeuristic:
         "a table in room 2" stay apart; any other symbol is its type."""
         if sid in self.consts:
             return f"#{sid}"
-        if state is not None:
+        if state is not None and self.origins:
             o = state.origin.get(sid)
             if o is not None:
                 return self._origin_label(o)
@@ -167,7 +178,7 @@ class RelaxedHeuristic:
         return lb
 
     def _labels(self, state: State) -> dict[int, str]:
-        consts, origin = self.consts, state.origin
+        consts, origin = self.consts, (state.origin if self.origins else _NONE)
         if not consts and not origin:
             return state.types
         ol = self._origin_label
@@ -236,6 +247,8 @@ class RelaxedHeuristic:
         def rec(i: int):
             if i == len(order):
                 out.append(dict(sigma))
+                if self._limit is not None and len(out) > self._limit:
+                    raise _TooBig
                 return
             n, via = order[i]
             allowed = th.descendants(p.nodes[n].type)
@@ -283,9 +296,12 @@ class RelaxedHeuristic:
             moves = []
             for n, node in r.rhs.nodes.items():
                 if n not in sigma:                                       # created
-                    ctx = ",".join(sigma[u][0] if sigma[u][0].startswith("#") else ""
-                                   for u in _context(r, n))
-                    tau[n] = (f"@{r.name}.{n}[{ctx}]", node.type)
+                    if self.origins:
+                        ctx = ",".join(sigma[u][0] if sigma[u][0].startswith("#") else ""
+                                       for u in _context(r, n))
+                        tau[n] = (f"@{r.name}.{n}[{ctx}]", node.type)
+                    else:
+                        tau[n] = (node.type, node.type)
                 elif n in r.retyped:
                     lb = sigma[n][0]
                     keeps = lb[0] in "#@"  # identity labels survive retyping
@@ -304,6 +320,8 @@ class RelaxedHeuristic:
             for f in adds:
                 self._add_reach(f)
             self.actions.append((pre, sorted(self._fact(f) for f in adds), cost))
+            if self._limit is not None and len(self.actions) > self._limit:
+                raise _TooBig
 
     def _effect_adds(self, r: Rule, tau: dict) -> set[Fact]:
         qtypes = F.quantified_types(r.effect)
@@ -384,7 +402,8 @@ class RelaxedHeuristic:
         consts = self.consts
         pt, ct = parent.types, state.types
         counts = dict(self._pc)
-        po, co, ol = parent.origin, state.origin, self._origin_label
+        po, co = (parent.origin, state.origin) if self.origins else (_NONE, _NONE)
+        ol = self._origin_label
 
         def lab_p(i, t):
             return f"#{i}" if i in consts else (ol(po[i]) if i in po else t)
@@ -404,7 +423,7 @@ class RelaxedHeuristic:
         if t_gone or t_new:
             # A kept symbol whose label changes (retyped, not a constant) moves
             # all its links from one abstract node to another.
-            moved = {i for i, _ in t_gone if i in ct and i not in consts and i not in parent.origin}
+            moved = {i for i, _ in t_gone if i in ct and i not in consts and i not in po}
             if moved:
                 pout, pinc = parent.out, parent.inc
                 extra = set()

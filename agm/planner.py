@@ -110,7 +110,8 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
     optimal = mode == "optimal"
     tie = itertools.count()
     # One number per state: LM-cut for the optimal search, hadd for the fast one.
-    hfun = getattr(h, OPTIMAL_HEURISTIC if optimal else "hadd", None)
+    admissible = OPTIMAL_HEURISTIC if len(getattr(h, "actions", ())) <= LMCUT_MAX_ACTIONS else "hmax"
+    hfun = getattr(h, admissible if optimal else "hadd", None)
     if hfun is None:
         idx = 0 if optimal else 1
         hfun = lambda s, parent=None: h(s)[idx]  # noqa: E731
@@ -156,6 +157,7 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
 
 
 OPTIMAL_HEURISTIC = "lmcut"  # admissible; "hmax" is cheaper per state but far weaker
+LMCUT_MAX_ACTIONS = 3000     # past this many relaxed actions LM-cut costs more than it saves: hmax
 FAST_WEIGHT = 1.0  # fast mode: A* on hadd (inadmissible): far fewer expansions, near-optimal plans
 
 
