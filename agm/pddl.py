@@ -58,7 +58,7 @@ Encoding
   action and the goal need ``(idle)``, so a combo is one indivisible step and
   maps back to one ``Step``.  As in ``agm.rewrite``, the parts' own
   ``dormant`` flags are not checked inside a combo, the parts' ``activates``
-  apply, and the combo's own ``activates`` does not.
+  apply, and the combo's own ``activates`` applies at ``end-C``.
 * **Missions**: numeric ids are constants (world objects; a missing one raises
   ``agm.planner.MissionError``).  A mission with variables (or with a
   precondition that is not a conjunction of literals) becomes the zero-cost
@@ -124,7 +124,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 
 from . import formula as F
-from .grammar import ComboRule, Grammar, Mission, Rule
+from .grammar import ComboRule, Grammar, Mission, Rule, is_int
 from .model import WorldModel
 from .planner import Goal  # raises agm.planner.MissionError for a bad mission
 from .rewrite import Step
@@ -406,8 +406,8 @@ class _Compiler:
                                              f"finite and non-negative")
         active = [r for r in g.rules.values() if r.active]
         # Dormant rules plan only once some applied rule activates them.  Inside
-        # a combo the parts' activates apply (the combo's own does not, as in
-        # agm.rewrite).
+        # a combo the parts' activates apply, and the combo's own after them
+        # (as in agm.rewrite).
         chosen = {r.name for r in active if not r.dormant}
         while True:
             activated = set()
@@ -416,6 +416,7 @@ class _Compiler:
                 if isinstance(r, ComboRule):
                     for p in r.parts:
                         activated |= set(g.rules[p.rule].activates)
+                    activated |= set(r.activates)
                 else:
                     activated |= set(r.activates)
             more = {r.name for r in active if r.dormant and r.name in activated} - chosen
@@ -451,14 +452,14 @@ class _Compiler:
                 if f is not None:
                     pattern_types.update(F.quantified_types(f).values())
                     labels.update(a.label for a, _ in F.link_atoms(f))
-                    consts.update(int(t) for t in F.free_terms(f) if _is_int(t))
+                    consts.update(int(t) for t in F.free_terms(f) if is_int(t))
         m = self.mission
         pattern_types.update(n.type for n in m.pattern.nodes.values())
         labels.update(l.label for l in m.pattern.links)
         if m.precondition is not None:
             pattern_types.update(F.quantified_types(m.precondition).values())
             labels.update(a.label for a, _ in F.link_atoms(m.precondition))
-            consts.update(int(t) for t in F.free_terms(m.precondition) if _is_int(t))
+            consts.update(int(t) for t in F.free_terms(m.precondition) if is_int(t))
         for c in consts:
             if c not in self.start.types:
                 raise UnsupportedFeature(f"a formula refers to symbol {c}, which is not in the world")
@@ -472,7 +473,7 @@ class _Compiler:
                 if r.effect is not None:
                     for a, positive in F.link_atoms(r.effect):
                         if positive:
-                            self.alive |= {int(t) for t in (a.src, a.dst) if _is_int(t) and t not in r.variables}
+                            self.alive |= {int(t) for t in (a.src, a.dst) if is_int(t) and t not in r.variables}
         self.ptypes = pattern_types
         self.labels = labels
         preds = _Names()
@@ -531,7 +532,7 @@ class _Compiler:
         its name), q = quantified variable (its type), c = constant (its id)."""
         if t in env:
             return env[t]
-        if _is_int(t):
+        if is_int(t):
             self.referenced.add(int(t))
             return ("c", self.obj(int(t)), int(t))
         raise UnsupportedFeature(f"unknown term '{t}'")
@@ -995,6 +996,9 @@ class _Compiler:
             end_eff.append(("not", (bound[i],)))
         for i in sorted(read):
             end_eff.append(("forall", ("?x",), ("not", (bind[i], "?x"))))
+        for a in c.activates:  # the combo's own activates, after its parts (agm.rewrite)
+            if a in self.activated_pred:
+                end_eff.append((self.activated_pred[a],))
         out.append((self.act_names.get(("E", c.name), f"end-{cname}", raw=True),
                     ActionInfo("combo-end", c.name, []), [], end_pre, end_eff, 0))
         return out
@@ -1050,14 +1054,6 @@ def _product(options: list[list]) -> list[list]:
 def _natural(name: str):
     m = re.match(r"([a-z]+)(\d+)$", name)
     return (m.group(1), int(m.group(2))) if m else (name, 0)
-
-
-def _is_int(s: str) -> bool:
-    try:
-        int(s)
-        return True
-    except ValueError:
-        return False
 
 
 def _cost_scale(values) -> int:

@@ -193,9 +193,12 @@ class Engine:
             for b, nxt in self.combo_applications(combo, state):
                 yield Step(name, b, combo.hierarchical), nxt, combo.plan_cost
 
-    def combo_applications(self, combo: ComboRule, state: State) -> Iterator[tuple[Binding, State]]:
+    def combo_applications(self, combo: ComboRule, state: State,
+                           dedupe: bool = True) -> Iterator[tuple[Binding, State]]:
         """Apply the parts in order, skipping optional ones, with the ``where``
-        equalities binding later parts to the symbols of earlier ones."""
+        equalities binding later parts to the symbols of earlier ones.  At
+        least one part must apply; the combo's own ``activates`` applies after
+        its parts.  ``dedupe`` yields each resulting state once."""
         classes: dict[tuple[str, str], int] = {}
         for i, eq in enumerate(combo.where):
             for ref in eq:
@@ -205,8 +208,11 @@ class Engine:
         def rec(k: int, st: State, chosen: dict[int, int], params: dict[str, int], applied: int):
             if k == len(combo.parts):
                 if applied:
-                    key = st.key()
-                    if key not in seen:
+                    if combo.activates:
+                        st = State(st.types, st.links, st.next_id, st.base, st.activated | set(combo.activates),
+                                   st._touch, st.origin)
+                    key = st.key() if dedupe else None
+                    if key is None or key not in seen:
                         seen.add(key)
                         yield params, st
                 return
@@ -240,8 +246,8 @@ class Engine:
     def apply_step(self, state: State, step: Step) -> State:
         """Replay a plan step (e.g. one received over the wire)."""
         if step.rule in self.combos:
-            for b, nxt in self.combo_applications(self.combos[step.rule], state):
-                if all(b.get(k) == v for k, v in step.params.items()):
+            for b, nxt in self.combo_applications(self.combos[step.rule], state, dedupe=False):
+                if b == step.params:
                     return nxt
             raise ValueError(f"combo step {step} does not apply")
         cr = self.compiled.get(step.rule)

@@ -169,3 +169,30 @@ twice : active(1)
     params, nxt = apps[0]
     assert params["m1.a"] == 2 and params["m2.b"] == 4
     assert (1, 4, "in") in nxt.links
+
+
+def test_combo_step_replays_exactly_the_parts_it_names():
+    g = grammar("""
+move : active(1)
+{
+	{ r:robot a:place b:place r->a(in) a->b(way) }
+	=>
+	{ r:robot a:place b:place r->b(in) a->b(way) }
+}
+upto2 : active(1) activates(move)
+{
+	move as s1
+	move as s2 optional
+	where:
+	s1.b = s2.a
+}
+""")
+    eng = Engine(g)
+    st = State.from_model(model_from_structure({1: "robot", 2: "place", 3: "place", 4: "place"},
+                                               [(1, 2, "in"), (2, 3, "way"), (3, 4, "way")]))
+    from agm.rewrite import Step
+    one = eng.apply_step(st, Step("upto2", {"s1.r": 1, "s1.a": 2, "s1.b": 3}))
+    assert (1, 3, "in") in one.links  # the optional second move was skipped
+    assert "move" in one.activated    # the combo's own activates applies
+    two = eng.apply_step(st, Step("upto2", {"s1.r": 1, "s1.a": 2, "s1.b": 3, "s2.r": 1, "s2.a": 3, "s2.b": 4}))
+    assert (1, 4, "in") in two.links
