@@ -109,7 +109,7 @@ class Row:
     note: str = ""
 
 
-def run_case(corpus: Path, case: Case, time_limit: float, mode: str = "optimal") -> Row:
+def run_case(corpus: Path, case: Case, time_limit: float, mode: str = "optimal", fallback: bool = True) -> Row:
     inc = [str(corpus / case.include)] if case.include else []
     try:
         g = load_grammar(corpus / case.grammar, inc)
@@ -123,8 +123,14 @@ def run_case(corpus: Path, case: Case, time_limit: float, mode: str = "optimal")
     except Exception as e:  # noqa: BLE001 - the table reports any input error
         return Row(case, len(g.rules), "bad input", note=str(e))
     res = plan(g, w, m, mode=mode, time_limit=time_limit)
-    row = Row(case, len(g.rules), res.status.value, len(res.steps) if res.solved else None,
-              res.cost if res.solved else None, res.seconds, note=res.message if not res.solved else "")
+    status, note = res.status.value, res.message if not res.solved else ""
+    if res.status.value == "timeout" and mode == "optimal" and fallback:
+        # Optimality out of reach in the time limit: say so, and show the fast mode's plan.
+        res = plan(g, w, m, mode="fast", time_limit=time_limit)
+        status = f"{res.status.value} (fast)"
+        note = f"optimal mode reached the {time_limit:g} s limit" + ("" if res.solved else f"; {res.message}")
+    row = Row(case, len(g.rules), status, len(res.steps) if res.solved else None,
+              res.cost if res.solved else None, res.seconds, note=note)
     if case.plan:
         row.reference = replay_reference(corpus, case, g, w, m)
     return row
@@ -148,8 +154,32 @@ def replay_reference(corpus: Path, case: Case, g, w, m) -> str:
     return f"{len(steps)} steps, cost {cost:g}, " + ("reaches the mission" if ok else "does not reach the mission")
 
 
-def markdown(rows: list[Row]) -> str:
-    out = ["| grammar | rules | world | mission | status | plan length | cost | time (s) | original .plan | note |",
+PREAMBLE = """# The original AGM corpus
+
+Every grammar, world, mission and plan of the original AGM software
+(`../shared/agm-corpus`, see its README), run by `make corpus`
+(`tools/corpus.py`; the test suite checks the refusals and a quick subset).
+
+- *status*: `solved` (native planner, optimal mode), `solved (fast)` when the optimal search reached the
+  time limit ({limit:g} s) and the fast mode's plan is shown instead, `unsolvable` (proven), `refused`
+  (the grammar does not load: the note says why, with the file and line in the real message).
+- *original .plan*: the original's reference plan replayed with this engine: does every step apply, what
+  it costs, and whether it reaches the mission.
+- Refusals are real errors in those files: a combo rule binding a variable its rule lacks, a combo naming
+  a rule that does not exist, a rule body with a combo inside it, an include of a file that is not in the
+  corpus (`examples/egg` loads with `-I examples/workingCopy/egg`, where `general.aggl` is).
+- `clean_table_hard`: the reference plan uses `setTableClean`, a rule only the `_combo` variant of the
+  grammar has, and without it the mission is unreachable.
+- Hierarchical grammars (`egg/grammar.aggl`, `hri/domain.aggl`) are planned abstractly and then
+  decomposed, so their plans are executable but not necessarily of least cost.
+
+Times are wall-clock seconds on the 2-core development machine.
+
+"""
+
+
+def markdown(rows: list[Row], limit: float) -> str:
+    out = [PREAMBLE.format(limit=limit),"| grammar | rules | world | mission | status | plan length | cost | time (s) | original .plan | note |",
            "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         c = r.case
@@ -162,7 +192,7 @@ def markdown(rows: list[Row]) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--corpus", default=os.environ.get("AGM_CORPUS", str(DEFAULT_CORPUS)))
-    ap.add_argument("--time-limit", type=float, default=30.0)
+    ap.add_argument("--time-limit", type=float, default=20.0)
     ap.add_argument("--mode", choices=["optimal", "fast"], default="optimal")
     ap.add_argument("--markdown", help="write the table to this file")
     args = ap.parse_args(argv)
@@ -186,7 +216,7 @@ def main(argv=None) -> int:
         except GrammarError as e:
             rows.append(Row(Case(gpath, "-", "-"), "-", "refused", note=str(e).split(": ", 1)[-1]))
     if args.markdown:
-        Path(args.markdown).write_text(markdown(rows))
+        Path(args.markdown).write_text(markdown(rows, args.time_limit))
     return 0
 
 
