@@ -108,3 +108,11 @@ def test_bad_grammar_reports_where(tmp_path):
     g.write_text("name=g\n===\nr : active(1)\n{\n{ a:x }\n=>\n{ a:x\n")
     p = agm("check", str(g))
     assert p.returncode == 2 and f"{g}:7:" in p.stderr and "expected" in p.stderr
+
+
+def test_plan_with_fast_downward_backend_agrees():
+    p = agm("plan", G, W, M, "--backend", "fd", "--json")
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    assert out["status"] == "solved" and out["cost"] == 15 and len(out["plan"]) == 14
+    assert out["backend"] == "fd"
