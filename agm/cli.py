@@ -127,6 +127,161 @@ def cmd_check(args) -> int:
     return EXIT_INVALID if (findings and args.strict) else EXIT_OK
 
 
+# -- the loop over Zenoh (agm.runtime) ---------------------------------------------
+
+def _connect(args):
+    """(node, pid_file) from --config, or --robot/--connect."""
+    import os
+    from .runtime.settings import DEFAULT_ENDPOINT, load_settings
+    from .runtime.tools import tool_node
+
+    config = args.config or os.environ.get("AGM_CONFIG")
+    pid_file = None
+    robot, endpoint = args.robot, args.connect
+    if config:
+        st = load_settings(config)
+        robot, endpoint, pid_file = robot or st.robot, endpoint or st.endpoint, st.pid_file
+    if not robot:
+        raise SystemExit("error: give -c CONFIG or --robot NAME")
+    return tool_node(robot, endpoint or DEFAULT_ENDPOINT), pid_file
+
+
+def _runtime(args, fn) -> int:
+    from .runtime.tools import ToolError
+
+    node, pid_file = _connect(args)
+    try:
+        return fn(node, pid_file)
+    except ToolError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    finally:
+        node.close()
+
+
+def cmd_up(args) -> int:
+    from .runtime.launcher import up
+    return up(args.settings)
+
+
+def cmd_status(args) -> int:
+    from .runtime import tools
+
+    def run(node, pid_file):
+        st = tools.status(node, pid_file)
+        if args.json:
+            _print_json(st)
+        else:
+            print(f"robot {st['robot']}: model v{st['version']}, mission achieved: {st['mission_achieved']}")
+            for c in st["components"]:
+                print(f"  {c['name']:<16} {c['role']:<10} pid {c['pid']}  {'alive' if c['alive'] else 'DEAD'}")
+        return EXIT_OK
+    return _runtime(args, run)
+
+
+def cmd_model(args) -> int:
+    from .model import WorldModel
+    from .runtime import tools
+    from .worldio import world_to_xml
+
+    def run(node, _pid):
+        m = tools.get_model(node)
+        if args.json:
+            _print_json(m)
+        else:
+            print(f"<!-- version {m['version']} -->")
+            print(world_to_xml(WorldModel.from_dict(m)), end="")
+        return EXIT_OK
+    return _runtime(args, run)
+
+
+def cmd_plan_show(args) -> int:
+    from .runtime import tools
+
+    def run(node, _pid):
+        p = tools.get_plan(node)
+        if args.json:
+            _print_json(p)
+        else:
+            print(f"# plan for model v{p['model_version']}: {p['status']}, {len(p['steps'])} steps, "
+                  f"cost {p['cost']:g}, mission achieved: {p['mission_achieved']}"
+                  + (f", no agent for: {', '.join(p['missing_agents'])}" if p["missing_agents"] else ""))
+            for s in p["steps"]:
+                inner = ", ".join(f"'{k}': '{v}'" for k, v in sorted(s["params"].items()))
+                print(f"{s['rule']}@{{{inner}}}")
+        return EXIT_OK
+    return _runtime(args, run)
+
+
+def cmd_watch(args) -> int:
+    from .runtime import tools
+
+    def run(node, _pid):
+        show = (lambda e: print(json.dumps(e), flush=True)) if args.json else \
+            (lambda e: print(tools.format_event(e), flush=True))
+        tools.watch(node, show, args.count, args.timeout)
+        return EXIT_OK
+    return _runtime(args, run)
+
+
+def cmd_propose(args) -> int:
+    from .runtime import tools
+
+    def run(node, _pid):
+        r = tools.propose(node, args.file, args.base_version, args.agent)
+        if args.json:
+            _print_json(r)
+        else:
+            print(f"{r['code']}: {r['reason']} (model v{r['version']})")
+        return EXIT_OK if r["accepted"] else EXIT_INVALID
+    return _runtime(args, run)
+
+
+def cmd_mission(args) -> int:
+    from .runtime import tools
+
+    def run(node, _pid):
+        r = tools.mission(node, args.file)
+        if args.json:
+            _print_json(r)
+        elif args.file is None:
+            print(r["text"], end="" if r["text"].endswith("\n") else "\n")
+        else:
+            print(("mission set" if r["accepted"] else f"mission rejected: {r['reason']}"))
+        return EXIT_OK if r.get("accepted", True) else EXIT_INVALID
+    return _runtime(args, run)
+
+
+def _add_runtime_commands(sub) -> None:
+    sp = sub.add_parser("up", help="run every component of a settings file (configs/*.toml)")
+    sp.add_argument("settings")
+    sp.set_defaults(func=cmd_up)
+
+    def conn(sp):
+        sp.add_argument("-c", "--config", help="settings file (default: $AGM_CONFIG)")
+        sp.add_argument("--robot", help="robot name (overrides the settings file)")
+        sp.add_argument("--connect", metavar="ENDPOINT", help="zenoh router, e.g. tcp/127.0.0.1:7447")
+        sp.add_argument("--json", action="store_true")
+        return sp
+
+    conn(sub.add_parser("status", help="the running stack: model version, components")).set_defaults(
+        func=cmd_status)
+    conn(sub.add_parser("model", help="the executive's current model")).set_defaults(func=cmd_model)
+    conn(sub.add_parser("plan-show", help="the executive's current plan")).set_defaults(func=cmd_plan_show)
+    sp = conn(sub.add_parser("watch", help="print the executive's events"))
+    sp.add_argument("--count", type=int, default=None, help="stop after N events")
+    sp.add_argument("--timeout", type=float, default=None, metavar="SECONDS")
+    sp.set_defaults(func=cmd_watch)
+    sp = conn(sub.add_parser("propose", help="propose a world model (XML/JSON) to the executive"))
+    sp.add_argument("file")
+    sp.add_argument("--base-version", type=int, default=None, help="default: the current version")
+    sp.add_argument("--agent", default="operator")
+    sp.set_defaults(func=cmd_propose)
+    sp = conn(sub.add_parser("mission", help="show the mission, or set it from FILE (.aggt)"))
+    sp.add_argument("file", nargs="?")
+    sp.set_defaults(func=cmd_mission)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="agm", description="Active Grammar-based Modeling tools",
                                 epilog="exit codes: 0 ok, 1 invalid, 2 bad input, 3 unsolvable, "
@@ -172,6 +327,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--strict", action="store_true", help="exit 1 when there are findings")
     sp.add_argument("--json", action="store_true")
     sp.set_defaults(func=cmd_check)
+
+    _add_runtime_commands(sub)
     return p
 
 

@@ -1,0 +1,436 @@
+"""The wire protocol of the AGM loop: key expressions and msgpack payloads.
+
+This module is the protocol's one definition (docs/protocol.md says it in
+words).  It imports no transport: it builds key expressions for a robot and
+turns messages into bytes and back, validating every field so that a bad
+payload is rejected with the name of the field that is wrong
+(``proposal.model.symbols[2].type: missing 'type'``).
+
+Every payload is a msgpack map; every put and reply carries the encoding
+``application/msgpack`` (:data:`ENCODING`).
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from dataclasses import dataclass, field
+
+import msgpack
+
+from .model import ModelError, WorldModel
+
+ENCODING = "application/msgpack"
+PROTOCOL_VERSION = 1
+
+# Reply codes of a proposal.
+ACCEPTED, STALE, INVALID, MALFORMED = "accepted", "stale", "invalid", "malformed"
+PROPOSAL_CODES = (ACCEPTED, STALE, INVALID, MALFORMED)
+ROLES = ("router", "executive", "planner", "agent", "tool")
+
+_NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
+
+
+class ProtocolError(ValueError):
+    """A payload does not follow the protocol; the message names the field."""
+
+    def __init__(self, field_name: str, problem: str):
+        super().__init__(f"{field_name}: {problem}")
+        self.field = field_name
+        self.problem = problem
+
+
+def check_name(value: str, what: str) -> str:
+    """Robot, role and component names: one key chunk, no wildcards."""
+    if not isinstance(value, str) or not _NAME.match(value):
+        raise ProtocolError(what, f"{value!r} is not a valid name (letters, digits, '_', '-', '.')")
+    return value
+
+
+# -- key expressions -----------------------------------------------------------
+
+class Keys:
+    """The key expressions of one robot: everything lives under ``agm/<robot>/``,
+    so two robots' traffic never mixes."""
+
+    def __init__(self, robot: str):
+        self.robot = check_name(robot, "robot")
+        self.prefix = f"agm/{robot}"
+        p = self.prefix
+        self.model = f"{p}/model"
+        self.model_attributes = f"{p}/model/attributes"
+        self.plan = f"{p}/plan"
+        self.proposal = f"{p}/proposal"
+        self.attributes = f"{p}/attributes"
+        self.mission = f"{p}/mission"
+        self.events = f"{p}/events"
+        self.planner_plan = f"{p}/planner/plan"
+        self.planner_verify = f"{p}/planner/verify"
+        self.alive_all = f"{p}/alive/**"
+        self.agent_info_all = f"{p}/agent/*"
+
+    def alive(self, role: str, name: str) -> str:
+        if role not in ROLES:
+            raise ProtocolError("role", f"{role!r} is not one of {', '.join(ROLES)}")
+        return f"{self.prefix}/alive/{role}/{check_name(name, 'name')}"
+
+    def alive_role(self, role: str) -> str:
+        """The liveliness selector of every component of one role."""
+        if role not in ROLES:
+            raise ProtocolError("role", f"{role!r} is not one of {', '.join(ROLES)}")
+        return f"{self.prefix}/alive/{role}/*"
+
+    def agent_info(self, name: str) -> str:
+        return f"{self.prefix}/agent/{check_name(name, 'name')}"
+
+    def parse_alive(self, key: str) -> tuple[str, str] | None:
+        """(role, name) of a liveliness key of this robot, else None."""
+        head = self.prefix + "/alive/"
+        if not key.startswith(head):
+            return None
+        parts = key[len(head):].split("/")
+        return (parts[0], parts[1]) if len(parts) == 2 else None
+
+
+# -- bytes <-> plain data -------------------------------------------------------
+
+def pack(obj) -> bytes:
+    return msgpack.packb(obj, use_bin_type=True)
+
+
+def unpack(payload: bytes | None, what: str) -> dict:
+    """Bytes to a msgpack map; anything else is a ProtocolError naming ``what``."""
+    if payload is None or len(payload) == 0:
+        raise ProtocolError(what, "empty payload")
+    try:
+        data = msgpack.unpackb(payload, raw=False, strict_map_key=False)
+    except Exception as e:  # msgpack raises several unrelated types
+        raise ProtocolError(what, f"not valid msgpack ({e.__class__.__name__}: {e})") from None
+    if not isinstance(data, dict):
+        raise ProtocolError(what, f"expected a map, got {type(data).__name__}")
+    return data
+
+
+def _get(d: dict, what: str, name: str, kind, required: bool = True, default=None):
+    if name not in d or d[name] is None:
+        if required:
+            raise ProtocolError(f"{what}.{name}", "missing")
+        return default
+    v = d[name]
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    if isinstance(v, bool) and bool not in kinds:
+        raise ProtocolError(f"{what}.{name}", f"expected {_kname(kinds)}, got {v!r}")
+    if not isinstance(v, kinds):
+        raise ProtocolError(f"{what}.{name}", f"expected {_kname(kinds)}, got {type(v).__name__} {v!r:.60}")
+    return v
+
+
+def _kname(kinds) -> str:
+    return " or ".join(k.__name__ for k in kinds)
+
+
+def _model(d, what: str) -> WorldModel:
+    try:
+        return WorldModel.from_dict(d, where=what)
+    except ModelError as e:
+        msg = str(e)
+        head, _, rest = msg.partition(": ")
+        raise ProtocolError(head if rest else what, rest or msg) from None
+
+
+def _str_map(v, what: str) -> dict[str, str]:
+    if v is None:
+        return {}
+    if not isinstance(v, dict):
+        raise ProtocolError(what, f"expected a map, got {type(v).__name__}")
+    for k, x in v.items():
+        if not isinstance(k, str):
+            raise ProtocolError(what, f"key {k!r} is not a string")
+        if not isinstance(x, str):
+            raise ProtocolError(f"{what}.{k}", f"expected str, got {type(x).__name__}")
+    return dict(v)
+
+
+# -- model ----------------------------------------------------------------------
+
+def encode_model(model: WorldModel) -> bytes:
+    return pack(model.to_dict())
+
+
+def decode_model(payload: bytes, what: str = "model") -> WorldModel:
+    return _model(unpack(payload, what), what)
+
+
+# -- plan -----------------------------------------------------------------------
+
+@dataclass
+class PlanStep:
+    rule: str
+    params: dict[str, int]
+
+    def to_dict(self) -> dict:
+        return {"rule": self.rule, "params": dict(self.params)}
+
+
+@dataclass
+class PlanMsg:
+    model_version: int
+    status: str                      # solved | unsolvable | timeout | cancelled | unsupported | error
+    steps: list[PlanStep] = field(default_factory=list)
+    cost: float = 0.0
+    mission_achieved: bool = False
+    missing_agents: list[str] = field(default_factory=list)  # plan rules no live agent implements
+    message: str = ""
+    planner: str = ""                # who planned it: a planner service's name, or "in-process"
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict:
+        return {"model_version": self.model_version, "status": self.status,
+                "steps": [s.to_dict() for s in self.steps], "cost": float(self.cost),
+                "mission_achieved": self.mission_achieved, "missing_agents": list(self.missing_agents),
+                "message": self.message, "planner": self.planner, "seconds": float(self.seconds)}
+
+
+def plan_from_dict(d: dict, what: str = "plan") -> PlanMsg:
+    steps = []
+    for i, s in enumerate(_get(d, what, "steps", list)):
+        at = f"{what}.steps[{i}]"
+        if not isinstance(s, dict):
+            raise ProtocolError(at, f"expected a map, got {type(s).__name__}")
+        rule = _get(s, at, "rule", str)
+        params = _get(s, at, "params", dict)
+        for k, v in params.items():
+            if not isinstance(k, str) or not isinstance(v, int) or isinstance(v, bool):
+                raise ProtocolError(f"{at}.params", f"expected variable -> integer id, got {k!r}: {v!r}")
+        steps.append(PlanStep(rule, dict(params)))
+    missing = _get(d, what, "missing_agents", list, required=False, default=[])
+    if not all(isinstance(x, str) for x in missing):
+        raise ProtocolError(f"{what}.missing_agents", "expected a list of rule names")
+    return PlanMsg(model_version=_get(d, what, "model_version", int), status=_get(d, what, "status", str),
+                   steps=steps, cost=float(_get(d, what, "cost", (int, float), False, 0.0)),
+                   mission_achieved=_get(d, what, "mission_achieved", bool, False, False),
+                   missing_agents=list(missing), message=_get(d, what, "message", str, False, ""),
+                   planner=_get(d, what, "planner", str, False, ""),
+                   seconds=float(_get(d, what, "seconds", (int, float), False, 0.0)))
+
+
+def encode_plan(p: PlanMsg) -> bytes:
+    return pack(p.to_dict())
+
+
+def decode_plan(payload: bytes, what: str = "plan") -> PlanMsg:
+    return plan_from_dict(unpack(payload, what), what)
+
+
+# -- proposal -------------------------------------------------------------------
+
+@dataclass
+class Proposal:
+    agent: str
+    base_version: int
+    model: WorldModel
+
+    def to_dict(self) -> dict:
+        return {"agent": self.agent, "base_version": self.base_version, "model": self.model.to_dict()}
+
+
+def encode_proposal(p: Proposal) -> bytes:
+    return pack(p.to_dict())
+
+
+def decode_proposal(payload: bytes, what: str = "proposal") -> Proposal:
+    d = unpack(payload, what)
+    agent = _get(d, what, "agent", str)
+    base = _get(d, what, "base_version", int)
+    model = _model(_get(d, what, "model", dict), f"{what}.model")
+    return Proposal(agent, base, model)
+
+
+@dataclass
+class ProposalReply:
+    accepted: bool
+    version: int        # the executive's model version after handling the proposal
+    reason: str
+    code: str           # accepted | stale | invalid | malformed
+
+    def to_dict(self) -> dict:
+        return {"accepted": self.accepted, "version": self.version, "reason": self.reason, "code": self.code}
+
+
+def encode_proposal_reply(r: ProposalReply) -> bytes:
+    return pack(r.to_dict())
+
+
+def decode_proposal_reply(payload: bytes, what: str = "proposal_reply") -> ProposalReply:
+    d = unpack(payload, what)
+    code = _get(d, what, "code", str)
+    if code not in PROPOSAL_CODES:
+        raise ProtocolError(f"{what}.code", f"{code!r} is not one of {', '.join(PROPOSAL_CODES)}")
+    return ProposalReply(_get(d, what, "accepted", bool), _get(d, what, "version", int),
+                         _get(d, what, "reason", str, False, ""), code)
+
+
+# -- attribute updates ------------------------------------------------------------
+
+@dataclass
+class AttributeUpdate:
+    agent: str
+    symbols: dict[int, dict[str, str]] = field(default_factory=dict)
+    links: dict[tuple[int, int, str], dict[str, str]] = field(default_factory=dict)
+    base_version: int | None = None
+    version: int | None = None   # set by the executive when it republishes the applied update
+
+    def to_dict(self) -> dict:
+        d = {"agent": self.agent,
+             "symbols": [{"id": i, "attributes": dict(a)} for i, a in sorted(self.symbols.items())],
+             "links": [{"src": s, "dst": t, "label": l, "attributes": dict(a)}
+                       for (s, t, l), a in sorted(self.links.items())]}
+        if self.base_version is not None:
+            d["base_version"] = self.base_version
+        if self.version is not None:
+            d["version"] = self.version
+        return d
+
+    def apply_to(self, model: WorldModel) -> None:
+        """Merge the attributes into ``model`` (in place); a missing symbol or
+        link is a ProtocolError naming the entry."""
+        for i, (sid, _) in enumerate(sorted(self.symbols.items())):
+            if sid not in model.symbols:
+                raise ProtocolError(f"attributes.symbols[{i}].id", f"no symbol {sid} in model v{model.version}")
+        for i, (key, _) in enumerate(sorted(self.links.items())):
+            if key not in model.links:
+                raise ProtocolError(f"attributes.links[{i}]", f"no link {key[0]}->{key[1]}({key[2]}) "
+                                                             f"in model v{model.version}")
+        for sid, attrs in self.symbols.items():
+            model.symbols[sid].attributes.update(attrs)
+        for key, attrs in self.links.items():
+            model.links[key].attributes.update(attrs)
+
+
+def encode_attributes(u: AttributeUpdate) -> bytes:
+    return pack(u.to_dict())
+
+
+def decode_attributes(payload: bytes, what: str = "attributes") -> AttributeUpdate:
+    d = unpack(payload, what)
+    u = AttributeUpdate(_get(d, what, "agent", str), base_version=_get(d, what, "base_version", int, False),
+                        version=_get(d, what, "version", int, False))
+    for i, s in enumerate(_get(d, what, "symbols", list, False, [])):
+        at = f"{what}.symbols[{i}]"
+        if not isinstance(s, dict):
+            raise ProtocolError(at, f"expected a map, got {type(s).__name__}")
+        u.symbols[_get(s, at, "id", int)] = _str_map(s.get("attributes"), f"{at}.attributes")
+    for i, l in enumerate(_get(d, what, "links", list, False, [])):
+        at = f"{what}.links[{i}]"
+        if not isinstance(l, dict):
+            raise ProtocolError(at, f"expected a map, got {type(l).__name__}")
+        key = (_get(l, at, "src", int), _get(l, at, "dst", int), _get(l, at, "label", str))
+        u.links[key] = _str_map(l.get("attributes"), f"{at}.attributes")
+    if not u.symbols and not u.links:
+        raise ProtocolError(what, "no symbols or links to update")
+    return u
+
+
+# -- mission --------------------------------------------------------------------
+
+def encode_mission(text: str, **extra) -> bytes:
+    return pack({"text": text, **extra})
+
+
+def decode_mission(payload: bytes, what: str = "mission") -> str:
+    return _get(unpack(payload, what), what, "text", str)
+
+
+def encode_mission_reply(accepted: bool, text: str, reason: str = "", version: int = 0) -> bytes:
+    return pack({"accepted": accepted, "text": text, "reason": reason, "version": version})
+
+
+def decode_mission_reply(payload: bytes, what: str = "mission_reply") -> dict:
+    d = unpack(payload, what)
+    return {"accepted": _get(d, what, "accepted", bool), "text": _get(d, what, "text", str),
+            "reason": _get(d, what, "reason", str, False, ""), "version": _get(d, what, "version", int, False, 0)}
+
+
+# -- events ---------------------------------------------------------------------
+
+@dataclass
+class Event:
+    source: str
+    event: str
+    version: int
+    detail: dict = field(default_factory=dict)
+    time: float = field(default_factory=time.time)
+
+    def to_dict(self) -> dict:
+        return {"time": self.time, "source": self.source, "event": self.event, "version": self.version,
+                "detail": dict(self.detail)}
+
+
+def encode_event(e: Event) -> bytes:
+    return pack(e.to_dict())
+
+
+def decode_event(payload: bytes, what: str = "event") -> Event:
+    d = unpack(payload, what)
+    return Event(_get(d, what, "source", str), _get(d, what, "event", str), _get(d, what, "version", int),
+                 _get(d, what, "detail", dict, False, {}), float(_get(d, what, "time", (int, float))))
+
+
+# -- planner service ----------------------------------------------------------------
+
+def encode_plan_request(model: WorldModel, mission: str, mode: str = "optimal",
+                        time_limit: float | None = None) -> bytes:
+    return pack({"model": model.to_dict(), "mission": mission, "mode": mode, "time_limit": time_limit})
+
+
+def decode_plan_request(payload: bytes, what: str = "plan_request") -> dict:
+    d = unpack(payload, what)
+    mode = _get(d, what, "mode", str, False, "optimal")
+    if mode not in ("optimal", "fast"):
+        raise ProtocolError(f"{what}.mode", f"{mode!r} is not 'optimal' or 'fast'")
+    tl = _get(d, what, "time_limit", (int, float), False)
+    return {"model": _model(_get(d, what, "model", dict), f"{what}.model"),
+            "mission": _get(d, what, "mission", str), "mode": mode,
+            "time_limit": None if tl is None else float(tl)}
+
+
+def encode_verify_request(current: WorldModel, proposed: WorldModel, time_limit: float = 1.0) -> bytes:
+    return pack({"current": current.to_dict(), "proposed": proposed.to_dict(), "time_limit": time_limit})
+
+
+def decode_verify_request(payload: bytes, what: str = "verify_request") -> dict:
+    d = unpack(payload, what)
+    return {"current": _model(_get(d, what, "current", dict), f"{what}.current"),
+            "proposed": _model(_get(d, what, "proposed", dict), f"{what}.proposed"),
+            "time_limit": float(_get(d, what, "time_limit", (int, float), False, 1.0))}
+
+
+def encode_verify_reply(valid: bool, steps: list[dict], reason: str, seconds: float = 0.0) -> bytes:
+    return pack({"valid": valid, "steps": steps, "reason": reason, "seconds": seconds})
+
+
+def decode_verify_reply(payload: bytes, what: str = "verify_reply") -> dict:
+    d = unpack(payload, what)
+    return {"valid": _get(d, what, "valid", bool), "steps": _get(d, what, "steps", list, False, []),
+            "reason": _get(d, what, "reason", str, False, "")}
+
+
+# -- errors on the wire --------------------------------------------------------------
+
+def encode_error(code: str, reason: str) -> bytes:
+    """The body of a query error reply (``reply_err``)."""
+    return pack({"code": code, "reason": reason})
+
+
+# -- agent declaration ---------------------------------------------------------------
+
+def encode_agent_info(name: str, rules: list[str]) -> bytes:
+    return pack({"name": name, "rules": sorted(rules)})
+
+
+def decode_agent_info(payload: bytes, what: str = "agent_info") -> dict:
+    d = unpack(payload, what)
+    rules = _get(d, what, "rules", list)
+    if not all(isinstance(r, str) for r in rules):
+        raise ProtocolError(f"{what}.rules", "expected a list of rule names")
+    return {"name": _get(d, what, "name", str), "rules": rules}

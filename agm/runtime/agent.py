@@ -1,0 +1,208 @@
+"""The agent SDK: a process that implements some of the grammar's rules.
+
+An ``Agent`` declares its rules, follows the executive's model and plan (it
+fetches the current ones at start, so it can join late), and calls
+``act(model, step)`` whenever the plan's first step is one of its rules and
+the plan is for the model it holds.  ``act`` returns the model it proposes (or
+None); the agent sends it as a proposal, and on a ``stale`` rejection it
+refreshes model and plan and tries again if the step is still its to do.
+
+    class Gripper(Agent):
+        def act(self, model, step):
+            ...                       # move the robot, look at the world
+            return new_model          # or None: nothing to propose
+
+Attribute-only changes (poses, names) go through ``update_attributes``: they
+are not verified and do not replan.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+from ..model import GEOMETRIC_LABELS, WorldModel
+from ..protocol import (STALE, AttributeUpdate, PlanMsg, PlanStep, Proposal, ProposalReply, ProtocolError,
+                        decode_attributes, decode_model, decode_plan, decode_proposal_reply, encode_agent_info,
+                        encode_attributes, encode_proposal)
+from ..rewrite import Engine, Step
+from ..state import State
+from .node import Node
+
+log = logging.getLogger("agm.agent")
+
+
+class Agent:
+    def __init__(self, robot: str, name: str, rules: list[str], spec: dict, retries: int = 3,
+                 proposal_timeout: float = 5.0):
+        self.robot, self.name, self.rules = robot, name, set(rules)
+        self.spec = spec
+        self.retries = retries
+        self.proposal_timeout = proposal_timeout
+        self.model: WorldModel | None = None
+        self.plan: PlanMsg | None = None
+        self.node: Node | None = None
+        self._cv = threading.Condition()
+        self._stop = threading.Event()
+        self._done: tuple | None = None  # (version, step) last handled, not to act on twice
+        self._thread: threading.Thread | None = None
+
+    # -- the hook -----------------------------------------------------------------
+    def act(self, model: WorldModel, step: PlanStep) -> WorldModel | None:
+        raise NotImplementedError
+
+    # -- life cycle ---------------------------------------------------------------
+    def start(self) -> "Agent":
+        self.node = n = Node(self.robot, self.spec, "agent", self.name, token=False)
+        k = n.keys
+        n.queryable(k.agent_info(self.name),
+                    lambda q: n.reply(q, k.agent_info(self.name), encode_agent_info(self.name, list(self.rules))))
+        n.subscribe(k.model, lambda s: self._on_model(s.payload.to_bytes()))
+        n.subscribe(k.model_attributes, lambda s: self._on_attributes(s.payload.to_bytes()))
+        n.subscribe(k.plan, lambda s: self._on_plan(s.payload.to_bytes()))
+        # The token last: whoever sees it can already ask which rules we implement.
+        n.keep(n.session.liveliness().declare_token(k.alive("agent", self.name)))
+        self.refresh()
+        self._thread = threading.Thread(target=self._loop, name=f"agent-{self.name}", daemon=True)
+        self._thread.start()
+        log.info("agent %s up, rules: %s", self.name, ", ".join(sorted(self.rules)))
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        with self._cv:
+            self._cv.notify_all()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+        if self.node is not None:
+            self.node.close()
+
+    def run(self, stop: threading.Event) -> None:
+        self.start()
+        try:
+            stop.wait()
+        finally:
+            self.stop()
+
+    # -- state ------------------------------------------------------------------------
+    def refresh(self) -> None:
+        """Fetch the executive's current model and plan (late joiners, stale retries)."""
+        k = self.node.keys
+        a = self.node.get_one(k.model, timeout=2.0)
+        if a is not None and a.ok:
+            self._on_model(a.payload)
+        a = self.node.get_one(k.plan, timeout=2.0)
+        if a is not None and a.ok:
+            self._on_plan(a.payload)
+
+    def _on_model(self, payload: bytes) -> None:
+        m = decode_model(payload)
+        with self._cv:
+            if self.model is None or m.version >= self.model.version:
+                self.model = m
+                self._cv.notify_all()
+
+    def _on_attributes(self, payload: bytes) -> None:
+        u = decode_attributes(payload)
+        with self._cv:
+            if self.model is not None and u.version == self.model.version:
+                try:
+                    u.apply_to(self.model)
+                except ProtocolError:
+                    pass  # our copy is behind; the next model brings it
+
+    def _on_plan(self, payload: bytes) -> None:
+        p = decode_plan(payload)
+        with self._cv:
+            if self.plan is None or p.model_version >= self.plan.model_version:
+                self.plan = p
+                self._cv.notify_all()
+
+    def _my_step(self) -> tuple[WorldModel, PlanStep] | None:
+        m, p = self.model, self.plan
+        if m is None or p is None or p.model_version != m.version or not p.steps:
+            return None
+        step = p.steps[0]
+        if step.rule not in self.rules or self._done == (m.version, step.rule, tuple(sorted(step.params.items()))):
+            return None
+        return m.copy(), step
+
+    # -- acting ---------------------------------------------------------------------------
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            with self._cv:
+                work = self._my_step()
+                if work is None:
+                    self._cv.wait(timeout=1.0)
+                    continue
+            try:
+                self._do(*work)
+            except Exception:  # noqa: BLE001 - an agent bug must not stop the agent
+                log.exception("agent %s: acting failed", self.name)
+                time.sleep(0.5)
+
+    def _do(self, model: WorldModel, step: PlanStep) -> None:
+        for attempt in range(self.retries + 1):
+            log.info("agent %s: acting on %s %s at v%d", self.name, step.rule, step.params, model.version)
+            key = (model.version, step.rule, tuple(sorted(step.params.items())))
+            proposed = self.act(model, step)
+            if proposed is None:
+                self._done = key
+                return
+            reply = self.propose(proposed, model.version)
+            if reply is None:
+                log.warning("agent %s: no answer from the executive; will retry", self.name)
+                time.sleep(0.5)
+                self.refresh()
+                return
+            log.info("agent %s: proposal %s (%s) -> v%d", self.name, reply.code, reply.reason, reply.version)
+            if reply.code != STALE:
+                self._done = key
+                return
+            self.refresh()
+            with self._cv:
+                work = self._my_step()
+            if work is None:
+                return
+            model, step = work
+        log.warning("agent %s: still stale after %d retries", self.name, self.retries)
+
+    def propose(self, model: WorldModel, base_version: int) -> ProposalReply | None:
+        a = self.node.get_one(self.node.keys.proposal, encode_proposal(Proposal(self.name, base_version, model)),
+                              timeout=self.proposal_timeout)
+        if a is None:
+            return None
+        if not a.ok:
+            log.warning("agent %s: proposal error reply: %r", self.name, a.payload[:200])
+            return None
+        return decode_proposal_reply(a.payload)
+
+    def update_attributes(self, symbols: dict[int, dict[str, str]] | None = None,
+                          links: dict[tuple[int, int, str], dict[str, str]] | None = None,
+                          base_version: int | None = None) -> None:
+        u = AttributeUpdate(self.name, dict(symbols or {}), dict(links or {}), base_version)
+        self.node.put(self.node.keys.attributes, encode_attributes(u))
+
+
+def apply_step_to_model(engine: Engine, model: WorldModel, step: PlanStep) -> WorldModel:
+    """The model after one rule application, keeping what planning does not
+    see: attributes of kept symbols and links, geometric (RT) links and the
+    symbols only they reach."""
+    state = engine.apply_step(State.from_model(model), Step(step.rule, dict(step.params)))
+    new = state.to_model(model.version)
+    for sid, sym in new.symbols.items():
+        if sid in model.symbols and model.symbols[sid].type == sym.type:
+            sym.attributes.update(model.symbols[sid].attributes)
+    for key, link in new.links.items():
+        if key in model.links:
+            link.attributes.update(model.links[key].attributes)
+    planned = model.planning_view()
+    for sid, sym in model.symbols.items():
+        if sid not in planned.symbols and sid not in new.symbols:
+            new.add_symbol(sid, sym.type, sym.attributes)
+    for key, link in model.links.items():
+        if link.label in GEOMETRIC_LABELS and link.src in new.symbols and link.dst in new.symbols \
+                and key not in new.links:
+            new.add_link(link.src, link.dst, link.label, link.attributes)
+    return new

@@ -1,0 +1,111 @@
+"""The executive's state machine, without transport: the current model and
+mission, what a proposal, an attribute update or a mission change does to
+them, and the journal that makes each change durable before it is
+acknowledged.  services/executive wires it to Zenoh.
+
+All mutations are meant to be called from one thread (the service's command
+worker); readers take ``snapshot()``, a consistent (model, mission) pair.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Callable
+
+from ..aggl import GrammarError
+from ..grammar import Grammar, Mission
+from ..model import WorldModel
+from ..planner import MissionError
+from ..protocol import (ACCEPTED, INVALID, MALFORMED, STALE, AttributeUpdate, ProposalReply, ProtocolError,
+                        decode_attributes, decode_proposal)
+from .journal import Journal
+from .planning import load_mission_text
+
+log = logging.getLogger("agm.executive")
+
+# verify(current, proposed) -> (valid, reason, via): via names who verified it.
+VerifyFn = Callable[[WorldModel, WorldModel], tuple[bool, str, str]]
+
+
+class ExecutiveCore:
+    def __init__(self, grammar: Grammar, world: WorldModel, mission_text: str, journal: Journal,
+                 verify: VerifyFn):
+        self.grammar = grammar
+        self.journal = journal
+        self.verify = verify
+        rec = journal.recover()
+        self.resumed = rec is not None
+        if rec is not None:
+            self.model = WorldModel.from_dict(rec["model"], where=f"{journal.dir} record {rec['seq']}")
+            self.mission_text = rec["mission"]
+            log.info("resumed from %s at model v%d (record %d)", journal.dir, self.model.version, rec["seq"])
+        else:
+            self.model = world.copy()
+            self.mission_text = mission_text
+            self._write("init")
+            log.info("fresh start in %s at model v%d", journal.dir, self.model.version)
+        self.mission: Mission = load_mission_text(grammar, self.model, self.mission_text)
+
+    @property
+    def version(self) -> int:
+        return self.model.version
+
+    def snapshot(self) -> tuple[WorldModel, Mission, str]:
+        return self.model, self.mission, self.mission_text
+
+    def _write(self, kind: str, **detail) -> None:
+        self.journal.append(kind, {"model": self.model.to_dict(), "mission": self.mission_text}, **detail)
+
+    # -- proposals --------------------------------------------------------------
+    def propose(self, payload: bytes) -> tuple[ProposalReply, str]:
+        """Decide on a proposal; on acceptance the new model is journaled
+        before this returns.  Returns the reply and the proposing agent."""
+        try:
+            p = decode_proposal(payload)
+        except ProtocolError as e:
+            return ProposalReply(False, self.version, str(e), MALFORMED), "?"
+        if p.base_version != self.version:
+            return ProposalReply(False, self.version, f"stale: proposal is based on v{p.base_version}, "
+                                                      f"the model is at v{self.version}", STALE), p.agent
+        valid, reason, via = self.verify(self.model, p.model)
+        if not valid:
+            return ProposalReply(False, self.version, f"rejected by the grammar ({via}): {reason}",
+                                 INVALID), p.agent
+        new = p.model.copy()
+        new.version = self.version + 1
+        previous, self.model = self.model, new
+        try:
+            self._write("proposal", agent=p.agent, base_version=p.base_version)
+        except OSError:
+            self.model = previous
+            raise
+        return ProposalReply(True, self.version, f"verified ({via})", ACCEPTED), p.agent
+
+    # -- attribute updates ------------------------------------------------------
+    def update_attributes(self, payload: bytes) -> AttributeUpdate:
+        """Apply an attribute-only update (no verification, no replanning);
+        raises ProtocolError naming the bad field.  The version is unchanged."""
+        u = decode_attributes(payload)
+        if u.base_version is not None and u.base_version != self.version:
+            raise ProtocolError("attributes.base_version",
+                                f"stale: update is based on v{u.base_version}, the model is at v{self.version}")
+        new = self.model.copy()
+        u.apply_to(new)
+        previous, self.model = self.model, new
+        try:
+            self._write("attributes", agent=u.agent)
+        except OSError:
+            self.model = previous
+            raise
+        u.version = self.version
+        return u
+
+    # -- mission ------------------------------------------------------------------
+    def set_mission(self, text: str) -> tuple[bool, str]:
+        try:
+            m = load_mission_text(self.grammar, self.model, text)
+        except (GrammarError, MissionError) as e:
+            return False, str(e)
+        self.mission, self.mission_text = m, text
+        self._write("mission")
+        return True, "mission set"

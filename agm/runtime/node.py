@@ -1,0 +1,119 @@
+"""A component's Zenoh session: puts and replies always carry the protocol's
+encoding, queries return decoded-enough replies, and everything declared is
+closed on exit (an undeclared callback subscriber hangs interpreter shutdown).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import zenoh
+
+from ..protocol import ENCODING, Keys
+from .config import zenoh_config
+
+log = logging.getLogger("agm.node")
+
+
+@dataclass
+class Answer:
+    key: str
+    payload: bytes
+    ok: bool          # False: an error reply (reply_err)
+    encoding: str
+
+
+class Node:
+    def __init__(self, robot: str, spec: dict, role: str, name: str, token: bool = True):
+        self.keys = Keys(robot)
+        self.role, self.name = role, name
+        self.session = zenoh.open(zenoh_config(spec))
+        self._declared: list = []
+        self.encoding = zenoh.Encoding(ENCODING)
+        if token:
+            self.keep(self.session.liveliness().declare_token(self.keys.alive(role, name)))
+
+    def keep(self, entity):
+        self._declared.append(entity)
+        return entity
+
+    # -- publish / subscribe ---------------------------------------------------
+    def put(self, key: str, payload: bytes) -> None:
+        self.session.put(key, payload, encoding=self.encoding)
+
+    def subscribe(self, key: str, callback) -> None:
+        def safe(sample):
+            try:
+                callback(sample)
+            except Exception:  # noqa: BLE001 - a bad sample must not kill the session thread
+                log.exception("%s: subscriber on %s failed", self.name, key)
+        self.keep(self.session.declare_subscriber(key, safe))
+
+    def queryable(self, key: str, callback) -> None:
+        def safe(query):
+            try:
+                callback(query)
+            except Exception as e:  # noqa: BLE001
+                log.exception("%s: queryable on %s failed", self.name, key)
+                try:
+                    query.reply_err(f"internal error: {e}".encode(), encoding=zenoh.Encoding.TEXT_PLAIN)
+                except Exception:  # noqa: BLE001
+                    pass
+        self.keep(self.session.declare_queryable(key, safe))
+
+    def reply(self, query, key: str, payload: bytes) -> None:
+        query.reply(key, payload, encoding=self.encoding)
+
+    def reply_err(self, query, payload: bytes) -> None:
+        query.reply_err(payload, encoding=self.encoding)
+
+    # -- queries ---------------------------------------------------------------
+    def get(self, selector: str, payload: bytes | None = None, timeout: float = 2.0) -> list[Answer]:
+        kw = {"timeout": timeout}
+        if payload is not None:
+            kw.update(payload=payload, encoding=self.encoding)
+        out = []
+        for rep in self.session.get(selector, **kw):
+            if rep.ok is not None:
+                s = rep.ok
+                out.append(Answer(str(s.key_expr), s.payload.to_bytes(), True, str(s.encoding)))
+            else:
+                e = rep.err
+                out.append(Answer(selector, e.payload.to_bytes(), False, str(e.encoding)))
+        return out
+
+    def get_one(self, selector: str, payload: bytes | None = None, timeout: float = 2.0) -> Answer | None:
+        answers = self.get(selector, payload, timeout)
+        return answers[0] if answers else None
+
+    def alive(self, selector: str | None = None, timeout: float = 1.0) -> list[str]:
+        """Keys of the live liveliness tokens (default: all of this robot's)."""
+        replies = self.session.liveliness().get(selector or self.keys.alive_all, timeout=timeout)
+        return sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)
+
+    def watch_alive(self, callback, selector: str | None = None) -> None:
+        """callback(key, alive: bool) for each token appearing or vanishing, the
+        present ones included."""
+        def on(sample):
+            callback(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+        self.keep(self.session.liveliness().declare_subscriber(selector or self.keys.alive_all, on,
+                                                                history=True))
+
+    def close(self) -> None:
+        for e in reversed(self._declared):
+            try:
+                e.undeclare()
+            except Exception:  # noqa: BLE001 - already gone
+                pass
+        self._declared.clear()
+        try:
+            self.session.close()
+        except Exception:  # noqa: BLE001
+            pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

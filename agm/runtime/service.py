@@ -1,0 +1,47 @@
+"""What every service process shares: ``python -m services.<role> SETTINGS --name NAME``,
+log lines that name the component, and a clean stop on SIGTERM / SIGINT."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+from typing import Callable
+
+from .config import component_spec
+from .settings import Settings, SettingsError, load_settings
+
+
+def spec_for(settings: Settings, comp: dict) -> dict:
+    return component_spec(settings.endpoint, comp["role"], comp.get("mode", settings.mode))
+
+
+def service_main(role: str, run: Callable[[Settings, dict, threading.Event], int | None],
+                 argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog=f"services.{role}")
+    ap.add_argument("settings", help="the stack's settings file (configs/*.toml)")
+    ap.add_argument("--name", required=True, help="this component's name in the settings file")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr,
+                        format=f"%(asctime)s {args.name} %(levelname)s %(message)s")
+    log = logging.getLogger(f"agm.{role}")
+    try:
+        settings = load_settings(args.settings)
+        comp = settings.component(args.name)
+    except SettingsError as e:
+        log.error("%s", e)
+        return 2
+    if comp["role"] != role:
+        log.error("component %s has role %s, not %s", args.name, comp["role"], role)
+        return 2
+    stop = threading.Event()
+
+    def on_signal(signum, _frame):
+        log.info("stopping (%s)", signal.Signals(signum).name)
+        stop.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    return run(settings, comp, stop) or 0

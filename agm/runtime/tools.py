@@ -1,0 +1,109 @@
+"""The operator's side: what ``agm status``, ``agm model``, ``agm plan-show``,
+``agm watch``, ``agm propose`` and ``agm mission`` do, as plain functions
+returning plain data."""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from pathlib import Path
+
+from ..protocol import (ProtocolError, decode_event, decode_mission, decode_mission_reply, decode_model,
+                        decode_plan, decode_proposal_reply, encode_mission, encode_proposal, Proposal)
+from ..worldio import load_world
+from .node import Node
+
+
+class ToolError(RuntimeError):
+    """Nothing answered, or the answer was not what the protocol says."""
+
+
+def tool_node(robot: str, endpoint: str) -> Node:
+    spec = {"mode": "client", "connect": [endpoint]}
+    return Node(robot, spec, "tool", f"tool-{os.getpid()}", token=False)
+
+
+def _one(node: Node, key: str, payload: bytes | None = None, timeout: float = 3.0):
+    a = node.get_one(key, payload, timeout)
+    if a is None:
+        raise ToolError(f"nothing answered on {key} within {timeout:g} s (is the executive running?)")
+    if not a.ok:
+        raise ToolError(f"{key}: error reply: {a.payload[:300]!r}")
+    return a.payload
+
+
+def get_model(node: Node) -> dict:
+    return decode_model(_one(node, node.keys.model)).to_dict()
+
+
+def get_plan(node: Node) -> dict:
+    return decode_plan(_one(node, node.keys.plan)).to_dict()
+
+
+def status(node: Node, pid_file: Path | None) -> dict:
+    k = node.keys
+    out = {"robot": k.robot, "version": None, "mission_achieved": None, "components": []}
+    try:
+        out["version"] = get_model(node)["version"]
+        out["mission_achieved"] = get_plan(node)["mission_achieved"]
+    except ToolError as e:
+        out["error"] = str(e)
+    live = {k.parse_alive(key) for key in node.alive()}
+    live.discard(None)
+    listed = set()
+    if pid_file is not None and pid_file.exists():
+        for c in json.loads(pid_file.read_text()).get("components", []):
+            listed.add((c["role"], c["name"]))
+            out["components"].append({"name": c["name"], "role": c["role"], "pid": c["pid"],
+                                      "alive": (c["role"], c["name"]) in live})
+    for role, name in sorted(live - listed):
+        if role != "tool":
+            out["components"].append({"name": name, "role": role, "pid": None, "alive": True})
+    return out
+
+
+def propose(node: Node, world_file: str, base_version: int | None = None, agent: str = "operator") -> dict:
+    model = load_world(world_file)
+    if base_version is None:
+        base_version = get_model(node)["version"]
+    payload = encode_proposal(Proposal(agent, base_version, model))
+    return decode_proposal_reply(_one(node, node.keys.proposal, payload, timeout=10.0)).to_dict()
+
+
+def mission(node: Node, mission_file: str | None = None) -> dict:
+    if mission_file is None:
+        payload = _one(node, node.keys.mission)
+        return {"text": decode_mission(payload)}
+    text = Path(mission_file).read_text(encoding="utf-8")
+    return decode_mission_reply(_one(node, node.keys.mission, encode_mission(text), timeout=10.0))
+
+
+def watch(node: Node, on_event, count: int | None = None, timeout: float | None = None) -> int:
+    """Call on_event(dict) for each event until ``count`` events or ``timeout`` s."""
+    done = threading.Event()
+    seen = [0]
+
+    def on(sample):
+        try:
+            e = decode_event(sample.payload.to_bytes()).to_dict()
+        except ProtocolError as err:
+            e = {"event": "undecodable", "detail": {"reason": str(err)}}
+        on_event(e)
+        seen[0] += 1
+        if count is not None and seen[0] >= count:
+            done.set()
+
+    node.subscribe(node.keys.events, on)
+    try:
+        done.wait(timeout)
+    except KeyboardInterrupt:
+        pass
+    return seen[0]
+
+
+def format_event(e: dict) -> str:
+    t = time.strftime("%H:%M:%S", time.localtime(e.get("time", 0)))
+    detail = " ".join(f"{k}={v}" for k, v in e.get("detail", {}).items())
+    return f"{t} v{e.get('version', '?')} {e.get('source', '?')}: {e.get('event')} {detail}".rstrip()

@@ -1,0 +1,382 @@
+"""The AGM loop as real processes over real Zenoh on loopback.
+
+Each stack is ``agm up`` on a settings file written for the test (a free port,
+its own state directory), started in its own process group so that teardown
+can always kill everything it started.  Run the slow ones alone with
+``-m slow``; skip them with ``-m 'not slow'``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from agm.model import WorldModel
+from agm.protocol import (AttributeUpdate, Keys, PlanMsg, Proposal, ProtocolError, decode_attributes,
+                          decode_event, decode_mission_reply, decode_model, decode_plan, decode_proposal,
+                          decode_proposal_reply, encode_attributes, encode_mission, encode_proposal, pack)
+from agm.runtime.journal import Journal, JournalError
+from agm.runtime.launcher import die_with_parent
+
+ROOT = Path(__file__).resolve().parent.parent
+GRAMMARS = ROOT / "grammars"
+RULES = {
+    "navigator": ["modelYaw", "approachObstacle"],
+    "walls": ["lookFirstWall", "modelWall", "lookNextWall", "modelLastWall"],
+    "objects": ["detectObstacle", "modelTable", "detectObjectInTable", "modelMugInTable"],
+}
+ALL_RULES = sorted(r for rs in RULES.values() for r in rs)
+
+zenoh = pytest.importorskip("zenoh")
+from agm.runtime.node import Node  # noqa: E402  (needs zenoh)
+
+
+# -- helpers ----------------------------------------------------------------------
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(pred, timeout: float, what: str):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+
+
+class Stack:
+    """``agm up`` on a generated settings file; the test's own Zenoh client."""
+
+    def __init__(self, tmp: Path, robot: str, agents: dict[str, list[str]], planner: bool = True,
+                 delay: float = 0.0, snapshot_every: int = 5, planner_timeout: float = 5.0):
+        self.tmp, self.robot = tmp, robot
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.state_dir = tmp / "state"
+        g = GRAMMARS / "mug.aggl"
+        parts = [f'robot = "{robot}"', f'state_dir = "{self.state_dir}"',
+                 f'[zenoh]\nendpoint = "{self.endpoint}"',
+                 '[[component]]\nname = "router"\nrole = "router"',
+                 f'[[component]]\nname = "executive"\nrole = "executive"\ngrammar = "{g}"\n'
+                 f'world = "{GRAMMARS / "mug-world.xml"}"\nmission = "{GRAMMARS / "mug-mission.aggt"}"\n'
+                 f'snapshot_every = {snapshot_every}\nplanner_timeout = {planner_timeout}']
+        if planner:
+            parts.append(f'[[component]]\nname = "planner"\nrole = "planner"\ngrammar = "{g}"')
+        for name, rules in agents.items():
+            parts.append(f'[[component]]\nname = "{name}"\nrole = "agent"\ngrammar = "{g}"\n'
+                         f'rules = {json.dumps(rules)}\ndelay = {delay}')
+        self.settings = tmp / f"{robot}.toml"
+        self.settings.write_text("\n\n".join(parts) + "\n")
+        self.keys = Keys(robot)
+        self.log = open(tmp / "stack.log", "wb")
+        self.proc = subprocess.Popen([sys.executable, "-m", "agm.cli", "up", str(self.settings)], cwd=ROOT,
+                                     stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
+                                     preexec_fn=die_with_parent)
+        self.node = Node(robot, {"mode": "client", "connect": [self.endpoint]}, "tool", "pytest", token=False)
+        self.events: list[dict] = []
+        self.versions: list[int] = []
+        self.node.subscribe(self.keys.events, lambda s: self.events.append(decode_event(s.payload.to_bytes())
+                                                                           .to_dict()))
+        self.node.subscribe(self.keys.model, lambda s: self.versions.append(decode_model(s.payload.to_bytes())
+                                                                            .version))
+
+    # -- queries -----------------------------------------------------------------
+    def model(self, timeout: float = 2.0) -> WorldModel | None:
+        a = self.node.get_one(self.keys.model, timeout=timeout)
+        return decode_model(a.payload) if a is not None and a.ok else None
+
+    def plan(self, timeout: float = 2.0) -> PlanMsg | None:
+        a = self.node.get_one(self.keys.plan, timeout=timeout)
+        return decode_plan(a.payload) if a is not None and a.ok else None
+
+    def ask(self, key: str, payload: bytes, timeout: float = 5.0):
+        a = self.node.get_one(key, payload, timeout)
+        assert a is not None, f"no reply on {key}"
+        return a
+
+    def achieved(self, timeout: float = 30.0) -> PlanMsg:
+        return wait_for(lambda: (p := self.plan()) is not None and p.mission_achieved and p, timeout,
+                        "the mission to be achieved")
+
+    def pids(self) -> dict[str, int]:
+        pf = self.state_dir / "launcher.json"
+        if not pf.exists():
+            return {}
+        try:
+            return {c["name"]: c["pid"] for c in json.loads(pf.read_text())["components"]}
+        except (ValueError, KeyError):
+            return {}
+
+    def cli(self, *args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "agm.cli", *args, "-c", str(self.settings)], cwd=ROOT,
+                              capture_output=True, text=True, timeout=30)
+
+    def close(self) -> None:
+        self.node.close()
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
+        try:  # whatever is left of the group we started
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        self.proc.wait(timeout=5)
+        self.log.close()
+
+    def dump_log(self) -> str:
+        return (self.tmp / "stack.log").read_text(errors="replace")[-6000:]
+
+
+@pytest.fixture(scope="module")
+def mug_stack(tmp_path_factory):
+    st = Stack(tmp_path_factory.mktemp("mug"), "mugbot", RULES)
+    try:
+        yield st
+    finally:
+        st.close()
+
+
+# -- protocol (no processes) ----------------------------------------------------------
+
+def _raises_field(fn, payload, field):
+    with pytest.raises(ProtocolError) as e:
+        fn(payload)
+    assert e.value.field == field, str(e.value)
+    return str(e.value)
+
+
+def test_protocol_errors_name_the_field():
+    good = WorldModel.from_dict({"symbols": [{"id": 1, "type": "robot"}]})
+    p = encode_proposal(Proposal("a", 0, good))
+    assert decode_proposal(p).model.symbols[1].type == "robot"
+    _raises_field(decode_proposal, b"", "proposal")
+    _raises_field(decode_proposal, b"\xc1\x00garbage", "proposal")
+    _raises_field(decode_proposal, p[: len(p) // 2], "proposal")
+    _raises_field(decode_proposal, pack([1, 2]), "proposal")
+    _raises_field(decode_proposal, pack({"agent": "a", "model": good.to_dict()}), "proposal.base_version")
+    _raises_field(decode_proposal, pack({"agent": "a", "base_version": "0", "model": {}}), "proposal.base_version")
+    _raises_field(decode_proposal, pack({"agent": "a", "base_version": True, "model": {}}), "proposal.base_version")
+    bad = {"agent": "a", "base_version": 0, "model": {"symbols": [{"id": 1, "type": 5}]}}
+    assert "expected str" in _raises_field(decode_proposal, pack(bad), "proposal.model.symbols[0].type")
+    bad["model"] = {"symbols": [{"id": 1, "type": "r"}], "links": [{"src": 1, "dst": 9, "label": "in"}]}
+    assert "missing symbol 9" in _raises_field(decode_proposal, pack(bad), "proposal.model.links[0]")
+    _raises_field(decode_attributes, pack({"agent": "a", "symbols": [{"id": "x"}]}), "attributes.symbols[0].id")
+    _raises_field(decode_attributes, pack({"agent": "a", "symbols": [{"id": 1, "attributes": {"k": 3}}]}),
+                  "attributes.symbols[0].attributes.k")
+    _raises_field(decode_attributes, pack({"agent": "a"}), "attributes")
+    _raises_field(decode_plan, pack({"model_version": 1, "status": "solved",
+                                     "steps": [{"rule": "r", "params": {"x": "1"}}]}), "plan.steps[0].params")
+    _raises_field(decode_proposal_reply, pack({"accepted": True, "version": 1, "code": "maybe"}),
+                  "proposal_reply.code")
+    u = AttributeUpdate("a", {1: {"pose": "0,0"}}, base_version=3)
+    assert decode_attributes(encode_attributes(u)) == u
+    with pytest.raises(ProtocolError):
+        Keys("two/robots")
+    assert Keys("r1").model != Keys("r2").model and not Keys("r2").model.startswith(Keys("r1").prefix + "/")
+
+
+def test_journal_recovers_last_record_and_drops_a_torn_tail(tmp_path):
+    j = Journal(tmp_path, snapshot_every=3)
+    for v in range(5):
+        j.append("proposal", {"model": {"version": v, "symbols": [], "links": []}, "mission": "m"})
+    j.close()
+    with open(tmp_path / "journal.jsonl", "ab") as f:
+        f.write(b'{"seq": 6, "model": {"ver')  # a crash mid-write: never acknowledged
+    j2 = Journal(tmp_path, snapshot_every=3)
+    rec = j2.recover()
+    assert rec["seq"] == 5 and rec["model"]["version"] == 4
+    j2.append("proposal", {"model": {"version": 5, "symbols": [], "links": []}, "mission": "m"})
+    j2.close()
+    assert Journal(tmp_path).recover()["model"]["version"] == 5
+    (tmp_path / "journal.jsonl").write_bytes(b"not json\n" + b'{"seq": 9}\n')
+    with pytest.raises(JournalError):
+        Journal(tmp_path).recover()
+
+
+# -- the loop over the wire ----------------------------------------------------------------
+
+def test_mug_mission_completes_over_the_wire(mug_stack):
+    st = mug_stack
+    try:
+        plan = st.achieved(timeout=40)
+    except AssertionError:
+        print(st.dump_log())
+        raise
+    m = st.model()
+    types = sorted(s.type for s in m.symbols.values())
+    assert types == ["mug", "robot", "room", "table", "wall", "wall", "wall", "wall"]
+    by_type = {s.type: s.id for s in m.symbols.values()}
+    assert (by_type["mug"], by_type["table"], "in") in m.links
+    assert (by_type["table"], by_type["room"], "in") in m.links
+    assert m.version == 14 and plan.model_version == 14 and plan.steps == []
+    assert st.versions == sorted(st.versions)
+    accepted = [e for e in st.events if e["event"] == "proposal_accepted"]
+    assert {e["detail"]["agent"] for e in accepted} <= set(RULES)
+
+    out = st.cli("status", "--json")
+    assert out.returncode == 0, out.stderr
+    status = json.loads(out.stdout)
+    assert status["robot"] == "mugbot" and status["version"] == 14 and status["mission_achieved"] is True
+    comps = {c["name"]: c for c in status["components"]}
+    assert set(comps) == {"router", "executive", "planner", *RULES}
+    assert all(c["alive"] and c["pid"] for c in comps.values())
+    out = st.cli("model", "--json")
+    assert json.loads(out.stdout)["version"] == 14
+    out = st.cli("plan-show", "--json")
+    assert json.loads(out.stdout)["mission_achieved"] is True
+
+
+def test_forbidden_and_stale_proposals_are_rejected(mug_stack, tmp_path):
+    st = mug_stack
+    st.achieved()
+    m = st.model()
+    # The robot turns into a table: no rule retypes a robot.
+    bad = m.copy()
+    bad.symbols[1].type = "table"
+    (tmp_path / "bad.json").write_text(json.dumps(bad.to_dict()))
+    out = st.cli("propose", str(tmp_path / "bad.json"), "--json")
+    r = json.loads(out.stdout)
+    assert out.returncode == 1 and r["code"] == "invalid" and not r["accepted"]
+    assert "robot" in r["reason"] and "table" in r["reason"], r["reason"]
+    assert r["version"] == m.version
+    # A proposal based on an old version is stale, whatever it holds.
+    a = st.ask(st.keys.proposal, encode_proposal(Proposal("pytest", m.version - 1, m)))
+    r = decode_proposal_reply(a.payload)
+    assert r.code == "stale" and not r.accepted and r.version == m.version
+    assert st.model().version == m.version
+
+
+def test_garbage_payloads_get_errors_and_the_executive_stays_up(mug_stack):
+    st = mug_stack
+    st.achieved()
+    pid = st.pids()["executive"]
+    v = st.model().version
+    good = encode_proposal(Proposal("pytest", v, st.model()))
+    cases = {
+        b"\xc1\xc1\xc1": "proposal",
+        good[:-7]: "proposal",
+        pack(["not", "a", "map"]): "proposal",
+        pack({"agent": "pytest", "base_version": v, "model": {"symbols": [{"id": "one", "type": "robot"}]}}):
+            "proposal.model.symbols[0].id",
+        pack({"agent": 7, "base_version": v, "model": {}}): "proposal.agent",
+    }
+    for payload, field in cases.items():
+        r = decode_proposal_reply(st.ask(st.keys.proposal, payload).payload)
+        assert r.code == "malformed" and r.reason.startswith(field), (field, r.reason)
+    # No payload at all: a proposal query without a body.
+    r = decode_proposal_reply(st.ask(st.keys.proposal, b"").payload)
+    assert r.code == "malformed"
+    # Mission: garbage and a mission that does not parse.
+    r = decode_mission_reply(st.ask(st.keys.mission, b"\x00\xff garbage").payload)
+    assert not r["accepted"] and r["reason"]
+    r = decode_mission_reply(st.ask(st.keys.mission, encode_mission("{ 1:robot 2:nosuchtype 1->2(in) }")).payload)
+    assert not r["accepted"] and "nosuchtype" in r["reason"]
+    # Attributes: puts have no reply; the executive logs them and says so in an event.
+    n = len(st.events)
+    for payload in (b"\xc1", pack({"agent": "x", "symbols": [{"id": 999, "attributes": {"a": "b"}}]}),
+                    pack({"agent": "x", "symbols": "all"})):
+        st.node.put(st.keys.attributes, payload)
+    wait_for(lambda: sum(e["event"] == "attributes_rejected" for e in st.events[n:]) >= 3, 5,
+             "three attributes_rejected events")
+    assert any("999" in e["detail"]["reason"] for e in st.events[n:] if e["event"] == "attributes_rejected")
+    assert st.model().version == v and st.pids()["executive"] == pid
+
+
+def test_attribute_updates_apply_without_a_new_version(mug_stack):
+    st = mug_stack
+    st.achieved()
+    v = st.model().version
+    seen = []
+    st.node.subscribe(st.keys.model_attributes, lambda s: seen.append(decode_attributes(s.payload.to_bytes())))
+    time.sleep(0.2)
+    st.node.put(st.keys.attributes, encode_attributes(AttributeUpdate("pytest", {1: {"pose": "1.5,2,0"}},
+                                                                      {(8, 7, "in"): {"confidence": "0.9"}})))
+    m = wait_for(lambda: (m := st.model()) and m.symbols[1].attributes.get("pose") == "1.5,2,0" and m, 5,
+                 "the attribute update")
+    assert m.version == v and m.links[(8, 7, "in")].attributes == {"confidence": "0.9"}
+    wait_for(lambda: seen, 3, "the republished update on model/attributes")
+    assert seen[0].version == v and seen[0].symbols == {1: {"pose": "1.5,2,0"}}
+
+
+def test_mission_changes_at_run_time(mug_stack, tmp_path):
+    st = mug_stack
+    st.achieved()
+    out = st.cli("mission", "--json")
+    assert "mug" in json.loads(out.stdout)["text"]
+    f = tmp_path / "walls.aggt"
+    f.write_text("{\n 1:robot\n r:room\n w:wall\n 1->r(in)\n r->w(wall)\n}\n")
+    n = len(st.events)
+    out = st.cli("mission", str(f), "--json")
+    assert out.returncode == 0 and json.loads(out.stdout)["accepted"], out.stdout + out.stderr
+    wait_for(lambda: any(e["event"] == "mission_changed" for e in st.events[n:]), 5, "mission_changed")
+    plan = wait_for(lambda: (p := st.plan()) and p.mission_achieved and p, 5, "the new plan")
+    assert plan.steps == []
+    assert "wall" in json.loads(st.cli("mission", "--json").stdout)["text"]
+
+
+def test_fallback_planning_and_missing_agents(tmp_path):
+    """No planner service: the executive plans in-process and says so; rules no
+    live agent implements are reported."""
+    st = Stack(tmp_path, "lonely", {"yaw": ["modelYaw"]}, planner=False, planner_timeout=1.0)
+    try:
+        p = wait_for(lambda: (p := st.plan()) and p.model_version == 1 and p, 20, "plan for v1")
+        assert p.planner == "in-process" and len(p.steps) == 13
+        assert p.missing_agents == sorted(set(ALL_RULES) - {"modelYaw"})
+        # Startup events may predate our subscription: replan once more (same mission) and watch.
+        n = len(st.events)
+        r = decode_mission_reply(st.ask(st.keys.mission,
+                                        encode_mission((GRAMMARS / "mug-mission.aggt").read_text())).payload)
+        assert r["accepted"], r
+        wait_for(lambda: {"planner_fallback", "agents_missing"} <= {e["event"] for e in st.events[n:]}, 10,
+                 "planner_fallback and agents_missing events")
+        time.sleep(0.5)
+        assert st.model().version == 1  # nobody can do the next step
+    except AssertionError:
+        print(st.dump_log())
+        raise
+    finally:
+        st.close()
+
+
+@pytest.mark.slow
+def test_kill9_executive_resumes_at_the_same_version(tmp_path):
+    st = Stack(tmp_path, "crashbot", RULES, delay=0.25, snapshot_every=3)
+    try:
+        wait_for(lambda: (m := st.model(timeout=0.5)) is not None and m.version >= 5, 30, "model v5")
+        old = st.pids()["executive"]
+        os.kill(old, signal.SIGKILL)
+        killed_at = max(st.versions)
+        wait_for(lambda: st.pids().get("executive") not in (None, old), 15, "the launcher to restart it")
+        wait_for(lambda: any(e["event"] == "resumed" for e in st.events), 15, "the resumed event")
+        resumed = next(e for e in st.events if e["event"] == "resumed")
+        assert resumed["version"] >= killed_at
+        st.achieved(timeout=40)
+        m = st.model()
+        assert m.version == 14  # 14 steps, each applied exactly once
+        assert sorted(s.type for s in m.symbols.values()) == ["mug", "robot", "room", "table"] + ["wall"] * 4
+        assert st.versions == sorted(st.versions), st.versions
+        # The journal (snapshot + records) holds consecutive versions, none twice.
+        history = Journal(st.state_dir / "executive").history()
+        assert [r["seq"] for r in history] == list(range(1, len(history) + 1))
+        vs = [r["model"]["version"] for r in history if r["kind"] == "proposal"]
+        assert vs == list(range(1, 15))
+    except AssertionError:
+        print(st.dump_log())
+        raise
+    finally:
+        st.close()
