@@ -144,8 +144,9 @@ class WorldModel:
         m = cls(version)
         symbols = data.get("symbols", [])
         links = data.get("links", [])
-        if not isinstance(symbols, list) or not isinstance(links, list):
-            raise ModelError(f"{where}: 'symbols' and 'links' must be lists")
+        for name, value in (("symbols", symbols), ("links", links)):
+            if not isinstance(value, list):
+                raise ModelError(f"{where}.{name}: expected a list, got {type(value).__name__}")
         for i, s in enumerate(symbols):
             at = f"{where}.symbols[{i}]"
             if not isinstance(s, dict):
@@ -185,7 +186,9 @@ def _attrs(value, at: str) -> dict[str, str]:
     for k, v in value.items():
         if not isinstance(k, str):
             raise ModelError(f"{at}.attributes: key {k!r} is not a string")
-        out[k] = v if isinstance(v, str) else str(v)
+        if not isinstance(v, str):  # attributes are strings, as in the original AGM
+            raise ModelError(f"{at}.attributes.{k}: expected a string, got {type(v).__name__} {v!r}")
+        out[k] = v
     return out
 
 

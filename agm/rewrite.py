@@ -17,6 +17,7 @@ from typing import Iterator
 
 from .grammar import ComboRule, Grammar, Rule
 from .matching import Binding, Matcher, compile_effect
+from .model import GEOMETRIC_LABELS, WorldModel
 from .state import State
 
 
@@ -263,3 +264,25 @@ class Engine:
             raise ValueError(f"step {step} does not match the model")
         new_ids = {n: step.params[n] for n, _ in cr.created if n in step.params}
         return cr.apply(state, m, new_ids)[0]
+
+
+def apply_to_model(engine: Engine, model: WorldModel, step: Step) -> WorldModel:
+    """The world model after one rule application, keeping what planning does
+    not see: the attributes of kept symbols (retyped ones too) and links, the
+    geometric (RT) links and the symbols only they reach."""
+    new = engine.apply_step(State.from_model(model), step).to_model(model.version)
+    for sid, sym in new.symbols.items():
+        if sid in model.symbols:
+            sym.attributes.update(model.symbols[sid].attributes)
+    for key, link in new.links.items():
+        if key in model.links:
+            link.attributes.update(model.links[key].attributes)
+    planned = model.planning_view()
+    for sid, sym in model.symbols.items():
+        if sid not in planned.symbols and sid not in new.symbols:
+            new.add_symbol(sid, sym.type, sym.attributes)
+    for key, link in model.links.items():
+        if link.label in GEOMETRIC_LABELS and link.src in new.symbols and link.dst in new.symbols \
+                and key not in new.links:
+            new.add_link(link.src, link.dst, link.label, link.attributes)
+    return new

@@ -196,3 +196,19 @@ upto2 : active(1) activates(move)
     assert "move" in one.activated    # the combo's own activates applies
     two = eng.apply_step(st, Step("upto2", {"s1.r": 1, "s1.a": 2, "s1.b": 3, "s2.r": 1, "s2.a": 3, "s2.b": 4}))
     assert (1, 4, "in") in two.links
+
+
+def test_apply_to_model_keeps_attributes_and_geometry(mug):
+    from agm.model import WorldModel
+    from agm.rewrite import Step, apply_to_model
+
+    g, w, _ = mug
+    model = w.copy()
+    model.symbols[1].attributes["pose"] = "0 0 0"
+    model.add_symbol(50, "transform")
+    model.add_link(1, 50, "RT", {"tx": "1.5"})
+    after = apply_to_model(Engine(g), model, Step("modelYaw", {"r": 1, "f": 2}))
+    assert isinstance(after, WorldModel)
+    assert (1, 2, "yaw") in after.links
+    assert after.symbols[1].attributes == {"pose": "0 0 0", "name": "robot"}
+    assert after.links[(1, 50, "RT")].attributes == {"tx": "1.5"}

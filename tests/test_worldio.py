@@ -80,6 +80,9 @@ def test_missing_file_is_a_clear_error(tmp_path):
     (msgpack.packb({"symbols": [{"id": 1}]}), r"symbols\[0\]: missing 'type'"),
     (msgpack.packb({"symbols": [], "links": [{"src": 1, "dst": 2, "label": "x"}]}), r"links\[0\]: link 1->2"),
     (msgpack.packb({"version": "3"}), r"version: expected an integer"),
+    (msgpack.packb({"symbols": [{"id": 1, "type": "r", "attributes": {"pose": 3}}]}),
+     r"symbols\[0\]\.attributes\.pose: expected a string"),
+    (msgpack.packb({"symbols": {}}), r"payload\.symbols: expected a list"),
 ])
 def test_bad_payloads_name_the_bad_part(payload, message):
     with pytest.raises(ModelError, match=message):

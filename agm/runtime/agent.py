@@ -22,12 +22,11 @@ import logging
 import threading
 import time
 
-from ..model import GEOMETRIC_LABELS, WorldModel
+from ..model import WorldModel
 from ..protocol import (STALE, AttributeUpdate, PlanMsg, PlanStep, Proposal, ProposalReply, ProtocolError,
                         decode_attributes, decode_model, decode_plan, decode_proposal_reply, encode_agent_info,
                         encode_attributes, encode_proposal)
-from ..rewrite import Engine, Step
-from ..state import State
+from ..rewrite import Engine, Step, apply_to_model
 from .node import Node
 
 log = logging.getLogger("agm.agent")
@@ -186,23 +185,5 @@ class Agent:
 
 
 def apply_step_to_model(engine: Engine, model: WorldModel, step: PlanStep) -> WorldModel:
-    """The model after one rule application, keeping what planning does not
-    see: attributes of kept symbols and links, geometric (RT) links and the
-    symbols only they reach."""
-    state = engine.apply_step(State.from_model(model), Step(step.rule, dict(step.params)))
-    new = state.to_model(model.version)
-    for sid, sym in new.symbols.items():
-        if sid in model.symbols and model.symbols[sid].type == sym.type:
-            sym.attributes.update(model.symbols[sid].attributes)
-    for key, link in new.links.items():
-        if key in model.links:
-            link.attributes.update(model.links[key].attributes)
-    planned = model.planning_view()
-    for sid, sym in model.symbols.items():
-        if sid not in planned.symbols and sid not in new.symbols:
-            new.add_symbol(sid, sym.type, sym.attributes)
-    for key, link in model.links.items():
-        if link.label in GEOMETRIC_LABELS and link.src in new.symbols and link.dst in new.symbols \
-                and key not in new.links:
-            new.add_link(link.src, link.dst, link.label, link.attributes)
-    return new
+    """The model after one plan step (see ``agm.rewrite.apply_to_model``)."""
+    return apply_to_model(engine, model, Step(step.rule, dict(step.params)))
