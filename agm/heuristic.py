@@ -36,6 +36,7 @@ _NONE: dict = {}
 
 
 _BUILT: dict[tuple, tuple] = {}  # see RelaxedHeuristic.cached
+RECENT_COUNTS = 2048  # abstract counts kept for recently generated states (a bounded cache)
 ORIGIN_LIMIT = 5000  # "auto": largest relaxed task with origin labels before falling back to types
 FINE_LIMIT = 400  # "auto" keeps every symbol distinct while the relaxed task has at most this many actions
 
@@ -75,7 +76,7 @@ class RelaxedHeuristic:
                 _BUILT.clear()
             _BUILT[key] = (ref, proto)
         h = copy.copy(proto)
-        h._pc_state, h._pc = None, {}
+        h._pc_state, h._pc, h._recent = None, {}, {}
         return h
 
     def __init__(self, grammar: Grammar, mission: Mission, initial: State, active_only: bool = True,
@@ -152,6 +153,7 @@ class RelaxedHeuristic:
         self._clm: dict[frozenset, float] = {}
         self._adders = None
         self._olabels: dict[tuple, str] = {}
+        self._recent: dict[int, tuple] = {}
         self._pc_state = None  # the state whose abstract counts are in _pc
         self._pc: dict[int, int] = {}
 
@@ -397,7 +399,8 @@ class RelaxedHeuristic:
         """The abstraction of ``state``, from that of ``parent`` and their difference."""
         if self._pc_state is not parent:
             self._pc_state = parent
-            self._pc = self._counts(parent)
+            kept = self._recent.pop(id(parent), None)
+            self._pc = kept[1] if kept is not None and kept[0] is parent else self._counts(parent)
         fid = self.fact_id
         consts = self.consts
         pt, ct = parent.types, state.types
@@ -459,6 +462,11 @@ class RelaxedHeuristic:
             f = fid.get(("L", lab_c(s, ct[s]), l, lab_c(d, ct[d])))
             if f is not None:
                 counts[f] = get(f, 0) + 1
+        # Children are usually expanded soon: keep their counts for a while.
+        recent = self._recent
+        recent[id(state)] = (state, counts)
+        if len(recent) > RECENT_COUNTS:
+            del recent[next(iter(recent))]
         return frozenset(counts)
 
     def __call__(self, state: State) -> tuple[float, float]:

@@ -124,6 +124,8 @@ class CompiledRule:
             for n in self.deleted:
                 origin.pop(b[n], None)
         nxt = State(types, links, nid, base, activated, touch, origin)
+        if state._out is not None:
+            nxt._derive = (state, links - state.links, state.links - links)
         if same_types:
             nxt._bytype = state._bytype
             nxt._tkey = state._tkey

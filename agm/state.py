@@ -18,7 +18,7 @@ _NO_ORIGIN: dict = {}
 
 class State:
     __slots__ = ("types", "links", "next_id", "base", "activated", "origin", "_out", "_in", "_bytype", "_key",
-                 "_touch", "_tkey")
+                 "_touch", "_tkey", "_derive")
 
     def __init__(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int, base: int,
                  activated: frozenset[str] = frozenset(), _touch: frozenset | None = None,
@@ -39,6 +39,7 @@ class State:
         # known; rule application maintains it incrementally.
         self._touch = _touch
         self._tkey = None  # frozenset(types.items()), cached
+        self._derive = None  # (parent, added links, removed links): build indexes from the parent's
 
     @classmethod
     def from_model(cls, model: WorldModel, geometry: bool = False) -> "State":
@@ -69,6 +70,29 @@ class State:
         return self._in
 
     def _build(self) -> None:
+        derive, self._derive = self._derive, None
+        if derive is not None and derive[0]._out is not None:
+            # Copy the parent's indexes (shallow, fast) and patch what changed;
+            # the parent's sets are shared, so changed ones are copied first.
+            parent, added, removed = derive
+            out, inc = defaultdict(set, parent._out), defaultdict(set, parent._in)
+            for index, a, b in ((out, 0, 1), (inc, 1, 0)):
+                touched = {}
+                for k in removed:
+                    key = (k[a], k[2])
+                    if key not in touched:
+                        touched[key] = index[key] = set(index.get(key, ()))
+                    touched[key].discard(k[b])
+                for k in added:
+                    key = (k[a], k[2])
+                    if key not in touched:
+                        touched[key] = index[key] = set(index.get(key, ()))
+                    touched[key].add(k[b])
+                for key, v in touched.items():
+                    if not v:
+                        del index[key]
+            self._out, self._in = out, inc
+            return
         out, inc = defaultdict(set), defaultdict(set)
         for s, d, l in self.links:
             out[(s, l)].add(d)
