@@ -54,7 +54,7 @@ def _mission_key(mission: Mission) -> tuple:
 class RelaxedHeuristic:
     @classmethod
     def cached(cls, grammar: Grammar, mission: Mission, initial: State, active_only: bool = True,
-               distinct: str = "constants"):
+               distinct: str = "constants", hierarchical: bool = True):
         """A heuristic equal to ``RelaxedHeuristic(grammar, mission, initial,
         active_only, distinct)``, reusing the relaxed task built for an earlier
         call on the same grammar (unchanged), mission and initial structure.
@@ -62,12 +62,12 @@ class RelaxedHeuristic:
         its own); the relaxed task and the cache of values are shared."""
         from .rewrite import grammar_fingerprint
         key = (id(grammar), grammar_fingerprint(grammar), _mission_key(mission),
-               frozenset(initial.types.items()), initial.links, active_only, distinct)
+               frozenset(initial.types.items()), initial.links, active_only, distinct, hierarchical)
         hit = _BUILT.get(key)
         if hit is not None and hit[0]() is grammar:
             proto = hit[1]
         else:
-            proto = cls(grammar, mission, initial, active_only, distinct)
+            proto = cls(grammar, mission, initial, active_only, distinct, hierarchical)
             try:
                 ref = weakref.ref(grammar)
             except TypeError:
@@ -80,12 +80,13 @@ class RelaxedHeuristic:
         return h
 
     def __init__(self, grammar: Grammar, mission: Mission, initial: State, active_only: bool = True,
-                 distinct: str = "constants"):
+                 distinct: str = "constants", hierarchical: bool = True):
         """``distinct``: which symbols keep their identity in the abstraction:
         ``"constants"`` (the mission's), ``"all"`` (every symbol of
         ``initial``; created ones are still abstracted by type), or ``"auto"``
         ("all" while the relaxed task stays small, FINE_LIMIT actions, else
         "constants").  Every choice is a relaxation: hmax stays admissible."""
+        self.hierarchical = hierarchical  # False: leave hierarchical rules out of the relaxation
         if distinct == "auto":
             # Finest abstraction first; coarser ones when the relaxed task grows too big.
             for consts, origins, limit in ((set(initial.types), True, FINE_LIMIT),
@@ -115,7 +116,7 @@ class RelaxedHeuristic:
         self._seen_actions: set = set()
         rules: list[tuple[Rule, float]] = []
         for r in grammar.rules.values():
-            if active_only and not r.active:
+            if (active_only and not r.active) or (r.hierarchical and not self.hierarchical):
                 continue
             if isinstance(r, ComboRule):
                 # A combo's parts are applied together for the combo's cost;

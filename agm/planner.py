@@ -95,11 +95,29 @@ def plan(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: st
     goal = Goal(grammar, mission, start)
     h = RelaxedHeuristic.cached(grammar, mission, start, distinct="auto")
     deadline = None if time_limit is None else t0 + time_limit
-    result = search(engine, start, goal, h, mode, deadline, cancel)
-    if result.solved and decompose and any(s.hierarchical for s in result.steps):
-        result = _decompose(engine, start, result, goal, h, mode, deadline, cancel)
+    hierarchical = decompose and any(r.hierarchical and r.active for r in grammar.rules.values())
+    if not hierarchical:
+        result = search(engine, start, goal, h, mode, deadline, cancel)
+    else:
+        # Hierarchical rules are a shortcut: plan with them and decompose, in
+        # part of the time; if that fails, plan with the concrete rules alone.
+        share = t0 + (time_limit * HIERARCHY_SHARE if time_limit is not None else HIERARCHY_BUDGET)
+        result = search(engine, start, goal, h, mode, share, cancel)
+        if result.solved and any(s.hierarchical for s in result.steps):
+            result = _decompose(engine, start, result, goal, h, mode, share, cancel)
+        if not result.solved and result.status is not Status.CANCELLED:
+            expanded = result.expanded
+            concrete = RelaxedHeuristic.cached(grammar, mission, start, distinct="auto", hierarchical=False)
+            result = search(engine, start, goal, concrete, mode, deadline, cancel, include_hierarchical=False)
+            result.expanded += expanded
+            if result.solved:
+                result.message = "planned without hierarchical rules (their decomposition failed)"
     result.seconds = time.perf_counter() - t0
     return result
+
+
+HIERARCHY_SHARE = 0.5    # of the time limit, for planning with hierarchical rules and decomposing
+HIERARCHY_BUDGET = 10.0  # seconds for that when there is no time limit
 
 
 def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | None,
