@@ -120,8 +120,8 @@ def cmd_check(args) -> int:
                      "findings": [f.to_dict() for f in findings]})
     else:
         _warn(warnings, False)
-        print(f"{g.source}: {len(g.rules)} rules, {len(g.types.names()) or 'untyped'} types, "
-              f"{len(findings)} finding(s)")
+        types = f"{len(g.types.names())} types" if g.types.declared else "untyped"
+        print(f"{g.source}: {len(g.rules)} rules, {types}, {len(findings)} finding(s)")
         for f in findings:
             print(f"  {f.kind}: {f.message}")
     return EXIT_INVALID if (findings and args.strict) else EXIT_OK

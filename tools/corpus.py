@@ -129,6 +129,13 @@ def run_case(corpus: Path, case: Case, time_limit: float, mode: str = "optimal",
         res = plan(g, w, m, mode="fast", time_limit=time_limit)
         status = f"{res.status.value} (fast)"
         note = f"optimal mode reached the {time_limit:g} s limit" + ("" if res.solved else f"; {res.message}")
+    if not res.solved and fallback and not any(getattr(r, "hierarchical", False) for r in g.rules.values()):
+        # Last resort: Fast Downward on the project's PDDL export (same semantics; no hierarchy there).
+        from agm.fastdownward import solve
+        fd = solve(g, w, m, mode="optimal", time_limit=time_limit)
+        if fd.solved:
+            res, status = fd, "solved (Fast Downward)"
+            note += "; the native fast mode too, so Fast Downward's optimal plan is shown"
     row = Row(case, len(g.rules), status, len(res.steps) if res.solved else None,
               res.cost if res.solved else None, res.seconds, note=note)
     if case.plan:
@@ -161,8 +168,10 @@ Every grammar, world, mission and plan of the original AGM software
 (`tools/corpus.py`; the test suite checks the refusals and a quick subset).
 
 - *status*: `solved` (native planner, optimal mode), `solved (fast)` when the optimal search reached the
-  time limit ({limit:g} s) and the fast mode's plan is shown instead, `unsolvable` (proven), `refused`
-  (the grammar does not load: the note says why, with the file and line in the real message).
+  time limit ({limit:g} s) and the fast mode's plan is shown instead, `solved (Fast Downward)` when both
+  native modes reached it and Fast Downward on the project's PDDL export solved it, `unsolvable`
+  (proven), `refused` (the grammar does not load: the note says why, with the file and line in the real
+  message).
 - *original .plan*: the original's reference plan replayed with this engine: does every step apply, what
   it costs, and whether it reaches the mission.
 - Refusals are real errors in those files: a combo rule binding a variable its rule lacks, a combo naming
@@ -170,8 +179,9 @@ Every grammar, world, mission and plan of the original AGM software
   corpus (`examples/egg` loads with `-I examples/workingCopy/egg`, where `general.aggl` is).
 - `clean_table_hard`: the reference plan uses `setTableClean`, a rule only the `_combo` variant of the
   grammar has, and without it the mission is unreachable.
-- Hierarchical grammars (`egg/grammar.aggl`, `hri/domain.aggl`) are planned abstractly and then
-  decomposed, so their plans are executable but not necessarily of least cost.
+- Hierarchical grammars (`egg/grammar.aggl`, `hri/domain.aggl`, `makeMeCoffee/domain.aggl`) are planned
+  abstractly and then decomposed (or, when that fails, planned with the concrete rules alone), so their
+  plans are executable but not necessarily of least cost.
 
 Times are wall-clock seconds on the 2-core development machine.
 
