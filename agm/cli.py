@@ -138,12 +138,14 @@ def _connect(args):
     config = args.config or os.environ.get("AGM_CONFIG")
     pid_file = None
     robot, endpoint = args.robot, args.connect
+    security = {}
     if config:
         st = load_settings(config)
         robot, endpoint, pid_file = robot or st.robot, endpoint or st.endpoint, st.pid_file
+        security = st.tool_security()
     if not robot:
         raise SystemExit("error: give -c CONFIG or --robot NAME")
-    return tool_node(robot, endpoint or DEFAULT_ENDPOINT), pid_file
+    return tool_node(robot, endpoint or DEFAULT_ENDPOINT, security), pid_file
 
 
 def _runtime(args, fn) -> int:

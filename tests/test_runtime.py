@@ -61,15 +61,18 @@ class Stack:
     """``agm up`` on a generated settings file; the test's own Zenoh client."""
 
     def __init__(self, tmp: Path, robot: str, agents: dict[str, list[str]], planner: bool = True,
-                 delay: float = 0.0, snapshot_every: int = 5, planner_timeout: float = 5.0):
+                 delay: float = 0.0, snapshot_every: int = 5, planner_timeout: float = 5.0,
+                 endpoint: str | None = None, router: bool = True, settings: Path | None = None,
+                 env: dict | None = None, security: dict | None = None):
         self.tmp, self.robot = tmp, robot
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
         self.state_dir = tmp / "state"
         g = GRAMMARS / "mug.aggl"
         parts = [f'robot = "{robot}"', f'state_dir = "{self.state_dir}"',
-                 f'[zenoh]\nendpoint = "{self.endpoint}"',
-                 '[[component]]\nname = "router"\nrole = "router"',
-                 f'[[component]]\nname = "executive"\nrole = "executive"\ngrammar = "{g}"\n'
+                 f'[zenoh]\nendpoint = "{self.endpoint}"']
+        if router:
+            parts.append('[[component]]\nname = "router"\nrole = "router"')
+        parts += [f'[[component]]\nname = "executive"\nrole = "executive"\ngrammar = "{g}"\n'
                  f'world = "{GRAMMARS / "mug-world.xml"}"\nmission = "{GRAMMARS / "mug-mission.aggt"}"\n'
                  f'snapshot_every = {snapshot_every}\nplanner_timeout = {planner_timeout}']
         if planner:
@@ -77,14 +80,19 @@ class Stack:
         for name, rules in agents.items():
             parts.append(f'[[component]]\nname = "{name}"\nrole = "agent"\ngrammar = "{g}"\n'
                          f'rules = {json.dumps(rules)}\ndelay = {delay}')
-        self.settings = tmp / f"{robot}.toml"
-        self.settings.write_text("\n\n".join(parts) + "\n")
+        if settings is None:
+            settings = tmp / f"{robot}.toml"
+            settings.write_text("\n\n".join(parts) + "\n")
+        self.settings = settings
+        self.env = {**os.environ, "AGM_STATE_DIR": str(self.state_dir), "AGM_ZENOH_ENDPOINT": self.endpoint,
+                    **(env or {})}
         self.keys = Keys(robot)
         self.log = open(tmp / "stack.log", "wb")
         self.proc = subprocess.Popen([sys.executable, "-m", "agm.cli", "up", str(self.settings)], cwd=ROOT,
                                      stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
-                                     preexec_fn=die_with_parent)
-        self.node = Node(robot, {"mode": "client", "connect": [self.endpoint]}, "tool", "pytest", token=False)
+                                     preexec_fn=die_with_parent, env=self.env)
+        self.node = Node(robot, {"mode": "client", "connect": [self.endpoint], **(security or {})}, "tool",
+                         "pytest", token=False)
         self.events: list[dict] = []
         self.versions: list[int] = []
         self.node.subscribe(self.keys.events, lambda s: self.events.append(decode_event(s.payload.to_bytes())
@@ -121,7 +129,7 @@ class Stack:
 
     def cli(self, *args: str) -> subprocess.CompletedProcess:
         return subprocess.run([sys.executable, "-m", "agm.cli", *args, "-c", str(self.settings)], cwd=ROOT,
-                              capture_output=True, text=True, timeout=30)
+                              capture_output=True, text=True, timeout=30, env=self.env)
 
     def close(self) -> None:
         self.node.close()
@@ -375,6 +383,300 @@ def test_kill9_executive_resumes_at_the_same_version(tmp_path):
         assert [r["seq"] for r in history] == list(range(1, len(history) + 1))
         vs = [r["model"]["version"] for r in history if r["kind"] == "proposal"]
         assert vs == list(range(1, 15))
+    except AssertionError:
+        print(st.dump_log())
+        raise
+    finally:
+        st.close()
+
+
+# -- robustness: bad payloads on every key, kill -9 of planner and agent ------------------------
+
+def _err_code(answer) -> str:
+    from agm.protocol import unpack
+    assert not answer.ok, answer.payload[:200]
+    return unpack(answer.payload, "error")["code"]
+
+
+def test_garbage_on_every_key_keeps_every_service_up(mug_stack):
+    """Planner queryables answer garbage with an error reply; garbage put on the keys the
+    services subscribe to (model, model/attributes, plan, attributes) is dropped with a log
+    line; every process keeps its pid and still answers."""
+    from agm.protocol import encode_plan_request, encode_verify_request, decode_plan, decode_agent_info
+    st = mug_stack
+    st.achieved()
+    pids = st.pids()
+    m = st.model()
+    good_plan = encode_plan_request(m, (GRAMMARS / "mug-mission.aggt").read_text())
+    garbage = [b"", b"\xc1\xc1", good_plan[:-9], pack([1, 2, 3]), pack({"model": "nope", "mission": 5}),
+               pack({"model": m.to_dict(), "mission": "{ 1:robot }", "mode": "fastest"}),
+               pack({"current": m.to_dict(), "proposed": {"symbols": [{"id": 1}]}}),
+               pack({"current": m.to_dict(), "proposed": m.to_dict(), "time_limit": "soon"})]
+    for key in (st.keys.planner_plan, st.keys.planner_verify):
+        for payload in garbage:
+            assert _err_code(st.ask(key, payload)) == "malformed", (key, payload[:40])
+    # mission: wrong types in a decodable map
+    r = decode_mission_reply(st.ask(st.keys.mission, pack({"text": 5})).payload)
+    assert not r["accepted"] and r["reason"].startswith("mission.text")
+    # agent declarations ignore a request body
+    a = st.ask(st.keys.agent_info("walls"), b"\xc1garbage")
+    assert decode_agent_info(a.payload)["rules"] == sorted(RULES["walls"])
+    # puts: subscribers drop them and say so
+    for key in (st.keys.model, st.keys.model_attributes, st.keys.plan):
+        for payload in (b"\xc1", pack({"version": "x"}), pack({"model_version": 1, "status": "solved",
+                                                             "steps": "all"}), pack(["list"])):
+            st.node.put(key, payload)
+    time.sleep(0.5)
+    log = st.dump_log()
+    for who, key in (("planner", "model"), ("walls", "model/attributes"), ("objects", "plan")):
+        assert f"{who}: dropped a bad sample on agm/mugbot/{key}:" in log, (who, key)
+    assert st.pids() == pids
+    # ... and everything still answers: planner, verifier, executive, agents' copies of the model
+    p = decode_plan(st.ask(st.keys.planner_plan, good_plan).payload)
+    assert p.mission_achieved and p.model_version == m.version
+    a = st.ask(st.keys.planner_verify, encode_verify_request(m, m))
+    assert a.ok
+    assert st.model().version == m.version
+    assert json.loads(st.cli("status", "--json").stdout)["version"] == m.version
+
+
+def _current_agent(st) -> tuple[str, int] | None:
+    p = st.plan(timeout=0.5)
+    if p is None or not p.steps:
+        return None
+    return next(n for n, rs in RULES.items() if p.steps[0].rule in rs), p.model_version
+
+
+@pytest.mark.slow
+def test_kill9_planner_and_agent_mid_run(tmp_path):
+    st = Stack(tmp_path, "killbot", RULES, delay=0.4, snapshot_every=4)
+    try:
+        wait_for(lambda: (m := st.model(timeout=0.5)) is not None and m.version >= 3, 30, "model v3")
+        old = st.pids()["planner"]
+        os.kill(old, signal.SIGKILL)
+        wait_for(lambda: st.pids().get("planner") not in (None, old), 15, "the planner to be restarted")
+        # the agent whose step is next, killed while it "acts" (delay 0.4 s)
+        name, v = wait_for(lambda: (c := _current_agent(st)) and c[1] >= 6 and c, 30, "a plan for v6+")
+        victim = st.pids()[name]
+        os.kill(victim, signal.SIGKILL)
+        n_killed = len(st.events)
+        wait_for(lambda: st.pids().get(name) not in (None, victim), 15, f"{name} to be restarted")
+        st.achieved(timeout=45)
+        m = st.model()
+        assert m.version == 14
+        assert st.versions == sorted(st.versions) and len(set(st.versions)) == len(st.versions), st.versions
+        history = Journal(st.state_dir / "executive").history()
+        assert [r["model"]["version"] for r in history if r["kind"] == "proposal"] == list(range(1, 15))
+        later = st.events[n_killed:]
+        # the restarted agent fetched model and plan and did its step
+        assert any(e["event"] == "proposal_accepted" and e["detail"]["agent"] == name for e in later), later
+        # the restarted planner serves plans again (not the executive's fallback)
+        assert any(e["event"] == "plan" and e["detail"]["planner"] == "planner" for e in later)
+        launcher = json.loads((st.state_dir / "launcher.json").read_text())
+        restarts = {c["name"]: c["restarts"] for c in launcher["components"]}
+        assert restarts["planner"] == 1 and restarts[name] == 1 and restarts["executive"] == 0
+    except AssertionError:
+        print(st.dump_log())
+        raise
+    finally:
+        st.close()
+
+
+# -- two robots on one router -----------------------------------------------------------------
+
+def test_two_robots_on_one_router_never_mix(mug_stack, tmp_path):
+    from agm.aggl import load_grammar
+    from agm.rewrite import Engine
+    from agm.runtime.agent import apply_step_to_model
+    a = mug_stack
+    a.achieved()
+    va, n_a = a.model().version, len(a.versions)
+    b = Stack(tmp_path, "otherbot", {}, planner=False, router=False, endpoint=a.endpoint, planner_timeout=0.5)
+    try:
+        plan = wait_for(lambda: (p := b.plan()) and p.status == "solved" and p, 20, "otherbot's plan")
+        mb = b.model()
+        assert mb.version == 0 and plan.model_version == 0 and not plan.mission_achieved
+        nxt = apply_step_to_model(Engine(load_grammar(GRAMMARS / "mug.aggl")), mb, plan.steps[0])
+        r = decode_proposal_reply(b.ask(b.keys.proposal, encode_proposal(Proposal("pytest", 0, nxt))).payload)
+        assert r.accepted and r.version == 1, r
+        wait_for(lambda: 1 in b.versions, 5, "otherbot's model v1 broadcast")
+        # robot A saw nothing of it, and B's proposal key never reaches A's executive
+        assert a.model().version == va and len(a.versions) == n_a
+        r = decode_proposal_reply(a.ask(a.keys.proposal, encode_proposal(Proposal("pytest", 0, nxt))).payload)
+        assert r.code == "stale" and r.version == va
+        assert b.model().version == 1
+        alive_a = a.node.alive()
+        alive_b = b.node.alive()
+        assert alive_a and all(k.startswith("agm/mugbot/alive/") for k in alive_a)
+        assert alive_b == ["agm/otherbot/alive/executive/executive"]
+        assert all(e["source"] == "executive" and e["version"] <= 1 for e in b.events)
+    except AssertionError:
+        print(b.dump_log())
+        raise
+    finally:
+        b.close()
+
+
+# -- introspection with zenoh-cli -----------------------------------------------------------------
+
+def _zenoh_cli(st, *args: str) -> list[str]:
+    exe = Path(sys.executable).parent / "zenoh"
+    if not exe.exists():
+        pytest.skip("zenoh-cli is not installed (pip install zenoh-cli)")
+    out = subprocess.run([str(exe), "--mode", "client", "--connect", st.endpoint, *args], capture_output=True,
+                         text=True, timeout=30)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.splitlines()
+
+
+def test_zenoh_cli_reads_model_plan_liveliness_and_admin_space(mug_stack):
+    st = mug_stack
+    st.achieved()
+    # the exact commands of docs/protocol.md
+    (line,) = _zenoh_cli(st, "get", "-s", "agm/mugbot/model", "--decoder", "msgpack")
+    model = json.loads(line)
+    assert model["version"] == 14 and {s["type"] for s in model["symbols"]} >= {"robot", "mug", "table"}
+    (line,) = _zenoh_cli(st, "get", "-s", "agm/mugbot/plan", "--decoder", "msgpack", "--line", "{key} {value}")
+    key, _, value = line.partition(" ")
+    assert key == "agm/mugbot/plan" and json.loads(value)["mission_achieved"] is True
+    alive = [json.loads(x) for x in _zenoh_cli(st, "liveliness", "get", "-k", "agm/mugbot/alive/**")]
+    assert {x["key"] for x in alive} >= {"agm/mugbot/alive/router/router", "agm/mugbot/alive/executive/executive",
+                                         "agm/mugbot/alive/planner/planner", "agm/mugbot/alive/agent/walls"}
+    assert all(x["status"] == "ALIVE" for x in alive)
+    # the router's admin space answers
+    lines = _zenoh_cli(st, "get", "-s", "@/*/router", "--decoder", "json", "--line", "{key} {value}")
+    assert lines, "the admin space did not answer"
+    key, _, value = lines[0].partition(" ")
+    assert key.startswith("@/") and key.endswith("/router")
+    assert st.endpoint in json.loads(value)["locators"]
+    keys = _zenoh_cli(st, "get", "-s", "@/**", "--decoder", "base64", "--line", "{key}")
+    assert any(k.endswith("/router/queryable/agm/mugbot/proposal") for k in keys)
+
+
+# -- the secure profile: TLS, user/password, access control ----------------------------------------
+
+@pytest.mark.slow
+def test_secure_profile_denies_unlisted_proposals_and_forged_models(tmp_path):
+    pytest.importorskip("cryptography")
+    from agm.runtime.secrets import make_secrets
+    secrets = tmp_path / "secrets"
+    users = ["executive", "planner", "navigator", "walls", "objects", "operator", "intruder"]
+    pw = make_secrets(secrets, users)           # a throwaway CA, certificate and passwords
+    endpoint = f"tls/localhost:{free_port()}"
+
+    def login(user: str, password: str | None = None) -> dict:
+        return {"tls_root_ca": str(secrets / "ca.pem"), "user": user, "password": password or pw[user]}
+
+    st = Stack(tmp_path, "mug", RULES, settings=ROOT / "configs" / "mug-secure.toml", endpoint=endpoint,
+               env={"AGM_SECRETS_DIR": str(secrets)}, security=login("operator"))
+    sessions = []
+    try:
+        st.achieved(timeout=40)
+        m = st.model()
+        assert m.version == 14
+        out = st.cli("status", "--json")              # agm tools log in as "operator"
+        assert out.returncode == 0 and json.loads(out.stdout)["version"] == 14, out.stdout + out.stderr
+        forged = m.copy()
+        forged.version = 99
+        forged.symbols[1].type = "table"
+        n = len(st.versions)
+        seen_by_agent_user = []
+        watcher = Node("mug", {"mode": "client", "connect": [endpoint], **login("objects")}, "tool", "w",
+                       token=False)
+        sessions.append(watcher)
+        watcher.subscribe(st.keys.model, lambda s: seen_by_agent_user.append(s.payload.to_bytes()))
+        # an authenticated but unlisted user, an agent, and the operator: none may publish the model;
+        # only agents may propose
+        for user in ("intruder", "walls", "operator"):
+            node = Node("mug", {"mode": "client", "connect": [endpoint], **login(user)}, "tool", f"t-{user}",
+                        token=False)
+            sessions.append(node)
+            time.sleep(0.2)
+            node.put(st.keys.model, encode_model_bytes(forged))
+            if user != "walls":
+                assert node.get(st.keys.proposal, encode_proposal(Proposal(user, 14, forged)), timeout=1.0) == []
+        r = decode_proposal_reply(sessions[2].get_one(st.keys.proposal, encode_proposal(
+            Proposal("walls", 14, forged)), timeout=5.0).payload)
+        assert r.code == "invalid"                    # a listed agent is heard (and the grammar says no)
+        time.sleep(0.5)
+        assert len(st.versions) == n and seen_by_agent_user == [], "a forged model was delivered"
+        assert st.model().version == 14 and st.model().symbols[1].type == "robot"
+        # the intruder cannot even read
+        assert sessions[1].get(st.keys.model, timeout=1.0) == []
+        # a wrong password never gets a session
+        with pytest.raises(Exception):
+            Node("mug", {"mode": "client", "connect": [endpoint], "connect_timeout_ms": 1500,
+                         **login("operator", "wrong")}, "tool", "bad", token=False)
+        # and there is no plain-TCP way in: the router listens on TLS only
+        with pytest.raises(Exception):
+            Node("mug", {"mode": "client", "connect": [endpoint.replace("tls/", "tcp/")],
+                         "connect_timeout_ms": 1500, **login("operator")}, "tool", "plain", token=False)
+    except AssertionError:
+        print(st.dump_log())
+        raise
+    finally:
+        for s in sessions:
+            s.close()
+        st.close()
+
+
+def encode_model_bytes(model: WorldModel) -> bytes:
+    from agm.protocol import encode_model
+    return encode_model(model)
+
+
+def test_journal_attribute_deltas_recover_in_order_and_unsynced_tail_is_dropped(tmp_path):
+    from agm.runtime.journal import apply_delta
+    base = {"version": 3, "symbols": [{"id": 1, "type": "robot", "attributes": {"pose": "0"}},
+                                      {"id": 2, "type": "room", "attributes": {}}],
+            "links": [{"src": 1, "dst": 2, "label": "in", "attributes": {}}]}
+    j = Journal(tmp_path, snapshot_every=2)
+    j.append("proposal", {"model": base, "mission": "m"})
+    for i in range(5):
+        j.append_delta("attributes", {"symbols": [{"id": 1, "attributes": {"pose": str(i)}}], "links": []})
+    assert j.pending == 5
+    j.sync()
+    assert j.pending == 0
+    j.append_delta("attributes", {"symbols": [], "links": [{"src": 1, "dst": 2, "label": "in",
+                                                              "attributes": {"c": "0.9"}}]})
+    j.append("mission", {"model": {**base, "version": 4}, "mission": "m2"})   # syncs the delta with it
+    j.append_delta("attributes", {"symbols": [{"id": 2, "attributes": {"name": "kitchen"}}], "links": []})
+    j.close()                                                                   # close syncs too
+    rec = Journal(tmp_path).recover()
+    assert rec["model"]["version"] == 4 and rec["mission"] == "m2"
+    assert rec["model"]["symbols"][1]["attributes"] == {"name": "kitchen"}
+    assert rec["seq"] == 9
+    # a torn delta (written, never synced, process killed mid-line) is dropped
+    with open(tmp_path / "journal.jsonl", "ab") as f:
+        f.write(b'{"seq":10,"kind":"attributes","delta":{"symb')
+    j2 = Journal(tmp_path)
+    assert j2.recover()["seq"] == 9
+    m = apply_delta(base, {"symbols": [{"id": 1, "attributes": {"pose": "9"}}], "links": []})
+    assert m["symbols"][0]["attributes"] == {"pose": "9"} and base["symbols"][0]["attributes"] == {"pose": "0"}
+    with pytest.raises(JournalError):
+        apply_delta(base, {"symbols": [{"id": 42, "attributes": {}}], "links": []})
+
+
+@pytest.mark.slow
+def test_kill9_after_attribute_burst_keeps_every_republished_update(tmp_path):
+    """Attribute updates are republished only after their batch is fsynced: whatever a
+    subscriber saw survives kill -9 of the executive."""
+    st = Stack(tmp_path, "attrbot", {}, planner=False, planner_timeout=0.5)
+    try:
+        wait_for(lambda: st.model(timeout=0.5), 20, "the executive")
+        seen = []
+        st.node.subscribe(st.keys.model_attributes, lambda s: seen.append(decode_attributes(s.payload.to_bytes())))
+        time.sleep(0.3)
+        for i in range(2000):
+            st.node.put(st.keys.attributes, encode_attributes(AttributeUpdate("pytest", {1: {"n": str(i)}})))
+        wait_for(lambda: len(seen) > 100, 10, "republished updates")
+        old = st.pids()["executive"]
+        os.kill(old, signal.SIGKILL)
+        last_seen = int(seen[-1].symbols[1]["n"])
+        wait_for(lambda: st.pids().get("executive") not in (None, old), 15, "the restart")
+        m = wait_for(lambda: st.model(timeout=0.5), 20, "the restarted executive")
+        assert int(m.symbols[1].attributes["n"]) >= last_seen
+        assert m.version == 0
     except AssertionError:
         print(st.dump_log())
         raise

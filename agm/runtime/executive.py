@@ -29,8 +29,9 @@ VerifyFn = Callable[[WorldModel, WorldModel], tuple[bool, str, str]]
 
 class ExecutiveCore:
     def __init__(self, grammar: Grammar, world: WorldModel, mission_text: str, journal: Journal,
-                 verify: VerifyFn):
+                 verify: VerifyFn, checkpoint_every: int = 500):
         self.grammar = grammar
+        self.checkpoint_every = max(1, checkpoint_every)
         self.journal = journal
         self.verify = verify
         rec = journal.recover()
@@ -84,7 +85,9 @@ class ExecutiveCore:
     # -- attribute updates ------------------------------------------------------
     def update_attributes(self, payload: bytes) -> AttributeUpdate:
         """Apply an attribute-only update (no verification, no replanning);
-        raises ProtocolError naming the bad field.  The version is unchanged."""
+        raises ProtocolError naming the bad field.  The version is unchanged.
+        The update is journaled as a delta that is durable only after
+        ``journal.sync()``: the caller syncs before it republishes."""
         u = decode_attributes(payload)
         if u.base_version is not None and u.base_version != self.version:
             raise ProtocolError("attributes.base_version",
@@ -93,7 +96,12 @@ class ExecutiveCore:
         u.apply_to(new)
         previous, self.model = self.model, new
         try:
-            self._write("attributes", agent=u.agent)
+            if self.journal.deltas_since_full + 1 >= self.checkpoint_every:
+                self._write("attributes", agent=u.agent)       # a full record: recovery replays few deltas
+            else:
+                d = u.to_dict()
+                self.journal.append_delta("attributes", {"symbols": d["symbols"], "links": d["links"]},
+                                          agent=u.agent)
         except OSError:
             self.model = previous
             raise

@@ -9,7 +9,15 @@ accepted proposal is never lost.  A torn last line (a crash mid-write, whose
 change was therefore never acknowledged) is dropped with a warning; damage
 anywhere else is an error, never silently skipped.
 
-Every ``snapshot_every`` records the state is written to ``snapshot.json``
+Attribute updates are journaled as *deltas* (``append_delta``: the changed
+attributes only, no fsync).  ``sync()`` makes every delta written so far
+durable with one fsync (the executive calls it once per batch, before it
+republishes the batch); a full record (``append``) syncs pending deltas with
+it.  Recovery applies the deltas after the last full record, in order.  The
+executive writes a full record again every ``checkpoint_every`` deltas, so
+recovery never replays many.
+
+Every ``snapshot_every`` full records the state is written to ``snapshot.json``
 (atomically: temporary file, fsync, rename), the journal is closed as the
 segment ``journal-<seq>.jsonl`` (history only; pruning old segments is left to
 the operator) and a new journal starts.
@@ -40,6 +48,8 @@ class Journal:
         self.seq = 0
         self._since_snapshot = 0
         self._fh = None
+        self.pending = 0                 # deltas written but not yet synced
+        self.deltas_since_full = 0
 
     # -- recovery ----------------------------------------------------------------
     def recover(self) -> dict | None:
@@ -67,7 +77,13 @@ class Journal:
                 if last is None or rec["seq"] > last["seq"]:
                     if last is not None and rec["seq"] != last["seq"] + 1:
                         raise JournalError(f"{self.journal_path}:{n}: record {rec['seq']} follows {last['seq']}")
-                    last = rec
+                    if "delta" in rec:
+                        if last is None:
+                            raise JournalError(f"{self.journal_path}:{n}: a delta with no state before it")
+                        last = {**last, "seq": rec["seq"], "time": rec["time"], "kind": rec["kind"],
+                                "model": apply_delta(last["model"], rec["delta"]), "detail": rec["detail"]}
+                    else:
+                        last = rec
         if last is not None:
             self.seq = last["seq"]
         return last
@@ -79,19 +95,41 @@ class Journal:
             os.fsync(f.fileno())
 
     # -- writing -----------------------------------------------------------------
-    def append(self, kind: str, state: dict, **detail) -> dict:
-        """Write one record durably; ``state`` holds 'model' and 'mission'."""
-        self.seq += 1
-        rec = {"seq": self.seq, "time": time.time(), "kind": kind, **state, "detail": detail}
+    def _write(self, rec: dict) -> None:
         if self._fh is None:
             self._fh = open(self.journal_path, "ab")
         self._fh.write(json.dumps(rec, separators=(",", ":")).encode() + b"\n")
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+
+    def append(self, kind: str, state: dict, **detail) -> dict:
+        """Write one full record durably (with any pending deltas before it);
+        ``state`` holds 'model' and 'mission'."""
+        self.seq += 1
+        rec = {"seq": self.seq, "time": time.time(), "kind": kind, **state, "detail": detail}
+        self._write(rec)
+        self.sync(force=True)
+        self.deltas_since_full = 0
         self._since_snapshot += 1
         if self._since_snapshot >= self.snapshot_every:
             self.snapshot(rec)
         return rec
+
+    def append_delta(self, kind: str, delta: dict, **detail) -> dict:
+        """Write an attribute delta ``{symbols: [{id, attributes}], links:
+        [{src, dst, label, attributes}]}``; durable only after ``sync()``."""
+        self.seq += 1
+        rec = {"seq": self.seq, "time": time.time(), "kind": kind, "delta": delta, "detail": detail}
+        self._write(rec)
+        self.pending += 1
+        self.deltas_since_full += 1
+        return rec
+
+    def sync(self, force: bool = False) -> None:
+        """Make everything written so far durable (one fsync)."""
+        if self._fh is None or not (self.pending or force):
+            return
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+        self.pending = 0
 
     def snapshot(self, rec: dict) -> None:
         tmp = self.snapshot_path.with_suffix(".json.tmp")
@@ -123,9 +161,31 @@ class Journal:
         return out
 
     def close(self) -> None:
+        self.sync()
         if self._fh is not None:
             self._fh.close()
             self._fh = None
+
+
+def apply_delta(model: dict, delta: dict) -> dict:
+    """A model dict with an attribute delta merged in (a new dict; the input is untouched)."""
+    out = dict(model)
+    syms = {s["id"]: i for i, s in enumerate(model.get("symbols", []))}
+    links = {(l["src"], l["dst"], l["label"]): i for i, l in enumerate(model.get("links", []))}
+    out["symbols"], out["links"] = list(model.get("symbols", [])), list(model.get("links", []))
+    for d in delta.get("symbols", []):
+        i = syms.get(d["id"])
+        if i is None:
+            raise JournalError(f"delta names symbol {d['id']}, which the model lacks")
+        s = out["symbols"][i]
+        out["symbols"][i] = {**s, "attributes": {**s.get("attributes", {}), **d["attributes"]}}
+    for d in delta.get("links", []):
+        i = links.get((d["src"], d["dst"], d["label"]))
+        if i is None:
+            raise JournalError(f"delta names link {d['src']}->{d['dst']}({d['label']}), which the model lacks")
+        l = out["links"][i]
+        out["links"][i] = {**l, "attributes": {**l.get("attributes", {}), **d["attributes"]}}
+    return out
 
 
 def _fsync_dir(path: Path) -> None:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import zenoh
 
-from ..protocol import ENCODING, Keys
+from ..protocol import ENCODING, Keys, ProtocolError
 from .config import zenoh_config
 
 log = logging.getLogger("agm.node")
@@ -46,6 +46,8 @@ class Node:
         def safe(sample):
             try:
                 callback(sample)
+            except ProtocolError as e:
+                log.warning("%s: dropped a bad sample on %s: %s", self.name, sample.key_expr, e)
             except Exception:  # noqa: BLE001 - a bad sample must not kill the session thread
                 log.exception("%s: subscriber on %s failed", self.name, key)
         self.keep(self.session.declare_subscriber(key, safe))

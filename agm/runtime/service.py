@@ -15,7 +15,8 @@ from .settings import Settings, SettingsError, load_settings
 
 
 def spec_for(settings: Settings, comp: dict) -> dict:
-    return component_spec(settings.endpoint, comp["role"], comp.get("mode", settings.mode))
+    sec = settings.security(comp.get("zenoh_user", comp["name"]), comp["role"])
+    return component_spec(settings.endpoint, comp["role"], comp.get("mode", settings.mode), settings.listen, sec)
 
 
 def service_main(role: str, run: Callable[[Settings, dict, threading.Event], int | None],

@@ -5,14 +5,26 @@
     [zenoh]
     endpoint = "tcp/127.0.0.1:7447"     # the router every other component connects to
     mode = "client"                     # or "peer"
+    listen = "tcp/0.0.0.0:7447"         # optional: the router's listener, when it differs from endpoint
+    secrets_dir = "secure/secrets"      # optional (secure profile): TLS + user/password, see below
+    access_control = "secure/acl.json5" # optional (secure profile): the router's ACL
     [[component]]
     name = "executive"
     role = "executive"                  # router | executive | planner | agent
     grammar = "../grammars/mug.aggl"    # paths are relative to the settings file
     ...
 
-Environment overrides (for tests and ad-hoc runs): ``AGM_ZENOH_ENDPOINT``,
-``AGM_STATE_DIR``.
+The secure profile (configs/mug-secure.toml): ``secrets_dir`` holds ``ca.pem``
+(every component trusts it), ``router.pem`` + ``router-key.pem`` (the router's
+TLS listener), ``users.txt`` (``user:password`` lines the router accepts) and
+``<user>.password`` (one component's own password; its user is the component's
+``zenoh_user``, default its name).  ``python -m agm.runtime.secrets DIR USER...``
+makes a throwaway set.
+
+Environment overrides (for tests, containers and ad-hoc runs):
+``AGM_ZENOH_ENDPOINT``, ``AGM_ZENOH_LISTEN``, ``AGM_STATE_DIR``,
+``AGM_SECRETS_DIR``; tools log in as ``AGM_ZENOH_USER`` (default
+``operator``) with ``AGM_ZENOH_PASSWORD`` or ``<secrets_dir>/<user>.password``.
 """
 
 from __future__ import annotations
@@ -40,12 +52,41 @@ class Settings:
     endpoint: str
     mode: str
     components: list[dict] = field(default_factory=list)
+    listen: str | None = None
+    secrets_dir: Path | None = None
+    access_control: Path | None = None
 
     def component(self, name: str) -> dict:
         for c in self.components:
             if c["name"] == name:
                 return c
         raise SettingsError(f"{self.path}: no component named {name!r}")
+
+    def security(self, user: str | None, role: str) -> dict:
+        """The secure profile's part of a component's zenoh spec ({} when off)."""
+        out: dict = {}
+        if self.secrets_dir is not None:
+            d = self.secrets_dir
+            out["tls_root_ca"] = str(d / "ca.pem")
+            if role == "router":
+                out.update(tls_certificate=str(d / "router.pem"), tls_private_key=str(d / "router-key.pem"),
+                           users_file=str(d / "users.txt"))
+            elif user:
+                out["user"] = user
+                pw = os.environ.get("AGM_ZENOH_PASSWORD") if role == "tool" else None
+                if pw is None:
+                    f = d / f"{user}.password"
+                    try:
+                        pw = f.read_text(encoding="utf-8").strip()
+                    except OSError as e:
+                        raise SettingsError(f"{self.path}: cannot read {f}: {e.strerror}") from None
+                out["password"] = pw
+        if role == "router" and self.access_control is not None:
+            out["access_control"] = str(self.access_control)
+        return out
+
+    def tool_security(self) -> dict:
+        return self.security(os.environ.get("AGM_ZENOH_USER", "operator"), "tool")
 
     @property
     def pid_file(self) -> Path:
@@ -87,4 +128,8 @@ def load_settings(path: str | os.PathLike) -> Settings:
     names = [c["name"] for c in comps]
     if len(set(names)) != len(names):
         raise SettingsError(f"{p}: component names must be unique")
-    return Settings(p, robot, state_dir.resolve(), endpoint, z.get("mode", "client"), comps)
+    listen = os.environ.get("AGM_ZENOH_LISTEN") or z.get("listen")
+    secrets = os.environ.get("AGM_SECRETS_DIR") or (str(base / z["secrets_dir"]) if z.get("secrets_dir") else None)
+    acl = z.get("access_control")
+    return Settings(p, robot, state_dir.resolve(), endpoint, z.get("mode", "client"), comps, listen,
+                    Path(secrets).resolve() if secrets else None, (base / acl).resolve() if acl else None)

@@ -20,8 +20,8 @@ class ToolError(RuntimeError):
     """Nothing answered, or the answer was not what the protocol says."""
 
 
-def tool_node(robot: str, endpoint: str) -> Node:
-    spec = {"mode": "client", "connect": [endpoint]}
+def tool_node(robot: str, endpoint: str, security: dict | None = None) -> Node:
+    spec = {"mode": "client", "connect": [endpoint], **(security or {})}
     return Node(robot, spec, "tool", f"tool-{os.getpid()}", token=False)
 
 

@@ -11,6 +11,7 @@ import logging
 import queue
 import sys
 import threading
+import time
 from pathlib import Path
 
 from agm.aggl import load_grammar
@@ -41,7 +42,15 @@ class ExecutiveService:
             log.warning("%s", w)
         self.verifier = Verifier(grammar)
         self.core = ExecutiveCore(grammar, world, Path(comp["mission"]).read_text(encoding="utf-8"),
-                                  Journal(state_dir, int(comp.get("snapshot_every", 20))), self._verify)
+                                  Journal(state_dir, int(comp.get("snapshot_every", 20))), self._verify,
+                                  int(comp.get("checkpoint_every", 500)))
+        # Attribute updates are applied in batches: one fsync, then the batch is republished
+        # (durable before anyone sees it).  A batch ends when the queue is empty, after
+        # attributes_batch updates, or attributes_delay seconds after its first update.
+        self.attributes_batch = int(comp.get("attributes_batch", 256))
+        self.attributes_delay = float(comp.get("attributes_delay", 0.005))
+        self.pending_attributes: list[bytes] = []
+        self.pending_since = 0.0
         self.commands: queue.Queue = queue.Queue()
         self.replan = threading.Event()
         self.cancel = threading.Event()
@@ -108,9 +117,14 @@ class ExecutiveService:
     # -- command worker ---------------------------------------------------------------
     def command_loop(self, stop: threading.Event) -> None:
         while not stop.is_set():
+            timeout = 0.5
+            if self.pending_attributes:
+                timeout = max(0.0, self.pending_since + self.attributes_delay - time.monotonic())
             try:
-                kind, query, payload = self.commands.get(timeout=0.5)
+                kind, query, payload = self.commands.get(timeout=timeout) if timeout > 0 else \
+                    self.commands.get_nowait()
             except queue.Empty:
+                self.flush_attributes()
                 continue
             try:
                 getattr(self, f"do_{kind}")(query, payload)
@@ -119,8 +133,24 @@ class ExecutiveService:
             finally:
                 if query is not None:
                     query.drop()
+            if self.pending_attributes and (len(self.pending_attributes) >= self.attributes_batch
+                                            or self.commands.empty()
+                                            and time.monotonic() >= self.pending_since + self.attributes_delay):
+                self.flush_attributes()
+        self.flush_attributes()
+
+    def flush_attributes(self) -> None:
+        """Make the batch of attribute updates durable (one fsync), then republish it."""
+        if not self.pending_attributes:
+            return
+        self.core.journal.sync()
+        self.model_bytes = encode_model(self.core.model)
+        batch, self.pending_attributes = self.pending_attributes, []
+        for b in batch:
+            self.node.put(self.node.keys.model_attributes, b)
 
     def do_proposal(self, query, payload) -> None:
+        self.flush_attributes()                         # earlier updates first
         reply, agent = self.core.propose(payload)       # journaled before we answer
         self.node.reply(query, self.node.keys.proposal, encode_proposal_reply(reply))
         if reply.code == ACCEPTED:
@@ -138,10 +168,12 @@ class ExecutiveService:
             log.warning("attribute update rejected: %s", e)
             self.event("attributes_rejected", reason=str(e))
             return
-        self.model_bytes = encode_model(self.core.model)
-        self.node.put(self.node.keys.model_attributes, encode_attributes(u))
+        if not self.pending_attributes:
+            self.pending_since = time.monotonic()
+        self.pending_attributes.append(encode_attributes(u))
 
     def do_mission(self, query, payload) -> None:
+        self.flush_attributes()
         try:
             text = decode_mission(payload)
         except ProtocolError as e:
