@@ -86,8 +86,18 @@ class Node:
         return out
 
     def get_one(self, selector: str, payload: bytes | None = None, timeout: float = 2.0) -> Answer | None:
-        answers = self.get(selector, payload, timeout)
-        return answers[0] if answers else None
+        """The first answer: replies are not consolidated (each arrives at
+        once) and the query is not waited to its end."""
+        kw = {"timeout": timeout, "consolidation": zenoh.ConsolidationMode.NONE}
+        if payload is not None:
+            kw.update(payload=payload, encoding=self.encoding)
+        for rep in self.session.get(selector, **kw):
+            if rep.ok is not None:
+                s = rep.ok
+                return Answer(str(s.key_expr), s.payload.to_bytes(), True, str(s.encoding))
+            e = rep.err
+            return Answer(selector, e.payload.to_bytes(), False, str(e.encoding))
+        return None
 
     def alive(self, selector: str | None = None, timeout: float = 1.0) -> list[str]:
         """Keys of the live liveliness tokens (default: all of this robot's)."""
