@@ -49,12 +49,13 @@ def free_port() -> int:
 
 
 class Procs:
-    def __init__(self, tmp: Path):
+    def __init__(self, tmp: Path, mode: str = "client"):
         self.tmp = tmp
+        self.mode = mode
         self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         self.settings = tmp / "bench.toml"
         self.settings.write_text(
-            f'robot = "{ROBOT}"\nstate_dir = "{tmp}/state"\n[zenoh]\nendpoint = "{self.endpoint}"\n'
+            f'robot = "{ROBOT}"\nstate_dir = "{tmp}/state"\n[zenoh]\nendpoint = "{self.endpoint}"\nmode = "{mode}"\n'
             '[[component]]\nname = "router"\nrole = "router"\n'
             f'[[component]]\nname = "executive"\nrole = "executive"\ngrammar = "{G}/mug.aggl"\n'
             f'world = "{G}/mug-world.xml"\nmission = "{G}/mug-mission.aggt"\nsnapshot_every = 20\n'
@@ -190,13 +191,15 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=8)
     ap.add_argument("--updates", type=int, default=20000)
     ap.add_argument("--agents", default="1,4,16")
+    ap.add_argument("--mode", choices=["client", "peer"], default="client",
+                    help="zenoh mode of every component but the router (peers talk directly)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="agm-bench-") as d:
-        ps = Procs(Path(d))
+        ps = Procs(Path(d), args.mode)
         ps.start("router", "router")
         time.sleep(1.0)
         ps.start("planner", "planner")
-        node = Node(ROBOT, {"mode": "client", "connect": [ps.endpoint]}, "tool", "bench", token=False)
+        node = Node(ROBOT, {"mode": args.mode, "connect": [ps.endpoint]}, "tool", "bench", token=False)
         try:
             r = bench_proposals(ps, node, args.rounds)
             ps.start("executive", "executive", state=str(Path(d) / "state-attr"))

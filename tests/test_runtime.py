@@ -63,13 +63,13 @@ class Stack:
     def __init__(self, tmp: Path, robot: str, agents: dict[str, list[str]], planner: bool = True,
                  delay: float = 0.0, snapshot_every: int = 5, planner_timeout: float = 5.0,
                  endpoint: str | None = None, router: bool = True, settings: Path | None = None,
-                 env: dict | None = None, security: dict | None = None):
+                 env: dict | None = None, security: dict | None = None, mode: str = "client"):
         self.tmp, self.robot = tmp, robot
         self.endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
         self.state_dir = tmp / "state"
         g = GRAMMARS / "mug.aggl"
         parts = [f'robot = "{robot}"', f'state_dir = "{self.state_dir}"',
-                 f'[zenoh]\nendpoint = "{self.endpoint}"']
+                 f'[zenoh]\nendpoint = "{self.endpoint}"\nmode = "{mode}"']
         if router:
             parts.append('[[component]]\nname = "router"\nrole = "router"')
         parts += [f'[[component]]\nname = "executive"\nrole = "executive"\ngrammar = "{g}"\n'
@@ -91,7 +91,7 @@ class Stack:
         self.proc = subprocess.Popen([sys.executable, "-m", "agm.cli", "up", str(self.settings)], cwd=ROOT,
                                      stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
                                      preexec_fn=die_with_parent, env=self.env)
-        self.node = Node(robot, {"mode": "client", "connect": [self.endpoint], **(security or {})}, "tool",
+        self.node = Node(robot, {"mode": mode, "connect": [self.endpoint], **(security or {})}, "tool",
                          "pytest", token=False)
         self.events: list[dict] = []
         self.versions: list[int] = []
@@ -247,6 +247,22 @@ def test_mug_mission_completes_over_the_wire(mug_stack):
     assert json.loads(out.stdout)["version"] == 14
     out = st.cli("plan-show", "--json")
     assert json.loads(out.stdout)["mission_achieved"] is True
+
+
+def test_mug_mission_completes_with_peers(tmp_path):
+    """Peer mode: components talk directly (lower latency), the router only introduces them."""
+    st = Stack(tmp_path, "peerbot", RULES, mode="peer")
+    try:
+        plan = st.achieved(timeout=40)
+        m = st.model()
+        assert m.version == 14 and plan.steps == []
+        assert sorted(s.type for s in m.symbols.values()) == ["mug", "robot", "room", "table"] + ["wall"] * 4
+        assert st.versions == sorted(st.versions)
+    except AssertionError:
+        print(st.dump_log())
+        raise
+    finally:
+        st.close()
 
 
 def test_forbidden_and_stale_proposals_are_rejected(mug_stack, tmp_path):
