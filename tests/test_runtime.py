@@ -14,6 +14,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -22,9 +23,11 @@ import pytest
 from agm.model import WorldModel
 from agm.protocol import (AttributeUpdate, Keys, PlanMsg, Proposal, ProtocolError, decode_attributes,
                           decode_event, decode_mission_reply, decode_model, decode_plan, decode_proposal,
-                          decode_proposal_reply, encode_attributes, encode_mission, encode_proposal, pack)
+                          decode_proposal_reply, encode_attributes, encode_mission, encode_plan_request,
+                          encode_proposal, pack)
 from agm.runtime.journal import Journal, JournalError
 from agm.runtime.launcher import die_with_parent
+from agm.worldio import load_world
 
 ROOT = Path(__file__).resolve().parent.parent
 GRAMMARS = ROOT / "grammars"
@@ -63,7 +66,8 @@ class Stack:
     def __init__(self, tmp: Path, robot: str, agents: dict[str, list[str]], planner: bool = True,
                  delay: float = 0.0, snapshot_every: int = 5, planner_timeout: float = 5.0,
                  endpoint: str | None = None, router: bool = True, settings: Path | None = None,
-                 env: dict | None = None, security: dict | None = None, mode: str = "client"):
+                 env: dict | None = None, security: dict | None = None, mode: str = "client",
+                 planners: int = 1):
         self.tmp, self.robot = tmp, robot
         self.endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
         self.state_dir = tmp / "state"
@@ -75,8 +79,9 @@ class Stack:
         parts += [f'[[component]]\nname = "executive"\nrole = "executive"\ngrammar = "{g}"\n'
                  f'world = "{GRAMMARS / "mug-world.xml"}"\nmission = "{GRAMMARS / "mug-mission.aggt"}"\n'
                  f'snapshot_every = {snapshot_every}\nplanner_timeout = {planner_timeout}']
-        if planner:
-            parts.append(f'[[component]]\nname = "planner"\nrole = "planner"\ngrammar = "{g}"')
+        for i in range(planners if planner else 0):
+            name = "planner" if i == 0 else f"planner{i + 1}"
+            parts.append(f'[[component]]\nname = "{name}"\nrole = "planner"\ngrammar = "{g}"')
         for name, rules in agents.items():
             parts.append(f'[[component]]\nname = "{name}"\nrole = "agent"\ngrammar = "{g}"\n'
                          f'rules = {json.dumps(rules)}\ndelay = {delay}')
@@ -693,6 +698,69 @@ def test_kill9_after_attribute_burst_keeps_every_republished_update(tmp_path):
         m = wait_for(lambda: st.model(timeout=0.5), 20, "the restarted executive")
         assert int(m.symbols[1].attributes["n"]) >= last_seen
         assert m.version == 0
+    except AssertionError:
+        print(st.dump_log())
+        raise
+    finally:
+        st.close()
+
+
+# A mission that is reachable in the relaxation (negation is ignored) but never
+# true: detectObstacle can create obstacles without end, so the search runs on.
+ENDLESS = "{ 2:room a:obstacle b:obstacle a->2(in) b->2(in)* }"
+
+
+def _modelled_room(version: int) -> WorldModel:
+    w = load_world(GRAMMARS / "mug-world.xml")
+    w.symbols[2].type = "room"
+    w.version = version
+    return w
+
+
+def test_plan_request_for_a_superseded_model_is_cancelled(tmp_path):
+    st = Stack(tmp_path, "cancelbot", {})
+    try:
+        wait_for(lambda: st.node.alive(st.keys.alive_all), 20, "the planner's liveliness")
+        wait_for(lambda: any(k.endswith("/planner") for k in st.node.alive(st.keys.alive_all)), 20,
+                 "the planner service")
+        result = {}
+
+        def ask_old():
+            t0 = time.monotonic()
+            a = st.node.get_one(st.keys.planner_plan, encode_plan_request(_modelled_room(1000), ENDLESS,
+                                                                            time_limit=60), timeout=90)
+            result["answer"], result["seconds"] = a, time.monotonic() - t0
+
+        t = threading.Thread(target=ask_old)
+        t.start()
+        time.sleep(1.0)  # the first search is running
+        newer = st.node.get_one(st.keys.planner_plan, encode_plan_request(_modelled_room(1001), ENDLESS,
+                                                                          time_limit=0.5), timeout=30)
+        t.join(60)
+        assert newer is not None and decode_plan(newer.payload).status == "timeout"
+        old = decode_plan(result["answer"].payload)
+        assert old.status == "cancelled" and old.model_version == 1000
+        assert result["seconds"] < 20  # not the 60 s time limit
+    finally:
+        st.close()
+
+
+def test_two_planner_services_answer_and_the_mission_completes(tmp_path):
+    st = Stack(tmp_path, "twoplanners", RULES, delay=0.05, planners=2)
+    try:
+        wait_for(lambda: sum(k.split("/")[-1].startswith("planner")
+                             for k in st.node.alive(st.keys.alive_all)) >= 2, 20, "two planners")
+        plan = st.achieved(timeout=40)
+        assert st.model().version == 14 and plan.steps == []
+        # Both answer a plan request (for the current version, so neither cancels it).
+        start = load_world(GRAMMARS / "mug-world.xml")
+        start.version = 14
+        answers = st.node.get(st.keys.planner_plan,
+                              encode_plan_request(start, (GRAMMARS / "mug-mission.aggt").read_text()),
+                              timeout=10, every_reply=True)
+        plans = [decode_plan(a.payload) for a in answers if a.ok]
+        assert {p.planner for p in plans} == {"planner", "planner2"}
+        assert all(p.status == "solved" and len(p.steps) == 14 for p in plans), plans
     except AssertionError:
         print(st.dump_log())
         raise

@@ -71,8 +71,14 @@ class Node:
         query.reply_err(payload, encoding=self.encoding)
 
     # -- queries ---------------------------------------------------------------
-    def get(self, selector: str, payload: bytes | None = None, timeout: float = 2.0) -> list[Answer]:
+    def get(self, selector: str, payload: bytes | None = None, timeout: float = 2.0,
+            every_reply: bool = False) -> list[Answer]:
+        """All answers; ``every_reply`` keeps replies on the same key apart
+        (e.g. one from each of several planner services) instead of
+        consolidating them into the latest."""
         kw = {"timeout": timeout}
+        if every_reply:
+            kw["consolidation"] = zenoh.ConsolidationMode.NONE
         if payload is not None:
             kw.update(payload=payload, encoding=self.encoding)
         out = []
