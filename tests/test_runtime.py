@@ -766,3 +766,41 @@ def test_two_planner_services_answer_and_the_mission_completes(tmp_path):
         raise
     finally:
         st.close()
+
+
+def test_agent_refreshes_and_retries_after_a_stale_rejection(tmp_path):
+    from agm.aggl import load_grammar
+    from agm.rewrite import Engine
+    from agm.runtime.agent import Agent, apply_step_to_model
+
+    st = Stack(tmp_path, "stalebot", {})
+    engine = Engine(load_grammar(GRAMMARS / "mug.aggl"))
+    calls = []
+
+    class Racer(Agent):
+        def act(self, model, step):
+            calls.append((step.rule, model.version))
+            mine = apply_step_to_model(engine, model, step)
+            if len(calls) == 1:
+                # Someone else gets the same step accepted first: ours turns stale.
+                r = decode_proposal_reply(st.ask(st.keys.proposal, encode_proposal(Proposal("rival", model.version,
+                                                                                             mine))).payload)
+                assert r.accepted
+            return mine
+
+    agent = None
+    try:
+        wait_for(lambda: (p := st.plan()) is not None and p.steps, 20, "the first plan")
+        agent = Racer("stalebot", "racer", ["modelYaw", "lookFirstWall"],
+                      {"mode": "client", "connect": [st.endpoint]}).start()
+        wait_for(lambda: (m := st.model()) is not None and m.version >= 2, 20, "the racer's retry")
+        assert calls[:2] == [("modelYaw", 0), ("lookFirstWall", 1)]
+        rejected = [e for e in st.events if e["event"] == "proposal_rejected"]
+        assert rejected and rejected[0]["detail"]["code"] == "stale"
+    except AssertionError:
+        print(st.dump_log())
+        raise
+    finally:
+        if agent is not None:
+            agent.stop()
+        st.close()
