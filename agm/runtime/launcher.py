@@ -140,17 +140,21 @@ class Launcher:
         return self.stop_all()
 
     def stop_all(self) -> int:
-        alive = [c.proc for c in self.children if c.proc is not None and c.proc.poll() is None]
-        for p in alive:
-            p.send_signal(signal.SIGTERM)
-        end = time.monotonic() + 5.0
-        for p in alive:
-            try:
-                p.wait(timeout=max(0.1, end - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                self.say(f"launcher | pid {p.pid} did not stop; killing it")
-                p.kill()
-                p.wait()
+        # Everything but the router first, so that sessions close while it still routes.
+        children = [c for c in self.children if c.proc is not None and c.proc.poll() is None]
+        for group in ([c for c in children if c.comp["role"] != "router"],
+                      [c for c in children if c.comp["role"] == "router"]):
+            alive = [c.proc for c in group]
+            for p in alive:
+                p.send_signal(signal.SIGTERM)
+            end = time.monotonic() + 5.0
+            for p in alive:
+                try:
+                    p.wait(timeout=max(0.1, end - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    self.say(f"launcher | pid {p.pid} did not stop; killing it")
+                    p.kill()
+                    p.wait()
         try:
             self.settings.pid_file.unlink()
         except OSError:

@@ -279,8 +279,8 @@ def run(settings, comp, stop):
         svc.event("resumed" if svc.core.resumed else "started", version=svc.core.version)
         svc.replan.set()
         stop.wait()
-        for t in threads:
-            t.join(timeout=5)
+        threads[0].join(timeout=5)  # the command loop: finishes the change it is journaling
+        threads[1].join(timeout=1)  # the plan loop: at most a plan left unpublished
         svc.core.journal.close()
 
 
