@@ -167,6 +167,13 @@ class Rule:
         lhs_pos = {l.key for l in self.lhs.positive}
         return [l.key for l in self.rhs.positive if l.key not in lhs_pos]
 
+    @cached_property
+    def creation_context(self) -> dict[str, tuple[str, ...]]:
+        """For each created node, the LHS nodes the RHS links it to: where it came from."""
+        lhs = sorted(self.lhs.nodes)
+        return {n: tuple(u for u in lhs if any({l.src, l.dst} == {n, u} for l in self.rhs.positive))
+                for n in self.created}
+
     @property
     def variables(self) -> list[str]:
         return list(dict.fromkeys([*self.lhs.nodes, *self.rhs.nodes]))

@@ -301,7 +301,7 @@ class RelaxedHeuristic:
                 if n not in sigma:                                       # created
                     if self.origins:
                         ctx = ",".join(sigma[u][0] if sigma[u][0].startswith("#") else ""
-                                       for u in _context(r, n))
+                                       for u in r.creation_context[n])
                         tau[n] = (f"@{r.name}.{n}[{ctx}]", node.type)
                     else:
                         tau[n] = (node.type, node.type)
@@ -548,7 +548,3 @@ class RelaxedHeuristic:
                             push(heap, (nc, e))
         return inf
 
-
-def _context(rule: Rule, n: str) -> tuple[str, ...]:
-    """The LHS nodes a created node is linked to (as in ``CompiledRule.context``)."""
-    return tuple(u for u in sorted(rule.lhs.nodes) if any({l.src, l.dst} == {n, u} for l in rule.rhs.positive))

@@ -265,12 +265,8 @@ def _outcome_pattern(rule, step: Step) -> Mission:
 
 
 def replay(engine: Engine, start: State, steps: list[Step]) -> State:
-    """Apply plan steps in order (hierarchical markers are skipped when their
-    decomposition follows them)."""
+    """Apply plan steps in order."""
     state = start
-    i = 0
-    while i < len(steps):
-        s = steps[i]
+    for s in steps:
         state = engine.apply_step(state, s)
-        i += 1
     return state

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from .aggl import load_grammar, load_mission
-from .grammar import Grammar, Mission, Pattern, PatternNode
+from .grammar import Grammar, Mission, PatternNode
 from .model import WorldModel
 from .planner import MissionError
 from .worldio import load_world

@@ -59,10 +59,7 @@ class CompiledRule:
         self.effect = rule.effect
         self._effect_fn = compile_effect(rule.effect, grammar.types) if rule.effect is not None else None
         self.activates = frozenset(rule.activates)
-        # For each created node, the LHS nodes the RHS links it to: where it came from.
-        lhs = sorted(rule.lhs.nodes)
-        self.context = {n: tuple(u for u in lhs if any({l.src, l.dst} == {n, u} for l in rule.rhs.positive))
-                        for n, _ in self.created}
+        self.context = rule.creation_context
 
     def matches(self, state: State, fixed: Binding | None = None) -> Iterator[Binding]:
         return self.matcher.matches(state, fixed)
@@ -221,7 +218,7 @@ class Engine:
                 return
             part = combo.parts[k]
             cr = self.compiled[part.rule]
-            fixed, ok = {}, True
+            fixed = {}
             for var in cr.rule.lhs.nodes:
                 c = classes.get((part.alias, var))
                 if c is not None and c in chosen:
@@ -233,14 +230,12 @@ class Engine:
                     c = classes.get((part.alias, var))
                     if c is not None:
                         if c in ch and ch[c] != sym:
-                            ok = False
                             break
                         ch[c] = sym
                 else:
                     p2 = dict(params)
                     p2.update({f"{part.alias}.{v}": s for v, s in b.items()})
                     yield from rec(k + 1, nxt, ch, p2, applied + 1)
-                ok = True
             if part.optional:
                 yield from rec(k + 1, st, chosen, params, applied)
 

@@ -275,16 +275,11 @@ def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State, direct: bool
         return
     if len(free_ids) < n:
         return
+    # Any free id will do, whatever its proposed type: a later rule may retype
+    # the created symbol, and the move check decides.
     names = [v for v, _ in cr.created]
     for combo in itertools.permutations(free_ids, n):
-        if direct and any(prop.types[i] != t and not _later_retype_possible(cr) for (v, t), i in
-                          zip(cr.created, combo)):
-            continue
         yield dict(zip(names, combo))
-
-
-def _later_retype_possible(cr: CompiledRule) -> bool:
-    return True  # a later rule may retype a created symbol; the move check decides
 
 
 def _moves_toward(old: State, new: State, prop: State, cr: CompiledRule, b: dict) -> bool:
