@@ -240,17 +240,23 @@ def segment_planes(points, max_planes: int = 5, distance: float = 0.01, iteratio
 
 # --------------------------------------------------------------------------- spheres
 
-def _algebraic_sphere(pts: np.ndarray) -> tuple[np.ndarray, float]:
+def _algebraic_ball(pts: np.ndarray, what: str, shape: str) -> tuple[np.ndarray, float]:
+    """Linear least-squares circle (2-D) or sphere (3-D): |p|^2 = 2 c.p + (r^2 - |c|^2)."""
+    dim = pts.shape[1]
     a = np.column_stack([2.0 * pts, np.ones(len(pts))])
     b = np.sum(pts ** 2, axis=1)
     sol, _, rank, _ = np.linalg.lstsq(a, b, rcond=None)
-    if rank < 4:
-        raise ValueError("fit_sphere: degenerate input (points are coplanar)")
-    c = sol[:3]
-    r2 = sol[3] + c @ c
+    if rank < dim + 1:
+        raise ValueError(f"{what}: degenerate input ({'points are coplanar' if dim == 3 else 'cross-section is collinear'})")
+    c = sol[:dim]
+    r2 = sol[dim] + c @ c
     if not np.isfinite(r2) or r2 <= 0:
-        raise ValueError("fit_sphere: degenerate input (no real sphere)")
+        raise ValueError(f"{what}: degenerate input (no real {shape})")
     return c, float(np.sqrt(r2))
+
+
+def _algebraic_sphere(pts: np.ndarray) -> tuple[np.ndarray, float]:
+    return _algebraic_ball(pts, "fit_sphere", "sphere")
 
 
 def fit_sphere(points, loss: str = "soft_l1") -> Sphere:
@@ -296,16 +302,7 @@ def _axis_from_normals(pts: np.ndarray, knn: int = 20) -> np.ndarray:
 
 
 def _circle_2d(uv: np.ndarray) -> tuple[np.ndarray, float]:
-    a = np.column_stack([2.0 * uv, np.ones(len(uv))])
-    b = np.sum(uv ** 2, axis=1)
-    sol, _, rank, _ = np.linalg.lstsq(a, b, rcond=None)
-    if rank < 3:
-        raise ValueError("fit_cylinder: degenerate input (cross-section is collinear)")
-    c = sol[:2]
-    r2 = sol[2] + c @ c
-    if not np.isfinite(r2) or r2 <= 0:
-        raise ValueError("fit_cylinder: degenerate input (no real circle)")
-    return c, float(np.sqrt(r2))
+    return _algebraic_ball(uv, "fit_cylinder", "circle")
 
 
 def fit_cylinder(points, axis_hint=None, refine_axis: bool = True, loss: str = "soft_l1",
