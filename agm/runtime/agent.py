@@ -133,8 +133,19 @@ class Agent:
             with self._cv:
                 work = self._my_step()
                 if work is None:
-                    self._cv.wait(timeout=1.0)
-                    continue
+                    if self._cv.wait(timeout=1.0):
+                        continue  # something arrived: look again
+                    m, p = self.model, self.plan
+                    # A second of silence while behind: the start was missed (a
+                    # broadcast before we subscribed, or a fetch before the peers
+                    # met), so ask again rather than wait forever.
+                    behind = m is None or p is None or p.model_version != m.version
+                    if not behind:
+                        continue
+            if work is None:
+                if not self._stop.is_set():
+                    self.refresh()
+                continue
             try:
                 self._do(*work)
             except Exception:  # noqa: BLE001 - an agent bug must not stop the agent
