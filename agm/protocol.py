@@ -26,7 +26,7 @@ PROTOCOL_VERSION = 1
 # Reply codes of a proposal.
 ACCEPTED, STALE, INVALID, MALFORMED = "accepted", "stale", "invalid", "malformed"
 PROPOSAL_CODES = (ACCEPTED, STALE, INVALID, MALFORMED)
-ROLES = ("router", "executive", "planner", "agent", "tool")
+ROLES = ("router", "executive", "planner", "agent", "tool", "sim", "perception", "webview")
 
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
@@ -68,6 +68,12 @@ class Keys:
         self.planner_verify = f"{p}/planner/verify"
         self.alive_all = f"{p}/alive/**"
         self.agent_info_all = f"{p}/agent/*"
+        # The robot's body (a simulator or a real base) and its perception.
+        self.sim_cloud = f"{p}/sim/cloud"
+        self.sim_command = f"{p}/sim/command"
+        self.sim_truth = f"{p}/sim/truth"
+        self.perception_scan = f"{p}/perception/scan"
+        self.perception_primitives = f"{p}/perception/primitives"
 
     def alive(self, role: str, name: str) -> str:
         if role not in ROLES:

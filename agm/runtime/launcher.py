@@ -28,7 +28,8 @@ import agm
 from .settings import Settings, load_settings
 
 MODULES = {"router": "services.router", "executive": "services.executive", "planner": "services.planner",
-           "agent": "services.agents"}
+           "agent": "services.agents", "sim": "services.sim", "perception": "services.perception",
+           "webview": "services.webview"}
 POLICIES = ("on-failure", "always", "no")
 
 

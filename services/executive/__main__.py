@@ -52,6 +52,7 @@ class ExecutiveService:
         self.pending_attributes: list[bytes] = []
         self.pending_since = 0.0
         self.commands: queue.Queue = queue.Queue()
+        self.last_rules: list[str] = []     # the rules the last verification found (for the event log)
         self.replan = threading.Event()
         self.cancel = threading.Event()
         self.plan: PlanMsg | None = None
@@ -78,10 +79,12 @@ class ExecutiveService:
         if a is not None and a.ok:
             try:
                 r = decode_verify_reply(a.payload)
+                self.last_rules = [str(st.get("rule")) for st in r["steps"] if isinstance(st, dict)]
                 return r["valid"], r["reason"], "planner service"
             except ProtocolError as e:
                 log.warning("planner service sent a bad verify reply (%s); verifying in-process", e)
-        valid, reason, _ = verify_proposal(self.verifier, current, proposed)
+        valid, reason, steps = verify_proposal(self.verifier, current, proposed)
+        self.last_rules = [st["rule"] for st in steps]
         return valid, reason, "in-process verifier"
 
     def _on_agent_token(self, key: str, alive: bool) -> None:
@@ -154,7 +157,7 @@ class ExecutiveService:
         reply, agent = self.core.propose(payload)       # journaled before we answer
         self.node.reply(query, self.node.keys.proposal, encode_proposal_reply(reply))
         if reply.code == ACCEPTED:
-            self.event("proposal_accepted", agent=agent)
+            self.event("proposal_accepted", agent=agent, rules=self.last_rules)
             self.publish_model()
             self.cancel.set()
             self.replan.set()

@@ -1,0 +1,96 @@
+"""The simulator as a service: the robot's body over Zenoh.
+
+Queryables (docs/protocol.md): ``sim/cloud`` (a depth frame as a point cloud
+in the odometry frame), ``sim/command`` (head angles and base motion; the
+reply comes when the motion is done) and ``sim/truth`` (the room as built,
+for tests and reports).  One worker thread owns the SAPIEN scene: the
+renderer is not shared between threads, and commands run in arrival order.
+
+Settings keys: ``seed`` (the layout), ``mug_on`` / ``nearest`` (see
+sim.layout), ``width`` / ``height`` (the camera's image), ``noise`` (depth
+noise, m), ``speed`` (1.0: motions take their real time; 4.0 four times
+faster; 0: instantaneous).
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+
+from agm.protocol import MALFORMED, ProtocolError, encode_error
+from agm.runtime.node import Node
+
+from .layout import make_layout
+from .scene import Simulation
+from .wire import decode_command, encode_cloud, encode_state, encode_truth
+
+log = logging.getLogger("agm.sim")
+
+
+class SimService:
+    def __init__(self, sim: Simulation, speed: float = 1.0):
+        self.sim, self.speed = sim, speed
+        self.jobs: queue.Queue = queue.Queue()
+        self.node: Node | None = None
+
+    def warm_up(self) -> float:
+        """Render once: the first frame of a process compiles shaders (seconds)."""
+        t = time.monotonic()
+        self.sim.capture()
+        return time.monotonic() - t
+
+    def serve(self, node: Node, stop: threading.Event) -> None:
+        self.node = node
+        k = node.keys
+        for key, fn in ((k.sim_cloud, self._cloud), (k.sim_command, self._command), (k.sim_truth, self._truth)):
+            node.queryable(key, lambda q, fn=fn, key=key: self.jobs.put((fn, key, q, _payload(q))))
+        while not stop.is_set():
+            try:
+                fn, key, q, payload = self.jobs.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            try:
+                fn(key, q, payload)
+            except ProtocolError as e:
+                log.warning("bad %s request: %s", key.rsplit("/", 1)[-1], e)
+                node.reply_err(q, encode_error(MALFORMED, str(e)))
+            except Exception as e:  # noqa: BLE001 - one bad request must not stop the body
+                log.exception("%s failed", key)
+                node.reply_err(q, encode_error("error", f"{type(e).__name__}: {e}"))
+            finally:
+                q.drop()
+
+    def _state(self) -> bytes:
+        return encode_state(self.sim.odometry(), self.sim.head_angles, self.sim.sim_time)
+
+    def _cloud(self, key, q, _payload) -> None:
+        pts, cam = self.sim.capture()
+        self.node.reply(q, key, encode_cloud(pts, self.sim.odometry(), self.sim.head_angles, cam,
+                                             self.sim.width, self.sim.height, self.sim.sim_time))
+
+    def _command(self, key, q, payload) -> None:
+        cmd = decode_command(payload)
+        took = 0.0
+        if "head" in cmd:
+            took += self.sim.head(*cmd["head"])
+        for v, w, secs in cmd.get("drive", []):
+            took += self.sim.drive(v, w, secs)
+        if self.speed > 0:
+            time.sleep(took / self.speed)
+        self.node.reply(q, key, self._state())
+
+    def _truth(self, key, q, _payload) -> None:
+        self.node.reply(q, key, encode_truth(self.sim.truth()))
+
+
+def _payload(q) -> bytes:
+    return q.payload.to_bytes() if q.payload is not None else b""
+
+
+def from_settings(comp: dict) -> SimService:
+    layout = make_layout(int(comp.get("seed", 0)), comp.get("mug_on"), comp.get("nearest"))
+    sim = Simulation(layout, int(comp.get("width", 320)), int(comp.get("height", 240)),
+                     noise=float(comp.get("noise", 0.0)), seed=int(comp.get("seed", 0)))
+    return SimService(sim, float(comp.get("speed", 1.0)))

@@ -1,0 +1,173 @@
+"""The SAPIEN room: layouts, rendering, the robot's motion, the sim service over Zenoh."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agm.protocol import Keys, ProtocolError, pack, unpack
+from sim.layout import WALL_HEIGHT, make_layout, mug_table
+from sim.wire import decode_cloud, decode_command, decode_state, decode_truth, encode_cloud, encode_command
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+# -- layouts ---------------------------------------------------------------------------
+
+def test_layout_is_seeded_and_has_the_papers_furniture():
+    a, b, c = make_layout(3), make_layout(3), make_layout(4)
+    assert a.to_dict() == b.to_dict() and a.to_dict() != c.to_dict()
+    kinds = sorted(i.kind for i in a.items)
+    assert kinds == sorted(["radiator", "table", "table", "chair", "chair", "chair", "coat_stand", "bin",
+                            "mug", "ball"])
+    on = {a.item("mug").dims["on"], a.item("ball").dims["on"]}
+    assert on == {"table1", "table2"}
+    for i in a.items:   # inside the room
+        assert abs(i.x) < a.width / 2 and abs(i.y) < a.depth / 2
+
+
+def test_layout_constraints():
+    for seed in range(4):
+        far = make_layout(seed, mug_on="far")
+        tables = sorted(far.of_kind("table"), key=lambda t: math.dist((t.x, t.y), far.start[:2]))
+        assert mug_table(far) is tables[-1]
+        chair = make_layout(seed, nearest="chair")
+        near = min(chair.of_kind("table") + chair.of_kind("chair"),
+                   key=lambda i: math.dist((i.x, i.y), chair.start[:2]))
+        assert near.kind == "chair"
+    with pytest.raises(ValueError, match="mug_on"):
+        make_layout(0, mug_on="left")
+
+
+# -- the scene -------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def simulation():
+    from sim.scene import Simulation   # SAPIEN: the first frame of the process takes seconds
+    return Simulation(make_layout(5))
+
+
+def _world(sim, pts):
+    x, y, yaw = sim.layout.start
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.c_[x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1], pts[:, 2]]
+
+
+def test_depth_points_lie_on_the_rooms_surfaces(simulation):
+    sim = simulation
+    sim.head(0.0, math.radians(-10))
+    pts, cam = sim.capture()
+    assert pts.dtype == np.float32 and pts.shape[1] == 3 and len(pts) > 0.9 * sim.width * sim.height
+    np.testing.assert_allclose(cam[2, 3], 1.2, atol=1e-6)
+    w = _world(sim, pts.astype(float))
+    # Everything seen is inside the room (walls' inner faces) and below its walls' tops.
+    assert np.all(np.abs(w[:, 0]) <= sim.layout.width / 2 + 1e-3)
+    assert np.all(np.abs(w[:, 1]) <= sim.layout.depth / 2 + 1e-3)
+    assert np.all((w[:, 2] >= -1e-3) & (w[:, 2] <= WALL_HEIGHT + 1e-3))
+    # ...and a good share of it lies exactly on a wall's inner face.
+    on_wall = (np.abs(np.abs(w[:, 0]) - sim.layout.width / 2) < 2e-3) | \
+              (np.abs(np.abs(w[:, 1]) - sim.layout.depth / 2) < 2e-3)
+    assert on_wall.mean() > 0.2
+
+
+def test_the_mug_is_seen_where_it_stands(simulation):
+    sim = simulation
+    mug = sim.layout.item("mug")
+    top = mug.dims["z"] + mug.dims["height"]
+    # Put the base 1 m from the mug, facing it, and look down at it.
+    ang = math.atan2(mug.y - sim.layout.start[1], mug.x - sim.layout.start[0])
+    sim.base = np.array([mug.x - math.cos(ang), mug.y - math.sin(ang), ang])
+    sim.head(0.0, -math.atan2(1.2 - top, 1.0))
+    pts, _ = sim.capture()
+    w = _world(sim, pts.astype(float))
+    d = np.hypot(w[:, 0] - mug.x, w[:, 1] - mug.y)
+    side = (d < mug.dims["radius"] + 2e-3) & (w[:, 2] > mug.dims["z"] + 0.005) & (w[:, 2] < top - 0.005)
+    assert side.sum() > 100
+    np.testing.assert_allclose(d[side], mug.dims["radius"], atol=3e-3)  # a 32-sided cylinder, at most
+
+
+def test_drive_and_head_limits(simulation):
+    sim = simulation
+    sim.base = np.array(sim.layout.start)
+    sim.drive(0.5, 0.0, 2.0)
+    x, y, yaw = sim.odometry()
+    assert (x, y, yaw) == pytest.approx((1.0, 0.0, 0.0), abs=1e-9)
+    sim.drive(0.0, 1.0, math.pi / 2)
+    sim.drive(5.0, 0.0, 1.0)                        # clamped to 0.7 m/s
+    x, y, yaw = sim.odometry()
+    assert (x, y, yaw) == pytest.approx((1.0, 0.7, math.pi / 2), abs=1e-6)
+    sim.head(4.0, -3.0)
+    assert sim.head_angles == pytest.approx([math.radians(170), math.radians(-70)])
+
+
+# -- the wire --------------------------------------------------------------------------
+
+def test_cloud_round_trip_and_bad_payloads():
+    pts = np.random.default_rng(0).normal(size=(100, 3)).astype(np.float32)
+    b = encode_cloud(pts, (1, 2, 0.5), (0.1, -0.2), np.eye(4), 320, 240, 3.5)
+    c = decode_cloud(b)
+    np.testing.assert_array_equal(c.points, pts)
+    assert c.odometry == (1, 2, 0.5) and c.head == (0.1, -0.2) and c.stamp == 3.5
+    d = unpack(b, "x")
+    for field, value, msg in (("points", b"123", "cloud.points"), ("n", -1, "cloud.n"),
+                              ("camera", [1, 2], "cloud.camera"), ("frame", "map", "cloud.frame")):
+        with pytest.raises(ProtocolError, match=msg):
+            decode_cloud(pack(dict(d, **{field: value})))
+    with pytest.raises(ProtocolError, match="cloud"):
+        decode_cloud(b"\xc1")
+
+
+def test_command_validation():
+    assert decode_command(encode_command(head=(0.1, 0.2))) == {"head": (0.1, 0.2)}
+    assert decode_command(encode_command(drive=[(0.5, 0, 1)]))["drive"] == [(0.5, 0.0, 1.0)]
+    for bad, msg in (({}, "empty"), ({"fly": 1}, "command.fly"), ({"head": [1]}, "command.head"),
+                     ({"drive": [[1, 2]]}, r"command.drive\[0\]"), ({"drive": [[1, 2, 1e6]]}, "duration")):
+        with pytest.raises(ProtocolError, match=msg):
+            decode_command(pack(bad))
+
+
+# -- the service over Zenoh --------------------------------------------------------------
+
+def test_sim_service_over_zenoh(tmp_path):
+    from agm.runtime.config import component_spec
+    from agm.runtime.node import Node
+    from tests.test_runtime import free_port, wait_for
+
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    settings = tmp_path / "sim.toml"
+    settings.write_text(f'robot = "simtest"\nstate_dir = "state"\n[zenoh]\nendpoint = "{endpoint}"\n'
+                        '[[component]]\nname = "sim"\nrole = "sim"\nseed = 2\nspeed = 0\n')
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    with Node("simtest", component_spec(endpoint, "router"), "router", "router") as router:
+        proc = subprocess.Popen([sys.executable, "-m", "services.sim", str(settings), "--name", "sim"], cwd=ROOT,
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        try:
+            k = Keys("simtest")
+            wait_for(lambda: router.alive(k.alive("sim", "sim")), 60, "the sim's liveliness token")
+            a = router.get_one(k.sim_cloud, timeout=10)
+            assert a is not None and a.ok
+            c = decode_cloud(a.payload)
+            assert len(c.points) > 50000 and c.odometry == pytest.approx((0, 0, 0))
+            a = router.get_one(k.sim_command, encode_command(head=(0.5, 0.0), drive=[(0.4, 0.0, 1.0)]), timeout=5)
+            s = decode_state(a.payload)
+            assert s["odometry"][0] == pytest.approx(0.4) and s["head"] == pytest.approx((0.5, 0.0))
+            # A bad command gets an error reply naming the field; the body stays up.
+            a = router.get_one(k.sim_command, pack({"head": "up"}), timeout=5)
+            assert a is not None and not a.ok and b"command.head" in a.payload
+            t = decode_truth(router.get_one(k.sim_truth, timeout=5).payload)
+            assert t["layout"]["seed"] == 2 and len(t["layout"]["items"]) == 10
+            c2 = decode_cloud(router.get_one(k.sim_cloud, timeout=10).payload)
+            assert c2.odometry[0] == pytest.approx(0.4) and c2.head[0] == pytest.approx(0.5)
+        finally:
+            proc.terminate()
+            out = proc.communicate(timeout=20)[0].decode()
+        assert proc.returncode == 0, out
+        assert "first render took" in out
