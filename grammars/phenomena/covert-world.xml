@@ -1,0 +1,9 @@
+<!-- Covert perception (Manso et al. 2015, section 5): the robot sees a person
+     (2) by the torso (3); the head is not modelled, nor was it seen. -->
+<AGMModel>
+	<symbol id="1" type="robot" />
+	<symbol id="2" type="person" />
+	<symbol id="3" type="torso" />
+	<link src="1" dst="2" label="sees" />
+	<link src="3" dst="2" label="partOf" />
+</AGMModel>

@@ -1,0 +1,13 @@
+<!-- Impossible percepts (Manso et al. 2015, section 5): the robot in a room
+     with a table (3) and a chair (4), both seen. -->
+<AGMModel>
+	<symbol id="1" type="robot" />
+	<symbol id="2" type="room" />
+	<symbol id="3" type="table" />
+	<symbol id="4" type="chair" />
+	<link src="1" dst="2" label="in" />
+	<link src="3" dst="2" label="in" />
+	<link src="4" dst="2" label="in" />
+	<link src="1" dst="3" label="sees" />
+	<link src="1" dst="4" label="sees" />
+</AGMModel>

@@ -1,0 +1,481 @@
+"""The perceptual phenomena of the paper's section 5 (Manso et al. 2015), each
+a small grammar in grammars/phenomena/ (docs/phenomena.md explains them):
+
+- context-aware perception: one agent, one sensor, and the rule name of the
+  plan's first step chooses what it looks for (context.aggl, over real Zenoh:
+  ``agm up`` and an in-process Agent; changing the mission changes the rule);
+- impossible percepts rejected: a mug on anything but a table
+  (tabletop.aggl), a nose on a torso (body.aggl), by the verifier and by a
+  running executive's proposal reply;
+- covert perception: perceiving a nose creates the head it implies
+  (covert.aggl).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from agm.aggl import load_grammar, load_mission
+from agm.model import WorldModel
+from agm.planner import plan
+from agm.protocol import (PlanMsg, PlanStep, Proposal, decode_event, decode_model, decode_plan,
+                          decode_proposal_reply, encode_proposal, encode_verify_request)
+from agm.rewrite import Engine
+from agm.runtime.agent import Agent
+from agm.runtime.launcher import die_with_parent
+from agm.state import State
+from agm.verify import Verifier
+from agm.worldio import load_world
+
+ROOT = Path(__file__).resolve().parent.parent
+PH = ROOT / "grammars" / "phenomena"
+
+
+def load(name: str, mission: str | None = None):
+    g = load_grammar(PH / f"{name}.aggl")
+    w = load_world(PH / f"{name}-world.xml")
+    m = load_mission(PH / f"{mission or name + '-mission'}.aggt")
+    return g, w, m
+
+
+def with_parts(world: WorldModel, symbols: dict[int, str], links: list[tuple[int, int, str]]) -> WorldModel:
+    """``world`` plus the given symbols and links: a perception agent's proposal."""
+    p = world.copy()
+    for i, t in symbols.items():
+        p.add_symbol(i, t)
+    for s, d, l in links:
+        p.add_link(s, d, l)
+    return p
+
+
+# -- context-aware perception: the agent ------------------------------------------------------------
+
+# What the robot's depth sensor measures on each obstacle of context-world.xml:
+# horizontal surfaces (height, width in metres) and vertical ones (from, to).
+SCENE = {
+    3: {"horizontal": [(0.74, 1.2)], "vertical": []},                 # a table top
+    4: {"horizontal": [(0.45, 0.45)], "vertical": [(0.45, 0.95)]},    # a seat and a backrest
+}
+
+
+class FurnitureAgent(Agent):
+    """The perception agent of context.aggl: one sensor (SCENE), two rules.
+    Which detector it runs on the obstacle is chosen by the rule name of the
+    plan's step, i.e. by the context the mission gives."""
+
+    RULES = ["examineAsTable", "examineAsChair"]
+
+    def __init__(self, robot: str, spec: dict):
+        super().__init__(robot, "furniture", self.RULES, spec)
+        self.looked: list[tuple[str, int, str, bool]] = []  # (rule, obstacle, detector, found)
+
+    def act(self, model, step):
+        o = step.params["o"]
+        surfaces = SCENE[o]                       # the same percepts, whatever the rule
+        if step.rule == "examineAsTable":
+            found = self.table_top(surfaces)
+            self.looked.append((step.rule, o, "table top", found is not None))
+            if found is None:
+                return None
+            new_type, attrs = "table", {"top_height": f"{found:.2f}"}
+        elif step.rule == "examineAsChair":
+            found = self.seat_and_backrest(surfaces)
+            self.looked.append((step.rule, o, "seat and backrest", found is not None))
+            if found is None:
+                return None
+            new_type, attrs = "chair", {"seat_height": f"{found:.2f}"}
+        else:
+            return None
+        p = model.copy()
+        p.symbols[o].type = new_type
+        p.symbols[o].attributes.update(attrs)
+        return p
+
+    @staticmethod
+    def table_top(surfaces) -> float | None:
+        """A horizontal surface at table height, wide enough to put things on."""
+        return next((h for h, w in surfaces["horizontal"] if 0.6 <= h <= 1.1 and w >= 0.5), None)
+
+    @staticmethod
+    def seat_and_backrest(surfaces) -> float | None:
+        """A horizontal surface at seat height with a vertical one rising from it."""
+        for h, _ in surfaces["horizontal"]:
+            if 0.35 <= h <= 0.55 and any(abs(lo - h) < 0.05 and hi - lo >= 0.3 for lo, hi in surfaces["vertical"]):
+                return h
+        return None
+
+
+def test_each_mission_plans_a_different_rule_on_the_same_world():
+    g, w, _ = load("context", "context-table")
+    for mission, rule, o in (("context-table", "examineAsTable", 3), ("context-chair", "examineAsChair", 4)):
+        res = plan(g, w, load_mission(PH / f"{mission}.aggt"))
+        assert res.solved, res.message
+        assert [(s.rule, s.params["o"]) for s in res.steps] == [(rule, o)]
+
+
+def test_the_rule_name_chooses_what_the_agent_looks_for():
+    """The same agent, the same obstacle, the same percepts: the rule of the step decides
+    which detector runs and so what is proposed (no processes: act() alone)."""
+    _, w, _ = load("context", "context-table")
+    agent = FurnitureAgent("ctx", {})
+    as_table = agent.act(w, PlanStep("examineAsTable", {"r": 1, "f": 2, "o": 3}))
+    as_chair = agent.act(w, PlanStep("examineAsChair", {"r": 1, "f": 2, "o": 3}))
+    assert as_table.symbols[3].type == "table" and as_table.symbols[3].attributes == {"top_height": "0.74"}
+    assert as_chair is None                      # no seat and backrest on a table: nothing to propose
+    assert agent.looked == [("examineAsTable", 3, "table top", True),
+                            ("examineAsChair", 3, "seat and backrest", False)]
+    chair = agent.act(w, PlanStep("examineAsChair", {"r": 1, "f": 2, "o": 4}))
+    assert chair.symbols[4].type == "chair" and chair.symbols[4].attributes == {"seat_height": "0.45"}
+
+
+# -- impossible percepts: a mug on something that is not a table --------------------------------------
+
+def mug_on(world: WorldModel, support: int, mug: int = 5) -> WorldModel:
+    return with_parts(world, {mug: "mug"}, [(mug, support, "in"), (1, mug, "sees")])
+
+
+def test_a_mug_is_accepted_on_a_table_and_rejected_anywhere_else():
+    g, w, m = load("tabletop")
+    v = Verifier(g)
+    ok = v.verify(w, mug_on(w, 3))
+    assert ok.valid, ok.reason
+    assert [(s.rule, s.params["t"], s.params["m"]) for s in ok.steps] == [("findMugOnTable", 3, 5)]
+    on_chair = v.verify(w, mug_on(w, 4))
+    assert not on_chair.valid
+    assert on_chair.reason == "link 5->4(in) is new, but no rule creates a 'in' link from 'mug' to 'chair'"
+    on_floor = v.verify(w, mug_on(w, 2))
+    assert not on_floor.valid
+    assert on_floor.reason == "link 5->2(in) is new, but no rule creates a 'in' link from 'mug' to 'room'"
+    # The planner, asked for any mug, looks for it on the table only.
+    res = plan(g, w, m)
+    assert [(s.rule, s.params["t"]) for s in res.steps] == [("findMugOnTable", 3)]
+
+
+def test_a_mug_on_a_table_found_in_the_same_proposal_is_accepted_on_a_new_chair_not():
+    """It is the support's type that matters, not whether it is new."""
+    g, w, _ = load("tabletop")
+    v = Verifier(g)
+    table = with_parts(w, {5: "table"}, [(5, 2, "in"), (1, 5, "sees")])
+    ok = v.verify(w, mug_on(table, 5, mug=6))
+    assert ok.valid and [s.rule for s in ok.steps] == ["detectTable", "findMugOnTable"], ok.reason
+    chair = with_parts(w, {5: "chair"}, [(5, 2, "in"), (1, 5, "sees")])
+    bad = v.verify(w, mug_on(chair, 5, mug=6))
+    assert not bad.valid and "no rule creates a 'in' link from 'mug' to 'chair'" in bad.reason
+
+
+# -- impossible percepts: a nose on a torso ----------------------------------------------------------
+
+def test_a_nose_is_accepted_on_a_head_and_rejected_on_a_torso():
+    g, w, m = load("body")
+    v = Verifier(g)
+    on_head = v.verify(w, with_parts(w, {5: "nose"}, [(5, 4, "partOf")]))
+    assert on_head.valid, on_head.reason
+    assert [(s.rule, s.params["h"], s.params["n"]) for s in on_head.steps] == [("detectNose", 4, 5)]
+    on_torso = v.verify(w, with_parts(w, {5: "nose"}, [(5, 3, "partOf")]))
+    assert not on_torso.valid
+    assert on_torso.reason == ("link 5->3(partOf) is new, but no rule creates a 'partOf' link from 'nose' "
+                               "to 'torso'")
+    on_person = v.verify(w, with_parts(w, {5: "nose"}, [(5, 2, "partOf")]))
+    assert not on_person.valid and "from 'nose' to 'person'" in on_person.reason
+    # One nose to a head: a second one is not a percept the grammar explains.
+    two = v.verify(w, with_parts(w, {5: "nose", 6: "nose"}, [(5, 4, "partOf"), (6, 4, "partOf")]))
+    assert not two.valid
+    res = plan(g, w, m)
+    assert [(s.rule, s.params["h"]) for s in res.steps] == [("detectNose", 4)]
+
+
+# -- covert perception: a nose implies a head ---------------------------------------------------------
+
+def test_a_nose_with_the_head_it_implies_is_one_rule_application():
+    g, w, _ = load("covert")
+    out = Verifier(g).verify(w, with_parts(w, {4: "head", 5: "nose"}, [(4, 2, "partOf"), (5, 4, "partOf")]))
+    assert out.valid, out.reason
+    assert [s.to_dict() for s in out.steps] == [
+        {"rule": "perceiveNose", "params": {"r": 1, "p": 2, "t": 3, "h": 4, "n": 5}}]
+
+
+def test_a_nose_without_a_head_is_rejected_and_so_is_a_head_alone():
+    g, w, _ = load("covert")
+    v = Verifier(g)
+    for support, part in ((3, "torso"), (2, "person")):
+        out = v.verify(w, with_parts(w, {5: "nose"}, [(5, support, "partOf")]))
+        assert not out.valid
+        assert out.reason == (f"link 5->{support}(partOf) is new, but no rule creates a 'partOf' link from "
+                              f"'nose' to '{part}'")
+    floating = v.verify(w, with_parts(w, {5: "nose"}, []))
+    assert not floating.valid and "+symbol 5:nose" in floating.reason
+    head = v.verify(w, with_parts(w, {4: "head"}, [(4, 2, "partOf")]))
+    assert not head.valid and "+symbol 4:head" in head.reason
+    # and one head to a person: a second nose-and-head is rejected once the first is there
+    first = with_parts(w, {4: "head", 5: "nose"}, [(4, 2, "partOf"), (5, 4, "partOf")])
+    second = with_parts(first, {6: "head", 7: "nose"}, [(6, 2, "partOf"), (7, 6, "partOf")])
+    assert not v.verify(first, second).valid
+
+
+def test_planning_a_person_with_a_nose_creates_the_head_too():
+    g, w, m = load("covert")
+    assert m.pattern.nodes["h"].type == "head" and "h" not in m.constants   # any head: a variable
+    engine = Engine(g)
+    creates = {t: sorted(n for n, cr in engine.compiled.items() if t in {ty for _, ty in cr.created})
+               for t in ("head", "nose")}
+    assert creates == {"head": ["perceiveNose"], "nose": ["perceiveNose"]}  # no rule detects a head alone
+    res = plan(g, w, m)
+    assert res.solved
+    (step,) = res.steps
+    assert step.rule == "perceiveNose" and step.params["h"] == 4 and step.params["n"] == 5
+    after = engine.apply_step(State.from_model(w), step).to_model()
+    assert after.symbols[4].type == "head" and after.symbols[5].type == "nose"
+    assert {(4, 2, "partOf"), (5, 4, "partOf")} <= set(after.links)
+
+
+# -- the files, as the agm command checks and plans them ---------------------------------------------------
+
+@pytest.mark.parametrize("grammar, mission, first_rule", [
+    ("context", "context-table", "examineAsTable"),
+    ("context", "context-chair", "examineAsChair"),
+    ("tabletop", "tabletop-mission", "findMugOnTable"),
+    ("body", "body-mission", "detectNose"),
+    ("covert", "covert-mission", "perceiveNose"),
+])
+def test_agm_check_is_clean_and_agm_plan_solves(grammar, mission, first_rule):
+    def agm(*args):
+        return subprocess.run([sys.executable, "-m", "agm.cli", *map(str, args)], cwd=ROOT, capture_output=True,
+                              text=True, timeout=60)
+    g, w = PH / f"{grammar}.aggl", PH / f"{grammar}-world.xml"
+    out = agm("check", g, "--world", w, "--strict", "--json")
+    assert out.returncode == 0 and json.loads(out.stdout)["findings"] == [], out.stdout + out.stderr
+    out = agm("plan", g, w, PH / f"{mission}.aggt", "--json")
+    assert out.returncode == 0, out.stdout + out.stderr
+    res = json.loads(out.stdout)
+    assert res["status"] == "solved" and [s["rule"] for s in res["plan"]] == [first_rule]
+
+
+# -- over the wire: real stacks (agm up) -----------------------------------------------------------------
+
+zenoh = pytest.importorskip("zenoh")
+from agm.runtime.node import Node  # noqa: E402  (needs zenoh)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(pred, timeout: float, what: str):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+
+
+class PhenomenonStack:
+    """``agm up`` on a settings file for one of grammars/phenomena/: an executive (and
+    a planner service, and the router unless another stack's is given), in its own
+    process group; and the test's own Zenoh client, recording plans and events."""
+
+    def __init__(self, tmp: Path, robot: str, grammar: str, mission: str, endpoint: str | None = None,
+                 planner: bool = True):
+        self.tmp, self.robot = tmp, robot
+        self.endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
+        self.state_dir = tmp / "state"
+        g = PH / f"{grammar}.aggl"
+        parts = [f'robot = "{robot}"', f'state_dir = "{self.state_dir}"',
+                 f'[zenoh]\nendpoint = "{self.endpoint}"\nmode = "client"']
+        if endpoint is None:
+            parts.append('[[component]]\nname = "router"\nrole = "router"')
+        parts.append(f'[[component]]\nname = "executive"\nrole = "executive"\ngrammar = "{g}"\n'
+                     f'world = "{PH / (grammar + "-world.xml")}"\nmission = "{PH / (mission + ".aggt")}"\n'
+                     f'planner_timeout = {5.0 if planner else 0.5}')
+        if planner:
+            parts.append(f'[[component]]\nname = "planner"\nrole = "planner"\ngrammar = "{g}"')
+        self.settings = tmp / f"{robot}.toml"
+        self.settings.write_text("\n\n".join(parts) + "\n")
+        env = {k: v for k, v in os.environ.items() if not k.startswith("AGM_")}
+        self.env = env
+        self.log = open(tmp / "stack.log", "wb")
+        self.proc = subprocess.Popen([sys.executable, "-m", "agm.cli", "up", str(self.settings)], cwd=ROOT,
+                                     stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
+                                     preexec_fn=die_with_parent, env=env)
+        self.node = Node(robot, {"mode": "client", "connect": [self.endpoint]}, "tool", "pytest", token=False)
+        self.keys = self.node.keys
+        self.plans: list[PlanMsg] = []
+        self.events: list[dict] = []
+        self.node.subscribe(self.keys.plan, lambda s: self.plans.append(decode_plan(s.payload.to_bytes())))
+        self.node.subscribe(self.keys.events, lambda s: self.events.append(decode_event(s.payload.to_bytes())
+                                                                           .to_dict()))
+
+    def model(self, timeout: float = 2.0) -> WorldModel | None:
+        a = self.node.get_one(self.keys.model, timeout=timeout)
+        return decode_model(a.payload) if a is not None and a.ok else None
+
+    def plan(self, timeout: float = 2.0) -> PlanMsg | None:
+        a = self.node.get_one(self.keys.plan, timeout=timeout)
+        return decode_plan(a.payload) if a is not None and a.ok else None
+
+    def propose(self, model: WorldModel, base_version: int, agent: str = "pytest"):
+        a = self.node.get_one(self.keys.proposal, encode_proposal(Proposal(agent, base_version, model)), 10.0)
+        assert a is not None and a.ok, "no proposal reply"
+        return decode_proposal_reply(a.payload)
+
+    def wait_planner(self, timeout: float = 20.0) -> None:
+        """Until the planner service answers (the executive's first plan and verifications
+        may come before it, from the executive's in-process fallback)."""
+        m = wait_for(lambda: self.model(timeout=0.5), timeout, "the executive")
+        request = encode_verify_request(m, m)
+        wait_for(lambda: (a := self.node.get_one(self.keys.planner_verify, request, timeout=0.5)) and a.ok,
+                 timeout, "the planner service")
+
+    def executive_pid(self) -> int | None:
+        try:
+            comps = json.loads((self.state_dir / "launcher.json").read_text())["components"]
+        except (OSError, ValueError, KeyError):
+            return None
+        return next((c["pid"] for c in comps if c["name"] == "executive"), None)
+
+    def cli(self, *args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "agm.cli", *args, "-c", str(self.settings)], cwd=ROOT,
+                              capture_output=True, text=True, timeout=30, env=self.env)
+
+    def close(self) -> None:
+        self.node.close()
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
+        try:  # whatever is left of the group we started
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        self.proc.wait(timeout=5)
+        self.log.close()
+
+    def dump_log(self) -> str:
+        return (self.tmp / "stack.log").read_text(errors="replace")[-6000:]
+
+
+@pytest.fixture(scope="module")
+def context_stack(tmp_path_factory):
+    st = PhenomenonStack(tmp_path_factory.mktemp("context"), "ctxbot", "context", "context-table")
+    try:
+        yield st
+    finally:
+        st.close()
+
+
+def test_context_aware_perception_over_the_wire(context_stack):
+    """A real executive and planner (agm up), the agent in this process over real Zenoh: the
+    first mission plans examineAsTable and the agent runs its table detector; `agm mission`
+    changes the mission, the plan's rule becomes examineAsChair, and the same agent runs its
+    chair detector instead.  The model ends as each mission demands."""
+    st = context_stack
+    agent = None
+    try:
+        p = wait_for(lambda: (p := st.plan()) is not None and p.status == "solved" and p, 30, "the first plan")
+        assert p.model_version == 0 and [(s.rule, s.params["o"]) for s in p.steps] == [("examineAsTable", 3)]
+        agent = FurnitureAgent("ctxbot", {"mode": "client", "connect": [st.endpoint]}).start()
+        wait_for(lambda: (p := st.plan()) is not None and p.mission_achieved and p.model_version == 1, 20,
+                 "the table mission achieved")
+        m = st.model()
+        assert (m.symbols[3].type, m.symbols[4].type) == ("table", "obstacle")
+        assert m.symbols[3].attributes == {"top_height": "0.74"}
+        assert agent.looked == [("examineAsTable", 3, "table top", True)]
+
+        st.wait_planner()
+        out = st.cli("mission", str(PH / "context-chair.aggt"), "--json")
+        assert out.returncode == 0 and json.loads(out.stdout)["accepted"], out.stdout + out.stderr
+        wait_for(lambda: (p := st.plan()) is not None and p.mission_achieved and p.model_version == 2, 20,
+                 "the chair mission achieved")
+        m = st.model()
+        assert (m.symbols[3].type, m.symbols[4].type) == ("table", "chair")
+        assert m.symbols[4].attributes == {"seat_height": "0.45"}
+        assert agent.looked == [("examineAsTable", 3, "table top", True),
+                                ("examineAsChair", 4, "seat and backrest", True)]
+        # the plans the executive published: the rule changed with the mission
+        firsts = [(p.model_version, p.steps[0].rule, p.steps[0].params["o"], p.planner) for p in st.plans
+                  if p.steps]
+        assert (1, "examineAsChair", 4, "planner") in firsts, firsts   # planned by the planner service
+        assert all(r == "examineAsTable" for v, r, _, _ in firsts if v == 0), firsts
+        accepted = [e for e in st.events if e["event"] == "proposal_accepted"]
+        assert [e["detail"]["agent"] for e in accepted] == ["furniture"] * len(accepted) and accepted
+    except AssertionError:
+        print(st.dump_log())
+        raise
+    finally:
+        if agent is not None:
+            agent.stop()
+
+
+def _rejected_then_accepted(st: PhenomenonStack, bad: dict[str, WorldModel], good: WorldModel,
+                            reasons: dict[str, str], via: str) -> None:
+    """Each bad proposal is rejected (invalid, the reason names why, the version stays);
+    the executive stays up and then accepts the good one.  ``via``: who verified."""
+    wait_for(lambda: (p := st.plan()) is not None and p.status == "solved" and p, 30, "the executive's plan")
+    if via == "planner service":
+        st.wait_planner()
+    pid = st.executive_pid()
+    v0 = st.model().version
+    assert v0 == 0
+    for name, proposal in bad.items():
+        r = st.propose(proposal, v0)
+        assert not r.accepted and r.code == "invalid", (name, r)
+        assert r.reason.startswith(f"rejected by the grammar ({via}): ") and reasons[name] in r.reason, \
+            (name, r.reason)
+        assert r.version == v0 and st.model().version == v0
+    wait_for(lambda: sum(e["event"] == "proposal_rejected" for e in st.events) >= len(bad), 5,
+             "the proposal_rejected events")
+    assert all(e["detail"]["code"] == "invalid" for e in st.events if e["event"] == "proposal_rejected")
+    assert st.executive_pid() == pid and st.proc.poll() is None
+    r = st.propose(good, v0)
+    assert r.accepted and r.version == v0 + 1 and r.reason == f"verified ({via})", r
+    wait_for(lambda: (p := st.plan()) is not None and p.mission_achieved and p.model_version == v0 + 1, 20,
+             "the mission achieved by the good proposal")
+
+
+def test_the_executive_rejects_a_mug_on_the_chair_or_the_floor(context_stack, tmp_path):
+    # this robot has a planner service, which verifies; bodybot's executive verifies in-process
+    st = PhenomenonStack(tmp_path, "tablebot", "tabletop", "tabletop-mission", endpoint=context_stack.endpoint)
+    w = load_world(PH / "tabletop-world.xml")
+    try:
+        _rejected_then_accepted(
+            st, {"on the chair": mug_on(w, 4), "on the floor": mug_on(w, 2)}, mug_on(w, 3),
+            {"on the chair": "no rule creates a 'in' link from 'mug' to 'chair'",
+             "on the floor": "no rule creates a 'in' link from 'mug' to 'room'"}, via="planner service")
+        m = st.model()
+        assert m.symbols[5].type == "mug" and (5, 3, "in") in m.links
+    except AssertionError:
+        print(st.dump_log())
+        raise
+    finally:
+        st.close()
+
+
+def test_the_executive_rejects_a_nose_on_the_torso(context_stack, tmp_path):
+    st = PhenomenonStack(tmp_path, "bodybot", "body", "body-mission", endpoint=context_stack.endpoint,
+                         planner=False)
+    w = load_world(PH / "body-world.xml")
+    try:
+        _rejected_then_accepted(
+            st, {"on the torso": with_parts(w, {5: "nose"}, [(5, 3, "partOf")])},
+            with_parts(w, {5: "nose"}, [(5, 4, "partOf")]),
+            {"on the torso": "no rule creates a 'partOf' link from 'nose' to 'torso'"}, via="in-process verifier")
+        assert (5, 4, "partOf") in st.model().links
+    except AssertionError:
+        print(st.dump_log())
+        raise
+    finally:
+        st.close()
