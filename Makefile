@@ -1,14 +1,16 @@
 # One command to set up and run the main job, one to run the tests.
-#   make demo   create .venv, install, plan the paper's mug mission
+#   make demo   create .venv, install, run the paper's experiment in the SAPIEN room (agm demo)
 #   make test   create .venv, install, run the test suite
-#   make bench  run the benchmarks (native planner vs Fast Downward, verification)
+#   make plan   plan the paper's mug mission (no simulation)
+#   make bench  run the benchmarks (native planner vs Fast Downward, verification, perception)
+#   make seeds  the experiment over 20 rooms: success rate, mission time, fit errors
 
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench corpus clean
+.PHONY: demo plan test bench seeds corpus clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -17,6 +19,9 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
+	$(BIN)/agm demo
+
+plan: $(STAMP)
 	$(BIN)/agm plan grammars/mug.aggl grammars/mug-world.xml grammars/mug-mission.aggt
 
 test: $(STAMP)
@@ -24,6 +29,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/perception.py
+
+seeds: $(STAMP)
+	$(BIN)/python benchmarks/demo_seeds.py --seeds 20 --markdown docs/demo-seeds.md
 
 corpus: $(STAMP)
 	$(BIN)/python tools/corpus.py --markdown docs/corpus.md

@@ -127,6 +127,95 @@ def cmd_check(args) -> int:
     return EXIT_INVALID if (findings and args.strict) else EXIT_OK
 
 
+# -- pictures (agm.render) -----------------------------------------------------------
+
+def cmd_render(args) -> int:
+    try:
+        from . import render
+    except ImportError as e:
+        print(f"error: agm render needs the graphviz package ({e}); pip install graphviz", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        graph, status = _render_graph(render, args)
+        if graph is None:
+            return status
+        if args.output:
+            print(f"wrote {render.save(graph, args.output)}")
+        else:
+            sys.stdout.buffer.write(render.to_bytes(graph, "dot"))
+        return EXIT_OK
+    except render.RenderError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _render_graph(render, args):
+    """(graph, 0), or (None, exit code) when a plan could not be made."""
+    if args.output:
+        render.format_for(args.output)  # an unknown extension fails before any work
+    if not args.plan:
+        if len(args.files) != 1:
+            raise render.RenderError("give one GRAMMAR, WORLD or MISSION file (or --plan GRAMMAR WORLD MISSION|PLAN)")
+        kind, obj = render.load_any(args.files[0], args.include)
+        if args.rule:
+            if kind != "grammar":
+                raise render.RenderError(f"--rule needs a grammar; {args.files[0]} is a {kind}")
+            if args.rule not in obj.rules:
+                raise render.RenderError(f"{args.files[0]}: no rule named {args.rule!r} "
+                                         f"(rules: {', '.join(obj.rules)})")
+            return render.rule_graph(obj.rules[args.rule], args.editor_layout), EXIT_OK
+        if kind == "grammar":
+            _warn(obj.warnings, False)
+            return render.grammar_graph(obj), EXIT_OK
+        if kind == "mission":
+            return render.mission_graph(obj, args.editor_layout), EXIT_OK
+        return render.model_graph(obj), EXIT_OK
+    if len(args.files) != 3:
+        raise render.RenderError("--plan takes GRAMMAR WORLD and a MISSION (planned here) or a .plan file")
+    grammar_path, world_path, third = args.files
+    if Path(third).suffix.lower() == ".plan":
+        from .aggl import load_grammar
+        from .plans import load_plan
+        from .problem import align_types
+        from .worldio import load_world
+        g, world = load_grammar(grammar_path, args.include), load_world(world_path)
+        _warn(list(g.warnings) + align_types(g, world, None, world_path), False)
+        steps, title = load_plan(third), f"plan {Path(third).name}"
+    else:
+        from .planner import plan
+        from .problem import load_problem
+        pb = load_problem(grammar_path, world_path, third, args.include)
+        _warn(pb.warnings, False)
+        g, world = pb.grammar, pb.world
+        res = plan(g, world, pb.mission, mode=args.mode, time_limit=args.time_limit)
+        if not res.solved:
+            print(f"no plan ({res.status.value}): {res.message}", file=sys.stderr)
+            return None, STATUS_EXIT.get(res.status.value, EXIT_INTERNAL)
+        title = f"plan for {Path(third).name}: {len(res.steps)} steps, cost {res.cost:g}"
+        steps = res.steps
+    return render.plan_graph(g, world, steps, title, columns=args.columns), EXIT_OK
+
+
+def _add_render_command(sub) -> None:
+    sp = sub.add_parser("render", help="draw a grammar, world, mission or plan (graphviz)",
+                        description="Draw GRAMMAR (every rule as LHS => RHS), WORLD or MISSION; with --plan, "
+                                    "the models a plan goes through. The file kind is told by loading it. "
+                                    "Without -o, prints the dot source.")
+    sp.add_argument("files", nargs="+", metavar="FILE",
+                    help="GRAMMAR | WORLD | MISSION, or with --plan: GRAMMAR WORLD MISSION|PLAN")
+    sp.add_argument("-o", "--output", metavar="OUT", help="picture to write: .svg, .png, .pdf or .dot")
+    sp.add_argument("--plan", action="store_true", help="draw a plan: planned for MISSION, or read from a .plan")
+    sp.add_argument("--rule", metavar="NAME", help="draw only this rule of GRAMMAR")
+    sp.add_argument("--editor-layout", action="store_true",
+                    help="place rule and mission nodes at the editor's coordinates (neato)")
+    sp.add_argument("--columns", type=int, default=4, help="models to a row in a plan picture (default 4)")
+    sp.add_argument("--mode", choices=["optimal", "fast"], default="optimal")
+    sp.add_argument("--time-limit", type=float, default=60.0, metavar="SECONDS")
+    sp.add_argument("-I", "--include", action="append", default=[], metavar="DIR",
+                    help="directory searched for include(...) files (repeatable)")
+    sp.set_defaults(func=cmd_render)
+
+
 # -- the loop over Zenoh (agm.runtime) ---------------------------------------------
 
 def _connect(args):
@@ -254,7 +343,17 @@ def cmd_mission(args) -> int:
     return _runtime(args, run)
 
 
+def cmd_demo(args) -> int:
+    from .runtime import demo
+    return demo.main(args)
+
+
 def _add_runtime_commands(sub) -> None:
+    from .runtime.demo import add_arguments as demo_arguments
+    sp = sub.add_parser("demo", help="the paper's experiment in the SAPIEN room, start to mission, with a report")
+    demo_arguments(sp)
+    sp.set_defaults(func=cmd_demo)
+
     sp = sub.add_parser("up", help="run every component of a settings file (configs/*.toml)")
     sp.add_argument("settings")
     sp.set_defaults(func=cmd_up)
@@ -331,6 +430,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_check)
 
     _add_runtime_commands(sub)
+    _add_render_command(sub)
     return p
 
 

@@ -1,4 +1,4 @@
-"""compose.yaml and the Dockerfile start the same stack as ``agm up configs/mug-simagents.toml``.
+"""compose.yaml and the Dockerfile start the same stack as ``agm up configs/mug-sim.toml``.
 
 No Docker engine runs here, so these tests read the files: every component of
 the settings file is a compose service with the same role, the same command the
@@ -19,7 +19,7 @@ from agm.runtime.settings import load_settings
 yaml = pytest.importorskip("yaml")
 
 ROOT = Path(__file__).resolve().parent.parent
-SETTINGS = "configs/mug-simagents.toml"
+SETTINGS = "configs/mug-sim.toml"
 
 
 @pytest.fixture(scope="module")
@@ -61,13 +61,13 @@ def test_compose_router_port_network_and_state_volume(compose):
 def test_dockerfile_installs_the_project_as_a_non_root_user():
     lines = [l.strip() for l in (ROOT / "Dockerfile").read_text().splitlines()
              if l.strip() and not l.startswith("#")]
-    assert lines[0] == "FROM python:3.11-slim"
+    assert lines[0] == "FROM python:3.11-slim-bookworm"   # bookworm-backports has the Mesa SAPIEN needs
     text = "\n".join(lines)
     assert "pip install ." in text and "useradd" in text
     user = [l for l in lines if l.startswith("USER ")]
     assert user and user[-1] != "USER root"
     # what compose runs must be in the image
-    for d in ("agm", "services", "grammars", "configs"):
+    for d in ("agm", "services", "sim", "perception", "grammars", "configs"):
         assert f"COPY {d} ./{d}" in text
 
 
@@ -78,4 +78,4 @@ def test_router_listen_override_is_what_the_router_binds(monkeypatch):
     monkeypatch.setenv("AGM_ZENOH_LISTEN", "tcp/0.0.0.0:7447")
     st = load_settings(ROOT / SETTINGS)
     assert spec_for(st, st.component("router"))["listen"] == ["tcp/0.0.0.0:7447"]
-    assert spec_for(st, st.component("walls"))["connect"] == ["tcp/router:7447"]
+    assert spec_for(st, st.component("unknown"))["connect"] == ["tcp/router:7447"]

@@ -244,6 +244,7 @@ class ExecutiveService:
             plan.missing_agents = self.missing_agents(plan)
             self.publish_plan(plan)
             self.event("plan", status=plan.status, steps=len(plan.steps), cost=plan.cost, planner=plan.planner,
+                       seconds=plan.seconds, rules=[s.rule for s in plan.steps],
                        missing_agents=plan.missing_agents)
             if plan.missing_agents:
                 self.event("agents_missing", rules=plan.missing_agents)

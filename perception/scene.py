@@ -1,0 +1,589 @@
+"""One depth frame of the paper's room -> floor, walls, round table tops, objects on them and
+obstacles: ``perceive(points, sensor_origin) -> Percept``.
+
+The cloud is in the robot's odometry frame (z up, floor at z = 0), and the pipeline uses that:
+each plane is looked for where it can be (the floor low, walls above the furniture, table tops
+in the 0.55..1.1 m band) instead of by blind repeated RANSAC.  Hypotheses come from random
+subsamples; every reported parameter is refined on the full-resolution points.  Clustering is
+connected components on a 2-D occupancy grid (``scipy.ndimage``) whose cells are dilated to
+bridge gaps: a depth camera samples a table top seen at a grazing angle in rows several
+centimetres apart, which a fixed-radius DBSCAN (Open3D's ``cluster_dbscan``) splits into
+fragments, and the grid is several times cheaper on 2 cores.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+
+from .fitting import fit_cylinder, fit_plane, fit_sphere
+
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
+
+
+# --------------------------------------------------------------------------- results
+
+@dataclass
+class Floor:
+    normal: Vec3          # unit, up
+    d: float              # normal . x + d = 0
+    points: int
+    rms: float
+
+
+@dataclass
+class Wall:
+    normal: Vec3          # unit, horizontal, pointing toward the sensor
+    d: float              # normal . x + d = 0
+    start: Vec2           # the visible extent's ends, on the floor (x, y)
+    end: Vec2
+    height: float         # visible vertical extent (m)
+    points: int
+    rms: float
+
+
+@dataclass
+class Table:
+    center: Vec2
+    z: float              # top surface height
+    radius: float         # circle fitted to the top's outline
+    points: int
+    rms: float            # of the outline's circle fit
+
+
+@dataclass
+class Object:
+    kind: str             # "cylinder" | "sphere" | "unknown"
+    table: int            # index into Percept.tables
+    center: Vec3          # cylinder: middle of its axis; sphere: centre
+    radius: float
+    bottom: Vec3 | None   # cylinder end centres (None for spheres)
+    top: Vec3 | None
+    points: int
+    rms: float            # distance of the points to the fitted surface
+
+
+@dataclass
+class Obstacle:
+    center: Vec2          # smallest circle holding the cluster's footprint
+    radius: float
+    zmin: float
+    zmax: float
+    points: int
+    table: int            # index of the table top in this cluster, -1 if none
+    wall_gap: float | None  # distance to the nearest detected wall (None: no wall seen)
+
+
+@dataclass
+class Percept:
+    floor: list[Floor] = field(default_factory=list)
+    walls: list[Wall] = field(default_factory=list)
+    tables: list[Table] = field(default_factory=list)
+    objects: list[Object] = field(default_factory=list)
+    obstacles: list[Obstacle] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)   # stage -> ms
+    points: int = 0                                          # finite input points
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Percept":
+        """Inverse of to_dict (trusts its input: perception.wire validates first)."""
+        def build(kind, x):
+            return kind(**{f.name: tuple(float(c) for c in x[f.name]) if isinstance(x[f.name], (list, tuple))
+                           else x[f.name] for f in fields(kind)})
+        return cls(*[[build(kind, x) for x in d[name]] for name, kind in ELEMENTS.items()],
+                   {str(k): float(v) for k, v in d["timings"].items()}, int(d["points"]))
+
+
+ELEMENTS = {"floor": Floor, "walls": Wall, "tables": Table, "objects": Object, "obstacles": Obstacle}
+
+
+@dataclass(frozen=True)
+class Params:
+    max_height: float = 2.3         # ignore anything above (the walls' top edge)
+    max_range: float = 12.0         # ... or farther than this (horizontally) from the sensor
+    floor_band: float = 0.15        # floor candidates: z below this
+    floor_tol: float = 0.012        # floor inliers (6 sigma of 2 mm noise)
+    wall_tol: float = 0.02
+    wall_length: float = 1.0        # a wall spans more than this horizontally ...
+    wall_height: float = 1.2        # ... and this vertically,
+    wall_top: float = 1.0           # ... or, cut by the view, reaches above this (no furniture
+    wall_cut: float = 0.4           # a metre wide does) and spans this vertically
+    wall_piece: float = 0.3         # shorter tall planes are dropped, not reported (no furniture
+                                    # has a plane that wide above wall_top)
+    table_band: tuple = (0.55, 1.1)
+    table_tol: float = 0.008
+    table_radius: tuple = (0.25, 0.8)   # the room's are 0.35..0.5
+    table_cell: float = 0.03        # grid of the table-top pieces
+    object_height: float = 0.45     # objects on a table: up to this above its top
+    object_cell: float = 0.015
+    cell: float = 0.03              # obstacle grid
+    bridge: int = 2                 # dilation (cells): gaps up to 2 * bridge cells are bridged
+    min_points: int = 30            # smallest obstacle reported
+    object_points: int = 12         # smallest object (a mug 5 m away gives ~20 points)
+    seed: int = 0
+
+
+# --------------------------------------------------------------------------- helpers
+
+def _v(a) -> tuple:
+    return tuple(float(x) for x in a)
+
+
+def _grid_labels(xy: np.ndarray, cell: float, bridge: int):
+    """Label points by connected pieces of a 2-D occupancy grid (8-neighbourhood), occupied
+    cells dilated by ``bridge`` first.  Returns (labels 1..n per point, n, cell (i, j) per point,
+    occupancy grid)."""
+    from scipy import ndimage
+
+    lo = xy.min(axis=0) - (bridge + 1) * cell
+    ij = ((xy - lo) / cell).astype(np.int64)
+    shape = ij.max(axis=0) + bridge + 2
+    flat = ij[:, 0] * shape[1] + ij[:, 1]
+    occ = np.zeros(int(shape[0] * shape[1]), bool)
+    occ[flat] = True
+    occ = occ.reshape(shape)
+    eight = np.ones((3, 3), bool)
+    grown = ndimage.binary_dilation(occ, eight, iterations=bridge) if bridge else occ
+    lab, n = ndimage.label(grown, eight)
+    return lab.ravel()[flat], n, ij, occ
+
+
+def _svd_plane(p: np.ndarray):
+    p = np.asarray(p, dtype=np.float64)
+    c = p.mean(axis=0)
+    n = np.linalg.eigh((p - c).T @ (p - c))[1][:, 0]
+    return n, -float(n @ c)
+
+
+def _refine_plane(pts, n, d, tol, rng, rounds=2, sample=6000):
+    """Least-squares plane on (a sample of) the points within tol of (n, d), re-selected."""
+    sub = pts if len(pts) <= 3 * sample else pts[rng.choice(len(pts), 3 * sample, replace=False)]
+    for _ in range(rounds):
+        near = sub[np.abs(sub @ n.astype(np.float32) + np.float32(d)) < tol]
+        if len(near) < 10:
+            break
+        if len(near) > sample:
+            near = near[rng.choice(len(near), sample, replace=False)]
+        n2, d2 = _svd_plane(near)
+        n, d = (n2, d2) if n2 @ n >= 0 else (-n2, -d2)
+    return n, d
+
+
+def _dist(pts, n, d) -> np.ndarray:
+    return np.abs(pts @ np.asarray(n, np.float32) + np.float32(d))
+
+
+def _fit_circle(xy: np.ndarray):
+    """Circle through 2-D points: algebraic (Kasa) fit, then Gauss-Newton with Huber weights
+    (hull vertices from neighbouring clutter are outliers).  Returns centre, radius, residuals."""
+    a = np.column_stack([2 * xy, np.ones(len(xy))])
+    sol = np.linalg.lstsq(a, (xy ** 2).sum(1), rcond=None)[0]
+    c, r = sol[:2], math.sqrt(max(sol[2] + sol[:2] @ sol[:2], 1e-12))
+    for _ in range(10):
+        diff = xy - c
+        rho = np.maximum(np.linalg.norm(diff, axis=1), 1e-9)
+        res = rho - r
+        s = max(1.4826 * float(np.median(np.abs(res))), 0.003)
+        w = np.minimum(1.0, 1.5 * s / np.maximum(np.abs(res), 1e-12))
+        jac = np.column_stack([-diff / rho[:, None], -np.ones(len(xy))])
+        step = np.linalg.lstsq(jac * w[:, None], -res * w, rcond=None)[0]
+        c, r = c + step[:2], r + step[2]
+        if np.abs(step).max() < 1e-5:
+            break
+    return c, float(r), np.linalg.norm(xy - c, axis=1) - r
+
+
+def _min_circle(pts) -> tuple[np.ndarray, float]:
+    """Smallest enclosing circle (Welzl, iterative) of a few points, in plain floats."""
+    pts = [tuple(map(float, p)) for p in np.asarray(pts)[np.random.default_rng(0).permutation(len(pts))]]
+
+    def two(a, b):
+        return ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2, math.dist(a, b) / 2)
+
+    def three(a, b, c):
+        d = 2 * (a[0] * (b[1] - c[1]) + b[0] * (c[1] - a[1]) + c[0] * (a[1] - b[1]))
+        if abs(d) < 1e-12:
+            return max(two(a, b), two(a, c), two(b, c), key=lambda x: x[2])
+        sa, sb, sc = a[0] ** 2 + a[1] ** 2, b[0] ** 2 + b[1] ** 2, c[0] ** 2 + c[1] ** 2
+        ux = (sa * (b[1] - c[1]) + sb * (c[1] - a[1]) + sc * (a[1] - b[1])) / d
+        uy = (sa * (c[0] - b[0]) + sb * (a[0] - c[0]) + sc * (b[0] - a[0])) / d
+        return (ux, uy, math.dist(a, (ux, uy)))
+
+    def inside(c, p):
+        return math.dist((c[0], c[1]), p) <= c[2] + 1e-9
+
+    circ = (*pts[0], 0.0)
+    for i in range(1, len(pts)):
+        if inside(circ, pts[i]):
+            continue
+        circ = (*pts[i], 0.0)
+        for j in range(i):
+            if inside(circ, pts[j]):
+                continue
+            circ = two(pts[i], pts[j])
+            for k in range(j):
+                if not inside(circ, pts[k]):
+                    circ = three(pts[i], pts[j], pts[k])
+    return np.array(circ[:2]), circ[2]
+
+
+def _hull(xy: np.ndarray) -> np.ndarray:
+    from scipy.spatial import ConvexHull, QhullError
+    try:
+        return xy[ConvexHull(xy).vertices]
+    except (QhullError, ValueError):
+        return xy
+
+
+# --------------------------------------------------------------------------- stages
+
+def _floor(p, prm, rng):
+    """The largest horizontal plane among the low points.  Close to a wall the low points are
+    mostly the wall's foot, so a vertical RANSAC winner is set aside and the search repeated."""
+    low = np.flatnonzero(np.abs(p[:, 2]) < prm.floor_band)
+    none = None, np.zeros(len(p), bool)
+    sub = p[rng.choice(low, min(len(low), 1500), replace=False)]
+    for k in range(3):
+        if len(sub) < 50:
+            return none
+        try:
+            pl = fit_plane(sub, distance=prm.floor_tol, iterations=100, seed=prm.seed + k)
+        except ValueError:
+            return none
+        if pl.normal[2] > math.cos(math.radians(10)) and len(pl.inliers) >= 30:
+            break
+        sub = np.delete(sub, pl.inliers, axis=0)
+    else:
+        return none
+    n, d = _refine_plane(p[low], pl.normal, pl.d, prm.floor_tol, rng)
+    res = p[low] @ n.astype(np.float32) + np.float32(d)
+    inl = np.abs(res) < prm.floor_tol
+    mask = np.zeros(len(p), bool)
+    mask[low[inl]] = True
+    return Floor(_v(n), float(d), int(inl.sum()), float(np.sqrt(np.mean(res[inl] ** 2)))), mask
+
+
+def _ransac_line(xy, tol, rng, iters=128, sample=800):
+    sub = xy if len(xy) <= sample else xy[rng.choice(len(xy), sample, replace=False)]
+    i, j = rng.integers(0, len(sub), (2, iters))
+    dv = sub[j] - sub[i]
+    length = np.linalg.norm(dv, axis=1)
+    ok = length > 0.2                      # short baselines give unstable directions
+    if not ok.any():
+        return None
+    nrm = np.column_stack([-dv[ok, 1], dv[ok, 0]]) / length[ok, None]
+    c = -(nrm * sub[i[ok]]).sum(1)
+    count = (np.abs(sub @ nrm.T + c) < tol).sum(0)
+    k = int(np.argmax(count))
+    return nrm[k], float(c[k]), int(count[k])
+
+
+def _run(t: np.ndarray, step: float = 0.05, gap: int = 2) -> tuple[float, float]:
+    """Ends of the longest run of occupied ``step`` bins of ``t``, across gaps of <= ``gap`` bins
+    (a wall is one surface: a line through a pole and a strip of a crossing wall is not)."""
+    b = np.unique(np.floor(t / step).astype(np.int64))
+    cut = np.flatnonzero(np.diff(b) > gap + 1)
+    starts, ends = np.r_[0, cut + 1], np.r_[cut, len(b) - 1]
+    k = int(np.argmax(b[ends] - b[starts]))
+    return float(b[starts[k]] * step), float((b[ends[k]] + 1) * step)
+
+
+def _walls(r, origin, prm, rng):
+    """Vertical planes: 2-D line RANSAC, refined by 3-D least squares on the points near the
+    line, then checked on the refined plane's points: one contiguous surface, wide, and either
+    taller than the furniture or (a view cut low) standing on the floor with nothing seen
+    behind it, as only the room's boundary is (the radiator's front has the wall behind)."""
+    walls, on_wall = [], np.zeros(len(r), bool)
+    seeds = np.flatnonzero(r[:, 2] > 0.05)
+    for _ in range(10):
+        if len(seeds) < 30:
+            break
+        line = _ransac_line(r[seeds, :2], prm.wall_tol, rng)
+        if line is None or line[2] < 15:
+            break
+        n2, c, _ = line
+        near = np.abs(r[:, :2] @ n2.astype(np.float32) + np.float32(c)) < prm.wall_tol
+        seeds = seeds[~near[seeds]]
+        q = np.flatnonzero(near & ~on_wall)
+        if len(q) < 100:
+            continue
+        n, d = _refine_plane(r[q], np.array([n2[0], n2[1], 0.0]), c, prm.wall_tol, rng)
+        if abs(n[2]) > math.sin(math.radians(5)):
+            continue
+        if n @ origin + d < 0:             # toward the sensor
+            n, d = -n, -d
+        sd = r @ n.astype(np.float32) + np.float32(d)
+        dist = np.abs(sd)
+        q = np.flatnonzero((dist < prm.wall_tol) & ~on_wall)
+        if len(q) < 100:
+            continue
+        t = np.array([-n[1], n[0]])
+        along = r[:, :2] @ t.astype(np.float32)
+        s = q if len(q) <= 4000 else rng.choice(q, 4000, replace=False)
+        lo, hi = _run(along[s])            # at all heights: a pitched view is wider low down
+        s = s[(along[s] > lo) & (along[s] < hi)]
+        zlo, zhi = np.percentile(r[s, 2], [1, 99])
+        tall = zhi - zlo > prm.wall_height or (zhi > prm.wall_top and zhi - zlo > prm.wall_cut)
+        span = (along > lo) & (along < hi)
+        outer = zlo < 0.05 and np.count_nonzero(span & (sd < -0.05)) < 0.02 * len(q)
+        if hi - lo < (prm.wall_piece if tall else 0.1) or not (tall or outer):
+            continue
+        mask = (dist < prm.wall_tol) & (along > lo - 0.05) & (along < hi + 0.05)
+        on_wall |= mask
+        seeds = seeds[~mask[seeds]]
+        if hi - lo < prm.wall_length:      # a piece (cut by the view): not an obstacle either
+            continue
+        a, b = np.percentile(along[mask], [0.5, 99.5])
+        foot = -d * n[:2]                  # the wall's point nearest the origin, on the floor
+        walls.append(Wall(_v(n), float(d), _v(foot + a * t), _v(foot + b * t), float(np.ptp(r[mask, 2])),
+                          int(mask.sum()), float(np.sqrt(np.mean(dist[mask] ** 2)))))
+    return walls, on_wall
+
+
+def _table_top(q, z0, origin, over, prm, rng):
+    """A horizontal piece -> Table if the outline of its top is a circle, else None.
+
+    The outline is the convex hull of the top and the rim's band below it.  A depth camera
+    samples a top seen at a grazing angle in sparse rows, so the far side's hull lies inside
+    the true edge by up to a row spacing: the circle is fitted to the near and lateral sides
+    (where the rim is seen and sampling is dense) when there are enough of them.  ``over`` are
+    the band's points: a slice through walls is no top, as the walls go on above it."""
+    n, d = _refine_plane(q, np.array([0, 0, 1.0]), -z0, prm.table_tol, rng)
+    if n[2] < math.cos(math.radians(3)):
+        return None
+    h = q @ n.astype(np.float32) + np.float32(d)
+    top = q[np.abs(h) < prm.table_tol]
+    if len(top) < 50:
+        return None
+    hull = _hull(q[(h > -0.035) & (h < prm.table_tol), :2].astype(np.float64))
+    if len(hull) < 8:
+        return None
+    c, r, res = _fit_circle(hull)
+    out = (hull - c) / np.maximum(np.linalg.norm(hull - c, axis=1), 1e-9)[:, None]
+    view = hull - origin[:2]
+    near = (out * view).sum(1) < 0.5 * np.linalg.norm(view, axis=1)
+    if near.sum() >= 8:
+        c, r, _ = _fit_circle(hull[near])
+        res = np.linalg.norm(hull - c, axis=1) - r
+    good = np.abs(res) < 0.015
+    if not (prm.table_radius[0] < r < prm.table_radius[1]) or good.mean() < 0.7:
+        return None
+    # most of the disk must be seen, not just an arc of something larger
+    x, y = hull[:, 0], hull[:, 1]
+    area = 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+    rho = np.linalg.norm(top[:, :2] - c.astype(np.float32), axis=1)
+    if area < 0.3 * math.pi * r * r or np.mean(rho < 0.8 * r) < 0.2:   # a disk, not a ring
+        return None
+    ev = np.linalg.eigvalsh(np.cov(top[:, :2].T.astype(np.float64)))
+    if ev[0] < 0.12 * ev[1]:               # a strip (the radiator's top), not a disk
+        return None
+    zt = float(-(d + n[0] * c[0] + n[1] * c[1]) / n[2])
+    cell = 0.03
+    lo = top[:, :2].min(axis=0)
+    ij = ((top[:, :2] - lo) / cell).astype(np.int64)
+    grid = np.zeros(ij.max(axis=0) + 1, bool)
+    grid[ij[:, 0], ij[:, 1]] = True
+    up = over[(over[:, 2] > zt + 0.02) & (over[:, 2] < zt + 0.12)]
+    ij = ((up[:, :2] - lo) / cell).astype(np.int64)
+    inside = np.all((ij >= 0) & (ij < grid.shape), axis=1)
+    if grid[ij[inside, 0], ij[inside, 1]].sum() > 0.5 * len(top):
+        return None
+    return Table(_v(c), zt, r, len(top), float(np.sqrt(np.mean(res[good] ** 2))))
+
+
+def _tables(r, free, origin, prm, rng):
+    """Peaks of the height histogram in the table band, split into connected pieces.  An
+    accepted top takes the band's points under and around it (its rim would be a second peak)."""
+    lo, hi = prm.table_band
+    band = np.flatnonzero(free & (r[:, 2] > lo) & (r[:, 2] < hi))
+    tables: list[Table] = []
+    if len(band) < 50:
+        return tables
+    z = r[band, 2]
+    avail = np.ones(len(band), bool)
+    hist = np.bincount(((z - lo) / 0.01).astype(np.int64))
+    for b in np.argsort(hist)[::-1][:6]:
+        if hist[b] < 50:
+            break
+        z0 = lo + 0.01 * (b + 0.5)
+        slab = np.flatnonzero(avail & (np.abs(z - z0) < 0.015))
+        if len(slab) < 50:
+            continue
+        lab, n, _, _ = _grid_labels(r[band[slab], :2], prm.table_cell, 1)
+        for k in np.flatnonzero(np.bincount(lab, minlength=n + 1)[1:] >= 50) + 1:
+            t = _table_top(r[band[slab[lab == k]]], z0, origin, r[band], prm, rng)
+            if t is None:
+                continue
+            tables.append(t)
+            rho = np.linalg.norm(r[band, :2] - np.array(t.center, np.float32), axis=1)
+            avail &= ~((rho < t.radius + 0.03) & (z < t.z + 0.01) & (z > t.z - 0.1))
+    return tables
+
+
+def _surface_rms(p, kind, c, r, bottom=None, top=None) -> float:
+    if kind == "sphere":
+        res = np.linalg.norm(p - c, axis=1) - r
+    else:
+        rho = np.linalg.norm(p[:, :2] - c[:2], axis=1)
+        side = np.abs(rho - r) + np.maximum(0, p[:, 2] - top[2]) + np.maximum(0, bottom[2] - p[:, 2])
+        cap = np.abs(p[:, 2] - top[2]) + np.maximum(0, rho - r)
+        res = np.minimum(side, cap)
+    return float(np.sqrt(np.mean(res ** 2)))
+
+
+def _classify(p, zt, ti) -> Object:
+    """Vertical cylinder or sphere, whichever fits better among the plausible ones."""
+    cands = []
+    zmax = float(np.percentile(p[:, 2], 99.5))
+    side = p[p[:, 2] < zmax - 0.01]         # a closed top's points would pull the radius in
+    if len(side) >= 8:
+        try:
+            cy = fit_cylinder(side, axis_hint=(0, 0, 1), refine_axis=False)
+            rad, axis = cy.radius, cy.axis_point[:2]
+            if 0.01 < rad < 0.25 and np.linalg.norm(axis - p[:, :2].mean(0)) < 2 * rad:
+                zb = zt if p[:, 2].min() < zt + 0.02 else float(p[:, 2].min())  # standing on it?
+                b, t = np.array([*axis, zb]), np.array([*axis, zmax])
+                cands.append(("cylinder", (b + t) / 2, rad, b, t, _surface_rms(p, "cylinder", b, rad, b, t)))
+        except ValueError:
+            pass
+    try:
+        s = fit_sphere(p)
+        if 0.015 < s.radius < 0.25 and abs(s.center[2] - s.radius - zt) < max(0.02, 0.3 * s.radius):
+            cands.append(("sphere", s.center, s.radius, None, None, _surface_rms(p, "sphere", s.center, s.radius)))
+    except ValueError:
+        pass
+    if not cands:
+        c = p.mean(0)
+        return Object("unknown", ti, _v(c), float(np.linalg.norm(p[:, :2] - c[:2], axis=1).max()),
+                      None, None, len(p), 0.0)
+    kind, c, rad, b, t, rms = min(cands, key=lambda x: x[-1])
+    return Object(kind, ti, _v(c), float(rad), None if b is None else _v(b), None if t is None else _v(t),
+                  len(p), rms)
+
+
+def _objects(r, tables, prm) -> list[Object]:
+    out = []
+    for ti, t in enumerate(tables):
+        idx = np.flatnonzero((r[:, 2] > t.z + 0.006) & (r[:, 2] < t.z + prm.object_height))
+        idx = idx[np.linalg.norm(r[idx, :2] - np.array(t.center, np.float32), axis=1) < t.radius]
+        if len(idx) < prm.object_points:
+            continue
+        q = r[idx].astype(np.float64)
+        lab, n, _, _ = _grid_labels(q[:, :2], prm.object_cell, 1)
+        for k in np.flatnonzero(np.bincount(lab, minlength=n + 1)[1:] >= prm.object_points) + 1:
+            out.append(_classify(q[lab == k], t.z, ti))
+    return out
+
+
+def _obstacles(r, free, origin, walls, tables, prm) -> list[Obstacle]:
+    """Pieces of the occupancy grid of everything but floor and walls.  A piece off the floor
+    (a far table top sampled in sparse rows) joins the standing piece whose footprint it is
+    over; a thin low piece whose top is hidden behind a nearer piece (a chair's far leg, seen
+    under its seat past its back) joins that one.  Footprints are the smallest circles around
+    the points in the pieces' edge cells."""
+    from scipy import ndimage
+
+    idx = np.flatnonzero(free)
+    if len(idx) < prm.min_points:
+        return []
+    q = r[idx]
+    lab, n, ij, occ = _grid_labels(q[:, :2], prm.cell, prm.bridge)
+    ids = np.arange(1, n + 1)
+    zmin = np.asarray(ndimage.minimum(q[:, 2], lab, ids))
+    zmax = np.asarray(ndimage.maximum(q[:, 2], lab, ids))
+    count = np.bincount(lab, minlength=n + 1)[1:]
+    edge = occ & ~ndimage.binary_erosion(occ, np.ones((3, 3), bool))
+    e = np.flatnonzero(edge[ij[:, 0], ij[:, 1]])
+    e = e[np.argsort(lab[e], kind="stable")]
+    cuts = np.searchsorted(lab[e], ids)
+    rim = {k: _hull(q[e[cuts[k - 1]:cuts[k] if k < n else None], :2].astype(np.float64))
+           for k in ids if count[k - 1] > 0}
+    circles = {k: _min_circle(h) for k, h in rim.items()}
+    parent = {k: k for k in circles}
+    standing = [k for k in circles if zmin[k - 1] < 0.25]
+    for k in circles:
+        if zmin[k - 1] >= 0.25:
+            c = circles[k][0]
+            near = [s for s in standing if np.linalg.norm(circles[s][0] - c) < circles[s][1] + 0.05]
+            if near:
+                parent[k] = min(near, key=lambda s: np.linalg.norm(circles[s][0] - c))
+    legs = [k for k in circles if circles[k][1] < 0.1 and zmax[k - 1] < 0.6 and parent[k] == k]
+    if legs:
+        rel = q - origin.astype(np.float32)
+        rng_ = np.linalg.norm(rel, axis=1)
+        unit = rel / np.maximum(rng_, 1e-6)[:, None]
+        tops = ndimage.maximum_position(q[:, 2], lab, legs)
+        for k, (i,) in zip(legs, tops):
+            t = q[i] + np.array([0, 0, 0.03], np.float32) - origin.astype(np.float32)
+            hit = (unit @ (t / np.linalg.norm(t)) > math.cos(math.radians(0.5))) & (rng_ < np.linalg.norm(t) - 0.05)
+            hit &= lab != k
+            if hit.any():
+                other = int(np.bincount(lab[hit]).argmax())
+                while parent[other] != other:
+                    other = parent[other]
+                if other != k and np.linalg.norm(circles[other][0] - circles[k][0]) < circles[other][1] + 0.5:
+                    parent[k] = other
+    out = []
+    def root(k):
+        while parent[k] != k:
+            k = parent[k]
+        return k
+
+    groups: dict[int, list[int]] = {}
+    for k in parent:
+        groups.setdefault(root(k), []).append(k)
+    for root_k, group in sorted(groups.items()):
+        pts = int(count[np.array(group) - 1].sum())
+        if pts < prm.min_points:
+            continue
+        hull = np.concatenate([rim[k] for k in group])
+        c, rad = circles[root_k] if len(group) == 1 else _min_circle(_hull(hull))
+        z0, z1 = float(min(zmin[k - 1] for k in group)), float(max(zmax[k - 1] for k in group))
+        table = next((i for i, t in enumerate(tables)
+                      if np.linalg.norm(np.array(t.center) - c) < rad and z0 - 0.05 < t.z < z1 + 0.05), -1)
+        gap = min((float(np.abs(hull @ np.array(w.normal[:2]) + w.d).min()) for w in walls), default=None)
+        out.append(Obstacle(_v(c), float(rad), z0, z1, pts, table, gap))
+    out.sort(key=lambda o: -o.points)
+    return out
+
+
+# --------------------------------------------------------------------------- entry point
+
+def perceive(points, sensor_origin, params: Params | None = None) -> Percept:
+    """Perceive one cloud (odometry frame, metres, (N, 3)) seen from ``sensor_origin`` (3,)."""
+    prm = params or Params()
+    rng = np.random.default_rng(prm.seed)
+    times: dict[str, float] = {}
+    t0 = mark = time.perf_counter()
+
+    def lap(name):
+        nonlocal mark
+        now = time.perf_counter()
+        times[name] = (now - mark) * 1000
+        mark = now
+
+    p = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    p = p[np.isfinite(p).all(axis=1)]
+    origin = np.asarray(sensor_origin, dtype=np.float64).reshape(3)
+    floor, on_floor = _floor(p, prm, rng)
+    lap("floor")
+    dxy = p[:, :2] - origin[:2].astype(np.float32)
+    keep = ~on_floor & (p[:, 2] < prm.max_height) & (p[:, 2] > -0.5)
+    keep &= (dxy ** 2).sum(1) < prm.max_range ** 2
+    r = p[keep]
+    walls, on_wall = _walls(r, origin, prm, rng) if len(r) else ([], np.zeros(0, bool))
+    lap("walls")
+    tables = _tables(r, ~on_wall, origin, prm, rng)
+    lap("tables")
+    objects = _objects(r, tables, prm)
+    lap("objects")
+    obstacles = _obstacles(r, ~on_wall, origin, walls, tables, prm)
+    lap("obstacles")
+    times["total"] = (time.perf_counter() - t0) * 1000
+    return Percept([floor] if floor else [], walls, tables, objects, obstacles, times, len(p))

@@ -1,0 +1,108 @@
+"""Perception as a service: queryable ``perception/scan``.
+
+A query without a body fetches a cloud from ``sim/cloud`` (any body: the sim or a real robot),
+runs ``perceive`` and replies the scan (perception.wire: the Percept plus the cloud's stamp,
+odometry, head and camera pose); the scan is also put on ``perception/primitives`` for whoever
+listens.  A query whose body is a cloud message perceives that cloud instead (replayed or
+recorded frames).  A bad cloud, a body that does not answer, or a failed perception is an
+error reply (``{code, reason}``) and a log line; the service stays up.  One worker thread
+runs the queries in arrival order: perception is CPU-bound, and two at once would only slow
+each other down.
+
+Settings keys: ``cloud_timeout`` (s, default 5; the sim's first render of a process can take
+10 s, so an unanswered get is retried once).
+"""
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+
+from agm.protocol import MALFORMED, ProtocolError, encode_error
+from agm.runtime.node import Node
+
+from .scene import Params, perceive
+from .wire import decode_cloud, encode_scan
+
+log = logging.getLogger("agm.perception")
+UNAVAILABLE, FAILED = "unavailable", "error"
+
+
+class PerceptionService:
+    def __init__(self, params: Params | None = None, cloud_timeout: float = 5.0, retries: int = 1):
+        self.params = params or Params()
+        self.cloud_timeout, self.retries = cloud_timeout, retries
+        self.jobs: queue.Queue = queue.Queue()
+        self.node: Node | None = None
+
+    def warm_up(self) -> float:
+        """Perceive a synthetic frame with a table, a ball and walls: the first call of each
+        stage imports Open3D and parts of SciPy (about a second in all)."""
+        from sim.layout import make_layout
+
+        from .synthetic import render
+
+        t = time.monotonic()
+        pts, cam, _ = render(make_layout(0), head=(-2.2, -0.3), width=160, height=120)
+        perceive(pts, cam[:3, 3], self.params)
+        return time.monotonic() - t
+
+    def serve(self, node: Node, stop: threading.Event) -> None:
+        self.node = node
+        node.queryable(node.keys.perception_scan, lambda q: self.jobs.put((q, _payload(q))))
+        while not stop.is_set():
+            try:
+                q, payload = self.jobs.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            try:
+                self._scan(q, payload)
+            except Exception as e:  # noqa: BLE001 - one bad frame must not stop the service
+                log.exception("perception failed")
+                node.reply_err(q, encode_error(FAILED, f"{type(e).__name__}: {e}"))
+            finally:
+                q.drop()
+
+    def _fetch(self) -> tuple[bytes | None, str]:
+        """(cloud payload, '') or (None, why not)."""
+        k = self.node.keys
+        for attempt in range(1 + self.retries):
+            a = self.node.get_one(k.sim_cloud, timeout=self.cloud_timeout)
+            if a is None:
+                log.info("no reply on %s within %.0f s (try %d)", k.sim_cloud, self.cloud_timeout, attempt + 1)
+                continue
+            if not a.ok:
+                return None, f"{k.sim_cloud} replied an error: {a.payload[:200]!r}"
+            return a.payload, ""
+        return None, f"no reply on {k.sim_cloud} ({1 + self.retries} tries of {self.cloud_timeout:g} s)"
+
+    def _scan(self, q, payload: bytes) -> None:
+        k = self.node.keys
+        if not payload:
+            payload, why = self._fetch()
+            if payload is None:
+                log.warning("scan: %s", why)
+                self.node.reply_err(q, encode_error(UNAVAILABLE, why))
+                return
+        try:
+            cloud = decode_cloud(payload)
+        except ProtocolError as e:
+            log.warning("scan: bad cloud: %s", e)
+            self.node.reply_err(q, encode_error(MALFORMED, str(e)))
+            return
+        percept = perceive(cloud.points, cloud.origin, self.params)
+        out = encode_scan(percept, cloud)
+        log.info("scan of %d points in %.1f ms: %d walls, %d tables, %d objects, %d obstacles", percept.points,
+                 percept.timings.get("total", 0.0), len(percept.walls), len(percept.tables),
+                 len(percept.objects), len(percept.obstacles))
+        self.node.reply(q, k.perception_scan, out)
+        self.node.put(k.perception_primitives, out)
+
+
+def _payload(q) -> bytes:
+    return q.payload.to_bytes() if q.payload is not None else b""
+
+
+def from_settings(comp: dict) -> PerceptionService:
+    return PerceptionService(cloud_timeout=float(comp.get("cloud_timeout", 5.0)))

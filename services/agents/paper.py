@@ -1,0 +1,73 @@
+"""The base of the paper's agents (section 7): an Agent that acts on the
+robot's body and perception, and behaves by the rule the plan asks for
+(context-aware perception: the same camera looks for walls, obstacles or mugs
+depending on the step).
+
+A subclass writes one method per rule, ``on_<rule>(model, step)``, returning
+the proposed model (the rule applied, with what was measured written on the
+symbols) or None when what it sees does not allow the step.  The rules are
+applied with the grammar's own engine, so a proposal is what the grammar
+says the rule makes; the verifier still checks it.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from agm.model import WorldModel
+from agm.protocol import PlanStep
+from agm.rewrite import Engine
+from agm.runtime.agent import Agent, apply_step_to_model
+
+from .body import Body, BodyError, pose_attributes, robot_of
+
+log = logging.getLogger("agm.agents")
+
+
+class PaperAgent(Agent):
+    RULES: tuple[str, ...] = ()
+    SETTINGS: tuple[str, ...] = ()   # class attributes a settings file may override
+
+    def __init__(self, engine: Engine, *args, **kw):
+        super().__init__(*args, **kw)
+        self.engine = engine
+        self.body: Body | None = None
+
+    def start(self):
+        super().start()
+        self.body = Body(self.node)
+        return self
+
+    def act(self, model: WorldModel, step: PlanStep) -> WorldModel | None:
+        try:
+            self.body.wait_ready()
+            return getattr(self, f"on_{step.rule}")(model, step)
+        except BodyError as e:
+            log.warning("agent %s: %s: %s", self.name, step.rule, e)
+            return None
+
+    # -- helpers for the rules --------------------------------------------------------------
+    def apply(self, model: WorldModel, step: PlanStep, rule: str | None = None,
+              params: dict[str, str] | None = None) -> WorldModel:
+        """The model after ``rule`` (default: the step's) with ``params``."""
+        s = step if rule is None else PlanStep(rule, dict(params if params is not None else step.params))
+        return apply_step_to_model(self.engine, model, s)
+
+    def report_pose(self, model: WorldModel, state: dict) -> None:
+        """The robot's pose and head angles: an attribute update, not verified."""
+        self.update_attributes({robot_of(model).id: pose_attributes(state)}, base_version=None)
+
+
+def make_agent(kind: type[PaperAgent], engine: Engine, robot: str, name: str, spec: dict,
+               settings: dict | None = None) -> PaperAgent:
+    missing = [r for r in kind.RULES if r not in engine.grammar.rules]
+    if missing:
+        raise ValueError(f"the grammar lacks the rules {', '.join(missing)} that a {kind.__name__} implements")
+    agent = kind(engine, robot, name, list(kind.RULES), spec)
+    for key in kind.SETTINGS:
+        if key in (settings or {}):
+            default, value = getattr(kind, key), settings[key]
+            if type(value) is not type(default):
+                raise ValueError(f"{name}.{key}: expected a {type(default).__name__}, got {value!r}")
+            setattr(agent, key, value)
+    return agent
