@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import sys
 import time
@@ -151,7 +152,9 @@ def main(argv=None) -> int:
              if s == "total" else "", ""] for s in STAGES]
     rows.append(["baseline (legacy Open3D planes + DBSCAN)", _ms(base), _ms(base, 0.9),
                  f"{statistics.median(base) / TARGET_MS:.2f}", f"{statistics.median(base) / ours:.1f}x"])
-    text = "\n".join([f"## perceive() per {args.points}-point frame ({args.source}, {len(data)} frames)", "",
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    text = "\n".join([f"## perceive() per {args.points}-point frame ({args.source}, {len(data)} frames, "
+                      f"{os.cpu_count()} cores, load average {load})", "",
                       table(["stage", "median", "p90", "median / 50 ms target", "baseline / perceive"], rows),
                       "", "## Accuracy on those frames", "", accuracy(results), ""])
     print(text)

@@ -2,8 +2,8 @@
 obstacles: ``perceive(points, sensor_origin) -> Percept``.
 
 The cloud is in the robot's odometry frame (z up, floor at z = 0), and the pipeline uses that:
-each plane is looked for where it can be (the floor low, walls above the furniture, table tops
-in the 0.55..1.1 m band) instead of by blind repeated RANSAC.  Hypotheses come from random
+each plane is looked for where it can be (the floor low, walls above the furniture or at the
+room's edge, table tops in the 0.55..1.1 m band) instead of by blind repeated RANSAC.  Hypotheses come from random
 subsamples; every reported parameter is refined on the full-resolution points.  Clustering is
 connected components on a 2-D occupancy grid (``scipy.ndimage``) whose cells are dilated to
 bridge gaps: a depth camera samples a table top seen at a grazing angle in rows several
@@ -113,9 +113,9 @@ class Params:
     wall_length: float = 1.0        # a wall spans more than this horizontally ...
     wall_height: float = 1.2        # ... and this vertically,
     wall_top: float = 1.0           # ... or, cut by the view, reaches above this (no furniture
-    wall_cut: float = 0.4           # a metre wide does) and spans this vertically
-    wall_piece: float = 0.3         # shorter tall planes are dropped, not reported (no furniture
-                                    # has a plane that wide above wall_top)
+    wall_cut: float = 0.4           # does) and spans this vertically; or it is the room's edge
+    wall_piece: float = 0.3         # shorter tall planes (and room-edge strips over wall_strip)
+    wall_strip: float = 0.1         # are dropped, not reported: pieces of walls the view cuts
     table_band: tuple = (0.55, 1.1)
     table_tol: float = 0.008
     table_radius: tuple = (0.25, 0.8)   # the room's are 0.35..0.5
@@ -264,6 +264,8 @@ def _floor(p, prm, rng):
     n, d = _refine_plane(p[low], pl.normal, pl.d, prm.floor_tol, rng)
     res = p[low] @ n.astype(np.float32) + np.float32(d)
     inl = np.abs(res) < prm.floor_tol
+    if inl.sum() < 30:
+        return none
     mask = np.zeros(len(p), bool)
     mask[low[inl]] = True
     return Floor(_v(n), float(d), int(inl.sum()), float(np.sqrt(np.mean(res[inl] ** 2)))), mask
@@ -274,7 +276,7 @@ def _ransac_line(xy, tol, rng, iters=128, sample=800):
     i, j = rng.integers(0, len(sub), (2, iters))
     dv = sub[j] - sub[i]
     length = np.linalg.norm(dv, axis=1)
-    ok = length > 0.2                      # short baselines give unstable directions
+    ok = length > 0.08                     # short baselines give unstable directions
     if not ok.any():
         return None
     nrm = np.column_stack([-dv[ok, 1], dv[ok, 0]]) / length[ok, None]
@@ -284,23 +286,35 @@ def _ransac_line(xy, tol, rng, iters=128, sample=800):
     return nrm[k], float(c[k]), int(count[k])
 
 
-def _run(t: np.ndarray, step: float = 0.05, gap: int = 2) -> tuple[float, float]:
-    """Ends of the longest run of occupied ``step`` bins of ``t``, across gaps of <= ``gap`` bins
+def _runs(t: np.ndarray, step: float = 0.05, gap: int = 2) -> list[tuple[float, float]]:
+    """Runs of occupied ``step`` bins of ``t`` across gaps of <= ``gap`` bins, longest first
     (a wall is one surface: a line through a pole and a strip of a crossing wall is not)."""
     b = np.unique(np.floor(t / step).astype(np.int64))
     cut = np.flatnonzero(np.diff(b) > gap + 1)
-    starts, ends = np.r_[0, cut + 1], np.r_[cut, len(b) - 1]
-    k = int(np.argmax(b[ends] - b[starts]))
-    return float(b[starts[k]] * step), float((b[ends[k]] + 1) * step)
+    runs = [(float(b[i] * step), float((b[j] + 1) * step)) for i, j in zip(np.r_[0, cut + 1], np.r_[cut, len(b) - 1])]
+    return sorted(runs, key=lambda x: x[0] - x[1])
 
 
-def _walls(r, origin, prm, rng):
-    """Vertical planes: 2-D line RANSAC, refined by 3-D least squares on the points near the
-    line, then checked on the refined plane's points: one contiguous surface, wide, and either
-    taller than the furniture or (a view cut low) standing on the floor with nothing seen
-    behind it, as only the room's boundary is (the radiator's front has the wall behind)."""
+def _outermost(r, origin, width=math.radians(0.5), depth=0.05) -> np.ndarray:
+    """Points within ``depth`` of the farthest one in their azimuth sector: the room's boundary
+    where the view reaches it, wherever it is seen only low down."""
+    from scipy import ndimage
+
+    rel = r[:, :2] - origin[:2].astype(np.float32)
+    sector = ((np.arctan2(rel[:, 1], rel[:, 0]) + math.pi) / width).astype(np.int64) + 1
+    dist = np.hypot(rel[:, 0], rel[:, 1])
+    far = np.asarray(ndimage.maximum(dist, sector, np.arange(sector.max() + 1)))
+    return dist > far[sector] - depth
+
+
+def _walls(r, floor_pts, origin, prm, rng):
+    """Vertical planes: 2-D line RANSAC on points above the furniture (wall_top) or outermost in
+    their direction, refined by 3-D least squares on the points near the line, then checked on the
+    refined plane's points: one contiguous surface, wide, and either taller than the furniture
+    or (a view cut low) standing on the floor with nothing seen behind it, floor included, as
+    only the room's boundary is (the radiator's front has the wall behind it)."""
     walls, on_wall = [], np.zeros(len(r), bool)
-    seeds = np.flatnonzero(r[:, 2] > 0.05)
+    seeds = np.flatnonzero((r[:, 2] > prm.wall_top) | (_outermost(r, origin) & (r[:, 2] > 0.05)))
     for _ in range(10):
         if len(seeds) < 30:
             break
@@ -326,15 +340,26 @@ def _walls(r, origin, prm, rng):
         t = np.array([-n[1], n[0]])
         along = r[:, :2] @ t.astype(np.float32)
         s = q if len(q) <= 4000 else rng.choice(q, 4000, replace=False)
-        lo, hi = _run(along[s])            # at all heights: a pitched view is wider low down
+        runs = _runs(along[s])             # at all heights: a pitched view is wider low down
+        lo, hi = runs[0]
         s = s[(along[s] > lo) & (along[s] < hi)]
         zlo, zhi = np.percentile(r[s, 2], [1, 99])
         tall = zhi - zlo > prm.wall_height or (zhi > prm.wall_top and zhi - zlo > prm.wall_cut)
         span = (along > lo) & (along < hi)
-        outer = zlo < 0.05 and np.count_nonzero(span & (sd < -0.05)) < 0.02 * len(q)
-        if hi - lo < (prm.wall_piece if tall else 0.1) or not (tall or outer):
+        behind = np.count_nonzero(span & (sd < -0.05))
+        if zlo < 0.05 and behind < 0.02 * len(q) and len(floor_pts):
+            fs = floor_pts[:, :2] @ t.astype(np.float32)
+            fd = floor_pts @ n.astype(np.float32) + np.float32(d)
+            behind += np.count_nonzero((fs > lo) & (fs < hi) & (fd < -0.05))
+        outer = zlo < 0.05 and behind < 0.02 * len(q)
+        if not ((tall and hi - lo > prm.wall_piece) or (outer and hi - lo > prm.wall_strip)):
             continue
-        mask = (dist < prm.wall_tol) & (along > lo - 0.05) & (along < hi + 0.05)
+        # the wall is its longest run, and the others on its plane (parts hidden by furniture)
+        inside = np.zeros(len(r), bool)
+        for a, b in runs:
+            if b - a >= prm.wall_strip:
+                inside |= (along > a - 0.05) & (along < b + 0.05)
+        mask = (dist < prm.wall_tol) & inside
         on_wall |= mask
         seeds = seeds[~mask[seeds]]
         if hi - lo < prm.wall_length:      # a piece (cut by the view): not an obstacle either
@@ -344,6 +369,17 @@ def _walls(r, origin, prm, rng):
         walls.append(Wall(_v(n), float(d), _v(foot + a * t), _v(foot + b * t), float(np.ptp(r[mask, 2])),
                           int(mask.sum()), float(np.sqrt(np.mean(dist[mask] ** 2)))))
     return walls, on_wall
+
+
+def _stacked(low: np.ndarray, high: np.ndarray, cell: float = 0.03) -> int:
+    """How many of ``high`` lie over the 2-D cells ``low`` occupies."""
+    lo = low[:, :2].min(axis=0)
+    ij = ((low[:, :2] - lo) / cell).astype(np.int64)
+    grid = np.zeros(ij.max(axis=0) + 1, bool)
+    grid[ij[:, 0], ij[:, 1]] = True
+    ij = ((high[:, :2] - lo) / cell).astype(np.int64)
+    inside = np.all((ij >= 0) & (ij < grid.shape), axis=1)
+    return int(grid[ij[inside, 0], ij[inside, 1]].sum())
 
 
 def _table_top(q, z0, origin, over, prm, rng):
@@ -384,15 +420,7 @@ def _table_top(q, z0, origin, over, prm, rng):
     if ev[0] < 0.12 * ev[1]:               # a strip (the radiator's top), not a disk
         return None
     zt = float(-(d + n[0] * c[0] + n[1] * c[1]) / n[2])
-    cell = 0.03
-    lo = top[:, :2].min(axis=0)
-    ij = ((top[:, :2] - lo) / cell).astype(np.int64)
-    grid = np.zeros(ij.max(axis=0) + 1, bool)
-    grid[ij[:, 0], ij[:, 1]] = True
-    up = over[(over[:, 2] > zt + 0.02) & (over[:, 2] < zt + 0.12)]
-    ij = ((up[:, :2] - lo) / cell).astype(np.int64)
-    inside = np.all((ij >= 0) & (ij < grid.shape), axis=1)
-    if grid[ij[inside, 0], ij[inside, 1]].sum() > 0.5 * len(top):
+    if _stacked(top, over[(over[:, 2] > zt + 0.02) & (over[:, 2] < zt + 0.12)]) > 0.5 * len(top):
         return None
     return Table(_v(c), zt, r, len(top), float(np.sqrt(np.mean(res[good] ** 2))))
 
@@ -481,6 +509,17 @@ def _objects(r, tables, prm) -> list[Object]:
     return out
 
 
+def _hidden_top(q, lab, k, i, origin) -> np.ndarray:
+    """Points nearer to the sensor than point ``i`` (piece ``k``'s top), just above its line of
+    sight: what hides the rest of that piece."""
+    rel = q - origin.astype(np.float32)
+    rng_ = np.linalg.norm(rel, axis=1)
+    t = q[i] + np.array([0, 0, 0.03], np.float32) - origin.astype(np.float32)
+    ray = t / np.linalg.norm(t)
+    hit = (rel @ ray > math.cos(math.radians(0.5)) * rng_) & (rng_ < np.linalg.norm(t) - 0.05)
+    return np.flatnonzero(hit & (lab != k))
+
+
 def _obstacles(r, free, origin, walls, tables, prm) -> list[Obstacle]:
     """Pieces of the occupancy grid of everything but floor and walls.  A piece off the floor
     (a far table top sampled in sparse rows) joins the standing piece whose footprint it is
@@ -506,6 +545,12 @@ def _obstacles(r, free, origin, walls, tables, prm) -> list[Obstacle]:
            for k in ids if count[k - 1] > 0}
     circles = {k: _min_circle(h) for k, h in rim.items()}
     parent = {k: k for k in circles}
+
+    def root(k):
+        while parent[k] != k:
+            k = parent[k]
+        return k
+
     standing = [k for k in circles if zmin[k - 1] < 0.25]
     for k in circles:
         if zmin[k - 1] >= 0.25:
@@ -514,36 +559,22 @@ def _obstacles(r, free, origin, walls, tables, prm) -> list[Obstacle]:
             if near:
                 parent[k] = min(near, key=lambda s: np.linalg.norm(circles[s][0] - c))
     legs = [k for k in circles if circles[k][1] < 0.1 and zmax[k - 1] < 0.6 and parent[k] == k]
-    if legs:
-        rel = q - origin.astype(np.float32)
-        rng_ = np.linalg.norm(rel, axis=1)
-        unit = rel / np.maximum(rng_, 1e-6)[:, None]
-        tops = ndimage.maximum_position(q[:, 2], lab, legs)
-        for k, (i,) in zip(legs, tops):
-            t = q[i] + np.array([0, 0, 0.03], np.float32) - origin.astype(np.float32)
-            hit = (unit @ (t / np.linalg.norm(t)) > math.cos(math.radians(0.5))) & (rng_ < np.linalg.norm(t) - 0.05)
-            hit &= lab != k
-            if hit.any():
-                other = int(np.bincount(lab[hit]).argmax())
-                while parent[other] != other:
-                    other = parent[other]
-                if other != k and np.linalg.norm(circles[other][0] - circles[k][0]) < circles[other][1] + 0.5:
-                    parent[k] = other
-    out = []
-    def root(k):
-        while parent[k] != k:
-            k = parent[k]
-        return k
-
+    for k, (i,) in zip(legs, ndimage.maximum_position(q[:, 2], lab, legs) if legs else []):
+        hit = _hidden_top(q, lab, k, i, origin)
+        if len(hit):
+            other = root(int(np.bincount(lab[hit]).argmax()))
+            if other != k and np.linalg.norm(circles[other][0] - circles[k][0]) < circles[other][1] + 0.5:
+                parent[k] = other
     groups: dict[int, list[int]] = {}
     for k in parent:
         groups.setdefault(root(k), []).append(k)
-    for root_k, group in sorted(groups.items()):
+    out = []
+    for top, group in sorted(groups.items()):
         pts = int(count[np.array(group) - 1].sum())
         if pts < prm.min_points:
             continue
         hull = np.concatenate([rim[k] for k in group])
-        c, rad = circles[root_k] if len(group) == 1 else _min_circle(_hull(hull))
+        c, rad = circles[top] if len(group) == 1 else _min_circle(_hull(hull))
         z0, z1 = float(min(zmin[k - 1] for k in group)), float(max(zmax[k - 1] for k in group))
         table = next((i for i, t in enumerate(tables)
                       if np.linalg.norm(np.array(t.center) - c) < rad and z0 - 0.05 < t.z < z1 + 0.05), -1)
@@ -577,7 +608,7 @@ def perceive(points, sensor_origin, params: Params | None = None) -> Percept:
     keep = ~on_floor & (p[:, 2] < prm.max_height) & (p[:, 2] > -0.5)
     keep &= (dxy ** 2).sum(1) < prm.max_range ** 2
     r = p[keep]
-    walls, on_wall = _walls(r, origin, prm, rng) if len(r) else ([], np.zeros(0, bool))
+    walls, on_wall = _walls(r, p[on_floor], origin, prm, rng) if len(r) else ([], np.zeros(0, bool))
     lap("walls")
     tables = _tables(r, ~on_wall, origin, prm, rng)
     lap("tables")

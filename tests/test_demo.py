@@ -71,3 +71,53 @@ def test_replans_when_the_first_table_holds_no_mug():
     done = accepted(rep)
     assert "modelNotMug" in done and "modelTableWithoutMug" in done
     assert done.count("modelTable") == 2 and done[-1] == "modelMugInTable"
+
+
+# -- the report's arithmetic, on a model written by hand ----------------------------------
+
+def _room_model(truth: dict, mug_shift: float = 0.0, radius_shift: float = 0.0, wall_shift: float = 0.0):
+    """The model a perfect robot would build of ``truth``, in its odometry frame,
+    with the mug moved by ``mug_shift`` m, the table radius and the walls off by the others."""
+    import math
+    from agm.model import WorldModel
+    sx, sy, syaw = truth["start"]
+    c, s = math.cos(-syaw), math.sin(-syaw)
+
+    def odom(x, y):
+        return c * (x - sx) - s * (y - sy), s * (x - sx) + c * (y - sy)
+    lay = truth["layout"]
+    items = {i["name"]: i for i in lay["items"]}
+    m = WorldModel(9)
+    m.add_symbol(1, "robot")
+    m.add_symbol(2, "room")
+    m.add_link(1, 2, "in")
+    w2, d2 = lay["width"] / 2, lay["depth"] / 2
+    for k, ((nx, ny), dist) in enumerate((((-1, 0), w2 - sx), ((1, 0), w2 + sx), ((0, -1), d2 - sy), ((0, 1), d2 + sy))):
+        ox, oy = c * nx - s * ny, s * nx + c * ny
+        m.add_symbol(3 + k, "wall", {"nx": str(ox), "ny": str(oy), "distance": str(dist + wall_shift)})
+        m.add_link(2, 3 + k, "wall")
+    mug = items["mug"]
+    table = items[mug["dims"]["on"]]
+    tx, ty = odom(table["x"], table["y"])
+    m.add_symbol(7, "table", {"x": str(tx), "y": str(ty), "radius": str(table["dims"]["radius"] + radius_shift)})
+    mx, my = odom(mug["x"] + mug_shift, mug["y"])
+    m.add_symbol(8, "mug", {"x": str(mx), "y": str(my), "z": str(mug["dims"]["z"] + mug["dims"]["height"] / 2)})
+    m.add_link(7, 2, "in")
+    m.add_link(8, 7, "in")
+    return m
+
+
+def test_geometry_errors_against_ground_truth():
+    from agm.runtime.demo import geometry_errors, structure_ok
+    from sim.layout import make_layout
+    lay = make_layout(7)
+    truth = {"layout": lay.to_dict(), "start": list(lay.start)}
+    exact = geometry_errors(_room_model(truth), truth)
+    assert exact == {"mug_centre_cm": 0.0, "table_radius_cm": 0.0, "wall_distance_cm": 0.0}
+    off = geometry_errors(_room_model(truth, mug_shift=0.025, radius_shift=-0.015, wall_shift=0.04), truth)
+    assert off == {"mug_centre_cm": 2.5, "table_radius_cm": 1.5, "wall_distance_cm": 4.0}
+    assert structure_ok(_room_model(truth))
+    no_mug = _room_model(truth)
+    no_mug.symbols[8].type = "object"
+    assert not structure_ok(no_mug)
+    assert geometry_errors(no_mug, truth)["mug_centre_cm"] is None
