@@ -160,7 +160,8 @@ function drawEvents(events) {
     li.append(el("span", "time", clock(e.time) + " v" + e.version));
     if (e.event === "proposal_accepted") {
       li.className = "accepted";
-      li.append("accepted proposal from " + (d.agent || "?"));
+      li.append("accepted proposal from " + (d.agent || "?") +
+                (d.rules && d.rules.length ? ": " + d.rules.join(", ") : ""));
     } else if (e.event === "proposal_rejected") {
       li.className = "rejected";
       li.append("rejected proposal from " + (d.agent || "?") + " (" + (d.code || "?") + ")");
