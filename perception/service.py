@@ -51,6 +51,7 @@ class PerceptionService:
     def serve(self, node: Node, stop: threading.Event) -> None:
         self.node = node
         node.queryable(node.keys.perception_scan, lambda q: self.jobs.put((q, _payload(q))))
+        node.announce()
         while not stop.is_set():
             try:
                 q, payload = self.jobs.get(timeout=0.2)

@@ -46,6 +46,7 @@ class SimService:
         k = node.keys
         for key, fn in ((k.sim_cloud, self._cloud), (k.sim_command, self._command), (k.sim_truth, self._truth)):
             node.queryable(key, lambda q, fn=fn, key=key: self.jobs.put((fn, key, q, _payload(q))))
+        node.announce()
         while not stop.is_set():
             try:
                 fn, key, q, payload = self.jobs.get(timeout=0.2)

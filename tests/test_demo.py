@@ -121,3 +121,35 @@ def test_geometry_errors_against_ground_truth():
     no_mug.symbols[8].type = "object"
     assert not structure_ok(no_mug)
     assert geometry_errors(no_mug, truth)["mug_centre_cm"] is None
+
+
+def test_the_experiment_survives_kill_9_of_perception_and_an_agent(tmp_path):
+    """What a user does with `docker compose kill`: the launcher restarts them, the restarted agent
+    fetches the model and plan, and the robot still finds the mug."""
+    import signal
+    import threading
+    import time
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "agm.cli", "demo", "--json", "--speed", "4", "--seed", "4",
+                             "--workdir", str(tmp_path)], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    out: dict = {}
+    reader = threading.Thread(target=lambda: out.update(zip(("stdout", "stderr"), proc.communicate(timeout=300))))
+    reader.start()
+    pids, log = tmp_path / "state" / "launcher.json", tmp_path / "demo.log"
+    end = time.monotonic() + 120
+    while time.monotonic() < end and "acting on lookFirstWall" not in (log.read_text() if log.exists() else ""):
+        time.sleep(0.2)
+    killed = {}
+    for c in json.loads(pids.read_text())["components"]:
+        if c["name"] in ("perception", "unknown"):
+            os.kill(c["pid"], signal.SIGKILL)
+            killed[c["name"]] = c["pid"]
+    assert len(killed) == 2
+    reader.join()
+    rep = json.loads(out["stdout"])
+    assert rep["success"], (rep["errors"], out["stderr"][-2000:])
+    text = log.read_text()
+    for name in killed:
+        assert f"{name} exited with -9; restarting" in text
+    assert "modelMugInTable" in accepted(rep)

@@ -285,7 +285,7 @@ def stack(tmp_path_factory):
     stop, ready = threading.Event(), threading.Event()
 
     def body():  # one thread owns the SAPIEN scene: build, first render and serving
-        with Node(robot, {"mode": "client", "connect": [endpoint]}, "sim", "pytest-sim") as n:
+        with Node(robot, {"mode": "client", "connect": [endpoint]}, "sim", "pytest-sim", token=False) as n:
             service = SimService(Simulation(layout), speed=0)
             service.warm_up()
             ready.set()
@@ -298,7 +298,8 @@ def stack(tmp_path_factory):
     try:
         assert ready.wait(120), "the simulation did not start"
         deadline = time.monotonic() + 60
-        while not client.alive(keys.alive_role("perception")):
+        # Each service declares its liveliness token after its queryables.
+        while not (client.alive(keys.alive_role("perception")) and client.alive(keys.alive_role("sim"))):
             assert time.monotonic() < deadline and proc.poll() is None, (tmp / "stack.log").read_text()[-3000:]
             time.sleep(0.2)
         yield client, keys, layout, tmp

@@ -48,6 +48,7 @@ class Options:
     log: Path | None = None
     out: object = None             # stream for the components' log lines (None: the log file only)
     overrides: list[str] = field(default_factory=list)   # "component.key=value" (a TOML value)
+    workdir: Path | None = None    # settings, state and log of the run (default: a new temporary dir)
 
 
 @dataclass
@@ -113,7 +114,13 @@ def run(opt: Options) -> dict:
     from .config import component_spec   # zenoh: only when a demo runs, not for `agm --help`
     from .launcher import Launcher
     from .node import Node
-    work = Path(tempfile.mkdtemp(prefix="agm-demo-"))
+    if opt.workdir is not None:
+        work = Path(opt.workdir).resolve()
+        work.mkdir(parents=True, exist_ok=True)
+        if (work / "state").exists():
+            raise DemoError(f"{work}/state exists: the demo starts from the initial model, give it a new directory")
+    else:
+        work = Path(tempfile.mkdtemp(prefix="agm-demo-"))
     settings_path = derive_settings(opt, work)
     settings = load_settings(settings_path)
     log_path = Path(opt.log) if opt.log else work / "demo.log"
@@ -169,12 +176,17 @@ def _follow(node, settings, exe: dict, r: Run, opt: Options) -> dict:
 
 
 def _get(node, key: str, what: str):
-    from ..protocol import decode_model
-    from sim.wire import decode_truth
+    from ..protocol import decode_model, unpack
     a = node.get_one(key, timeout=10)
     if a is None or not a.ok:
         raise DemoError(f"no {what} (key {key})")
-    return decode_model(a.payload) if what == "model" else decode_truth(a.payload)
+    if what == "model":
+        return decode_model(a.payload)
+    truth = unpack(a.payload, "truth")     # the sim's ground truth (sim/wire.py), read as plain data
+    for k in ("layout", "start"):
+        if k not in truth:
+            raise DemoError(f"sim truth without {k!r}")
+    return truth
 
 
 class _Tee:
@@ -306,7 +318,8 @@ def add_arguments(ap) -> None:
     ap.add_argument("--nearest", choices=("table", "chair"), help="what the robot finds closest first")
     ap.add_argument("--speed", type=float, help="motion speed-up of the sim (1: real time; 0: instantaneous)")
     ap.add_argument("--timeout", type=float, default=180.0, help="seconds to wait for the mission (default 180)")
-    ap.add_argument("--log", help="write the components' log lines here (default: a temporary file)")
+    ap.add_argument("--log", help="write the components' log lines here (default: WORKDIR/demo.log)")
+    ap.add_argument("--workdir", help="the run's settings, state and log (default: a new temporary directory)")
     ap.add_argument("--verbose", action="store_true", help="also print the components' log lines")
     ap.add_argument("--set", action="append", default=[], metavar="COMPONENT.KEY=VALUE",
                     help="override a component's setting (e.g. unknown.prefer_tops=false); repeatable")
@@ -318,7 +331,8 @@ def main(args) -> int:
     import json
     import sys
     opt = Options(Path(args.config), args.seed, args.mug_on, args.nearest, args.speed, args.timeout,
-                  Path(args.log) if args.log else None, sys.stderr if args.verbose else None, list(args.set))
+                  Path(args.log) if args.log else None, sys.stderr if args.verbose else None, list(args.set),
+                  Path(args.workdir) if args.workdir else None)
     try:
         rep = run(opt)
     except (DemoError, OSError, ValueError) as e:

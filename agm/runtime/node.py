@@ -31,8 +31,17 @@ class Node:
         self.session = zenoh.open(zenoh_config(spec))
         self._declared: list = []
         self.encoding = zenoh.Encoding(ENCODING)
+        self._announced = False
         if token:
-            self.keep(self.session.liveliness().declare_token(self.keys.alive(role, name)))
+            self.announce()
+
+    def announce(self) -> None:
+        """Declare this component's liveliness token (once).  A service that
+        others query declares it after its queryables, so that whoever sees it
+        alive can ask at once."""
+        if not self._announced:
+            self._announced = True
+            self.keep(self.session.liveliness().declare_token(self.keys.alive(self.role, self.name)))
 
     def keep(self, entity):
         self._declared.append(entity)

@@ -14,7 +14,7 @@ log = logging.getLogger("agm.perception")
 def run(settings, comp, stop):
     service = from_settings(comp)
     log.info("perception %s: warm-up took %.1f s", comp["name"], service.warm_up())
-    with Node(settings.robot, spec_for(settings, comp), "perception", comp["name"]) as node:
+    with Node(settings.robot, spec_for(settings, comp), "perception", comp["name"], token=False) as node:
         log.info("perception %s serving %s", comp["name"], node.keys.perception_scan)
         service.serve(node, stop)
 

@@ -19,7 +19,7 @@ def run(settings, comp, stop):
     # Render before saying we are alive: the first frame takes seconds.
     log.info("sim %s: room of seed %d built, first render took %.1f s", comp["name"], service.sim.layout.seed,
              service.warm_up())
-    with Node(settings.robot, spec_for(settings, comp), "sim", comp["name"]) as node:
+    with Node(settings.robot, spec_for(settings, comp), "sim", comp["name"], token=False) as node:
         service.serve(node, stop)
 
 
