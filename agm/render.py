@@ -34,7 +34,7 @@ STYLE = {
 }
 LEGEND = {
     "rule": [("kept", "kept"), ("created", "created"), ("deleted", "deleted"), ("retyped", "retyped (old → new)"),
-             ("absent", "¬ link: absent (LHS: required; RHS: removed if present)")],
+             ("absent", "¬ link (dashed): on the LHS it must be absent; on the RHS it is removed if present")],
     "mission": [("constant", "constant: an existing symbol (its id)"), ("variable", "variable: any symbol"),
                 ("absent", "¬ link: must be absent")],
     "plan": [("kept", "unchanged"), ("created", "created by the step"), ("retyped", "retyped by the step")],
