@@ -9,7 +9,8 @@ renderer is not shared between threads, and commands run in arrival order.
 Settings keys: ``seed`` (the layout), ``mug_on`` / ``nearest`` (see
 sim.layout), ``width`` / ``height`` (the camera's image), ``noise`` (depth
 noise, m), ``speed`` (1.0: motions take their real time; 4.0 four times
-faster; 0: instantaneous).
+faster; 0: instantaneous), ``stream_hz`` (also put a frame on ``sim/cloud``
+this many times a second, for viewers; default 0: frames on request only).
 """
 
 from __future__ import annotations
@@ -30,8 +31,8 @@ log = logging.getLogger("agm.sim")
 
 
 class SimService:
-    def __init__(self, sim: Simulation, speed: float = 1.0):
-        self.sim, self.speed = sim, speed
+    def __init__(self, sim: Simulation, speed: float = 1.0, stream_hz: float = 0.0):
+        self.sim, self.speed, self.stream_hz = sim, speed, stream_hz
         self.jobs: queue.Queue = queue.Queue()
         self.node: Node | None = None
 
@@ -47,9 +48,14 @@ class SimService:
         for key, fn in ((k.sim_cloud, self._cloud), (k.sim_command, self._command), (k.sim_truth, self._truth)):
             node.queryable(key, lambda q, fn=fn, key=key: self.jobs.put((fn, key, q, _payload(q))))
         node.announce()
+        next_frame = time.monotonic()
         while not stop.is_set():
+            if self.stream_hz > 0 and time.monotonic() >= next_frame:
+                next_frame = time.monotonic() + 1.0 / self.stream_hz
+                node.put(k.sim_cloud, self._frame())
             try:
-                fn, key, q, payload = self.jobs.get(timeout=0.2)
+                fn, key, q, payload = self.jobs.get(timeout=0.2 if self.stream_hz <= 0
+                                                    else max(0.0, next_frame - time.monotonic()))
             except queue.Empty:
                 continue
             try:
@@ -66,10 +72,13 @@ class SimService:
     def _state(self) -> bytes:
         return encode_state(self.sim.odometry(), self.sim.head_angles, self.sim.sim_time)
 
-    def _cloud(self, key, q, _payload) -> None:
+    def _frame(self) -> bytes:
         pts, cam = self.sim.capture()
-        self.node.reply(q, key, encode_cloud(pts, self.sim.odometry(), self.sim.head_angles, cam,
-                                             self.sim.width, self.sim.height, self.sim.sim_time))
+        return encode_cloud(pts, self.sim.odometry(), self.sim.head_angles, cam, self.sim.width, self.sim.height,
+                            self.sim.sim_time)
+
+    def _cloud(self, key, q, _payload) -> None:
+        self.node.reply(q, key, self._frame())
 
     def _command(self, key, q, payload) -> None:
         cmd = decode_command(payload)
@@ -94,4 +103,4 @@ def from_settings(comp: dict) -> SimService:
     layout = make_layout(int(comp.get("seed", 0)), comp.get("mug_on"), comp.get("nearest"))
     sim = Simulation(layout, int(comp.get("width", 320)), int(comp.get("height", 240)),
                      noise=float(comp.get("noise", 0.0)), seed=int(comp.get("seed", 0)))
-    return SimService(sim, float(comp.get("speed", 1.0)))
+    return SimService(sim, float(comp.get("speed", 1.0)), float(comp.get("stream_hz", 0.0)))

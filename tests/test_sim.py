@@ -144,14 +144,18 @@ def test_sim_service_over_zenoh(tmp_path):
     endpoint = f"tcp/127.0.0.1:{port}"
     settings = tmp_path / "sim.toml"
     settings.write_text(f'robot = "simtest"\nstate_dir = "state"\n[zenoh]\nendpoint = "{endpoint}"\n'
-                        '[[component]]\nname = "sim"\nrole = "sim"\nseed = 2\nspeed = 0\n')
+                        '[[component]]\nname = "sim"\nrole = "sim"\nseed = 2\nspeed = 0\nstream_hz = 5\n')
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     with Node("simtest", component_spec(endpoint, "router"), "router", "router") as router:
         proc = subprocess.Popen([sys.executable, "-m", "services.sim", str(settings), "--name", "sim"], cwd=ROOT,
                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         try:
             k = Keys("simtest")
+            streamed = []
+            router.subscribe(k.sim_cloud, lambda s: streamed.append(s.payload.to_bytes()))
             wait_for(lambda: router.alive(k.alive("sim", "sim")), 60, "the sim's liveliness token")
+            wait_for(lambda: len(streamed) >= 2, 10, "two streamed frames (stream_hz = 5)")
+            assert len(decode_cloud(streamed[0]).points) > 50000
             a = router.get_one(k.sim_cloud, timeout=10)
             assert a is not None and a.ok
             c = decode_cloud(a.payload)
