@@ -168,7 +168,9 @@ def _follow(node, settings, exe: dict, r: Run, opt: Options) -> dict:
     a = node.get_one(k.mission, encode_mission(mission_text), timeout=10)
     if a is None or not a.ok or not decode_mission_reply(a.payload)["accepted"]:
         raise DemoError(f"the executive did not take the mission: {a.payload[:300] if a else 'no answer'!r}")
-    done.wait(opt.timeout)
+    end = time.monotonic() + opt.timeout
+    while not done.wait(0.2) and time.monotonic() < end:
+        pass        # short waits: Ctrl-C (delivered to any thread) is seen at once
 
     model = _get(node, k.model, "model")
     truth = _get(node, k.sim_truth, "sim truth")

@@ -19,6 +19,20 @@ def spec_for(settings: Settings, comp: dict) -> dict:
     return component_spec(settings.endpoint, comp["role"], comp.get("mode", settings.mode), settings.listen, sec)
 
 
+class _Stop(threading.Event):
+    """The stop event of a service's main thread.  An untimed wait polls: a signal
+    may be delivered to one of zenoh's threads, and Python runs its handler only
+    when the main thread next runs bytecode, which a thread blocked on a lock
+    forever never does (Ctrl-C on `agm up` left components hanging)."""
+
+    def wait(self, timeout: float | None = None) -> bool:
+        if timeout is not None:
+            return super().wait(timeout)
+        while not super().wait(0.2):
+            pass
+        return True
+
+
 def service_main(role: str, run: Callable[[Settings, dict, threading.Event], int | None],
                  argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog=f"services.{role}")
@@ -37,11 +51,13 @@ def service_main(role: str, run: Callable[[Settings, dict, threading.Event], int
     if comp["role"] != role:
         log.error("component %s has role %s, not %s", args.name, comp["role"], role)
         return 2
-    stop = threading.Event()
+    stop = _Stop()
 
     def on_signal(signum, _frame):
         log.info("stopping (%s)", signal.Signals(signum).name)
-        stop.set()
+        # Not stop.set() here: the handler runs in the main thread, which may be inside
+        # stop.wait() holding the Event's (non-reentrant) lock, and would deadlock on it.
+        threading.Thread(target=stop.set, name="stop", daemon=True).start()
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
