@@ -804,3 +804,25 @@ def test_agent_refreshes_and_retries_after_a_stale_rejection(tmp_path):
         if agent is not None:
             agent.stop()
         st.close()
+
+
+def test_ctrl_c_on_agm_up_stops_every_component_promptly(tmp_path):
+    """Ctrl-C reaches the whole process group.  A signal may be delivered to any of a
+    component's zenoh threads; every component must still stop by itself, before the
+    launcher's 5 s grace runs out and it has to kill it."""
+    st = Stack(tmp_path, "ctrlc", RULES)
+    try:
+        st.achieved(60)
+        pids = st.pids()
+        t = time.monotonic()
+        os.killpg(st.proc.pid, signal.SIGINT)
+        st.proc.wait(timeout=20)
+        took = time.monotonic() - t
+        log = st.dump_log()
+        assert "did not stop" not in log, log
+        assert "all components stopped" in log and took < 5.0, (took, log)
+        for name, pid in pids.items():
+            with pytest.raises(ProcessLookupError):
+                os.kill(pid, 0)
+    finally:
+        st.close()
