@@ -130,6 +130,11 @@ def run(opt: Options) -> dict:
     thread = threading.Thread(target=launcher.run, name="launcher", daemon=True)
     exe = next(c for c in settings.components if c["role"] == "executive")
     r = Run(settings_path, log_path)
+    import sys
+    web = [c for c in settings.components if c["role"] == "webview"]
+    print(f"agm demo: seed {opt.seed}, {len(settings.components)} components on {settings.endpoint}"
+          + (f"; live view on http://127.0.0.1:{web[0]['port']}/" if web else "")
+          + f"; logs in {log_path}", file=sys.stderr, flush=True)
     thread.start()
     try:
         with Node(settings.robot, component_spec(settings.endpoint, "tool"), "tool", "demo", token=False) as node:
