@@ -123,7 +123,7 @@ def test_geometry_errors_against_ground_truth():
     assert geometry_errors(no_mug, truth)["mug_centre_cm"] is None
 
 
-def test_the_experiment_survives_kill_9_of_perception_and_an_agent(tmp_path):
+def test_the_experiment_survives_kill_9_of_the_sim_perception_and_an_agent(tmp_path):
     """What a user does with `docker compose kill`: the launcher restarts them, the restarted agent
     fetches the model and plan, and the robot still finds the mug."""
     import signal
@@ -142,10 +142,10 @@ def test_the_experiment_survives_kill_9_of_perception_and_an_agent(tmp_path):
         time.sleep(0.2)
     killed = {}
     for c in json.loads(pids.read_text())["components"]:
-        if c["name"] in ("perception", "unknown"):
+        if c["name"] in ("sim", "perception", "unknown"):
             os.kill(c["pid"], signal.SIGKILL)
             killed[c["name"]] = c["pid"]
-    assert len(killed) == 2
+    assert len(killed) == 3
     reader.join()
     rep = json.loads(out["stdout"])
     assert rep["success"], (rep["errors"], out["stderr"][-2000:])

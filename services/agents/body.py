@@ -57,10 +57,11 @@ class Body:
         raise BodyError(f"no sim and perception alive after {timeout:g} s")
 
     def _get(self, key: str, payload: bytes | None, what: str):
-        for _ in range(2):      # a fresh sim renders its first frame for seconds: ask twice
+        for attempt in range(3):
             a = self.node.get_one(key, payload, timeout=self.timeout)
             if a is not None:
                 break
+            self.wait_ready()   # the body or perception is gone (restarting?): wait for it, ask again
         if a is None:
             raise BodyError(f"no answer on {key} ({what})")
         if not a.ok:

@@ -43,8 +43,9 @@ class PaperAgent(Agent):
             self.body.wait_ready()
             return getattr(self, f"on_{step.rule}")(model, step)
         except BodyError as e:
-            log.warning("agent %s: %s: %s", self.name, step.rule, e)
-            return None
+            # Not "nothing to propose": the body failed us, so let the SDK try the step again.
+            log.warning("agent %s: %s: %s; will try again", self.name, step.rule, e)
+            raise
 
     # -- helpers for the rules --------------------------------------------------------------
     def apply(self, model: WorldModel, step: PlanStep, rule: str | None = None,
