@@ -153,3 +153,26 @@ def test_the_experiment_survives_kill_9_of_the_sim_perception_and_an_agent(tmp_p
     for name in killed:
         assert f"{name} exited with -9; restarting" in text
     assert "modelMugInTable" in accepted(rep)
+
+
+def test_ctrl_c_on_the_demo_stops_everything(tmp_path):
+    """Ctrl-C in a terminal signals the whole group: the demo says so and leaves nothing running."""
+    import signal
+    import time
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "agm.cli", "demo", "--workdir", str(tmp_path)], cwd=ROOT,
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    log = tmp_path / "demo.log"
+    end = time.monotonic() + 120
+    while time.monotonic() < end and "acting on modelYaw" not in (log.read_text() if log.exists() else ""):
+        time.sleep(0.2)
+    pids = [c["pid"] for c in json.loads((tmp_path / "state" / "launcher.json").read_text())["components"]]
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and "interrupted" in err, err[-2000:]
+    text = log.read_text()
+    assert "did not stop" not in text and "all components stopped" in text
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)

@@ -73,7 +73,8 @@ class Agent:
         with self._cv:
             self._cv.notify_all()
         if self._thread is not None:
-            self._thread.join(timeout=5)
+            # Briefly: an act() blocked on a query ends when the session closes below.
+            self._thread.join(timeout=1.0)
         if self.node is not None:
             self.node.close()
 

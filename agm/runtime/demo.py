@@ -345,6 +345,9 @@ def main(args) -> int:
     except (DemoError, OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("agm demo: interrupted; every component was stopped", file=sys.stderr)
+        return 130
     if args.json:
         json.dump(rep, sys.stdout, indent=2)
         print()

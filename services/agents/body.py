@@ -42,8 +42,9 @@ def wrap(a: float) -> float:
 class Body:
     """The robot as agents see it: turn the head, drive, look (perception)."""
 
-    def __init__(self, node: Node, timeout: float = 30.0):
+    def __init__(self, node: Node, timeout: float = 30.0, stop=None):
         self.node, self.timeout = node, timeout
+        self.stop = stop          # a threading.Event: the agent is stopping, give up waiting
 
     def wait_ready(self, timeout: float = 60.0) -> None:
         """Until a body and a perception service are alive (a fresh sim renders
@@ -51,6 +52,8 @@ class Body:
         k = self.node.keys
         end = time.monotonic() + timeout
         while time.monotonic() < end:
+            if self.stop is not None and self.stop.is_set():
+                raise BodyError("the agent is stopping")
             if self.node.alive(k.alive_role("sim")) and self.node.alive(k.alive_role("perception")):
                 return
             time.sleep(0.2)

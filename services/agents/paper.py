@@ -35,7 +35,7 @@ class PaperAgent(Agent):
 
     def start(self):
         super().start()
-        self.body = Body(self.node)
+        self.body = Body(self.node, stop=self._stop)
         return self
 
     def act(self, model: WorldModel, step: PlanStep) -> WorldModel | None:
