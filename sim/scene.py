@@ -2,8 +2,8 @@
 
 The robot is a differential-drive base with an RGB-D camera on a pan/tilt
 head.  Its motion is kinematic (the base follows the commanded velocities
-exactly, there is no wheel slip and no collision response): what matters
-here is what the camera sees from where the robot is.  Depth comes from
+exactly, with no wheel slip; it stops where it would touch a wall or a piece
+of furniture): what matters here is what the camera sees from where the robot is.  Depth comes from
 SAPIEN's renderer (a software Vulkan driver is enough).
 
 Everything the robot gets is in its **odometry frame**: the pose it started
@@ -19,7 +19,7 @@ import time
 import numpy as np
 import sapien
 
-from .layout import CAMERA_HEIGHT, WALL_HEIGHT, WALL_THICKNESS, Layout
+from .layout import CAMERA_HEIGHT, ROBOT_RADIUS, WALL_HEIGHT, WALL_THICKNESS, Layout
 
 # Limits of the base and the head (rad, m/s, rad/s).
 MAX_V, MAX_W, HEAD_SPEED = 0.7, 1.5, 3.0
@@ -57,6 +57,7 @@ class Simulation:
         self.base = np.array(layout.start, dtype=float)    # world pose (x, y, yaw)
         self.head_angles = np.zeros(2)                     # yaw, pitch relative to the base
         self.sim_time = 0.0
+        self.collided: str | None = None                   # what the base last ran into
         self._place_camera()
 
     # -- building ----------------------------------------------------------------------
@@ -152,20 +153,38 @@ class Simulation:
         self._place_camera()
         return dt
 
+    def blocked(self, x: float, y: float) -> str | None:
+        """What the base would touch at (x, y) in the world: a wall or an item's
+        footprint (a circle; the radiator's box as one too), else None."""
+        w, d = self.layout.width / 2 - ROBOT_RADIUS, self.layout.depth / 2 - ROBOT_RADIUS
+        if abs(x) > w or abs(y) > d:
+            return "wall"
+        for it in self.layout.items:
+            if it.kind not in ("mug", "ball") and math.hypot(x - it.x, y - it.y) < it.footprint + ROBOT_RADIUS:
+                return it.name
+        return None
+
     def drive(self, v: float, w: float, seconds: float, step: float = 0.02) -> float:
-        """Unicycle motion at (v, w), clamped to the base's limits."""
+        """Unicycle motion at (v, w), clamped to the base's limits.  The base stops
+        where it would touch a wall or furniture (``collided`` says what)."""
         v, w = float(np.clip(v, -MAX_V, MAX_V)), float(np.clip(w, -MAX_W, MAX_W))
         n = max(1, int(math.ceil(seconds / step)))
         dt = seconds / n
         x, y, yaw = self.base
+        moved = 0.0
         for _ in range(n):
-            x += v * math.cos(yaw + w * dt / 2) * dt
-            y += v * math.sin(yaw + w * dt / 2) * dt
-            yaw += w * dt
+            nx = x + v * math.cos(yaw + w * dt / 2) * dt
+            ny = y + v * math.sin(yaw + w * dt / 2) * dt
+            hit = self.blocked(nx, ny) if v != 0.0 else None
+            if hit is not None and self.blocked(x, y) is None:
+                self.collided = hit
+                break
+            x, y, yaw = nx, ny, yaw + w * dt
+            moved += dt
         self.base = np.array([x, y, math.atan2(math.sin(yaw), math.cos(yaw))])
-        self.sim_time += seconds
+        self.sim_time += moved
         self._place_camera()
-        return seconds
+        return moved
 
     # -- sensing -----------------------------------------------------------------------
     def capture(self) -> tuple[np.ndarray, np.ndarray]:

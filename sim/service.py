@@ -70,7 +70,7 @@ class SimService:
                 q.drop()
 
     def _state(self) -> bytes:
-        return encode_state(self.sim.odometry(), self.sim.head_angles, self.sim.sim_time)
+        return encode_state(self.sim.odometry(), self.sim.head_angles, self.sim.sim_time, self.sim.collided)
 
     def _frame(self) -> bytes:
         pts, cam = self.sim.capture()
@@ -82,11 +82,15 @@ class SimService:
 
     def _command(self, key, q, payload) -> None:
         cmd = decode_command(payload)
+        self.sim.collided = None
         took = 0.0
         if "head" in cmd:
             took += self.sim.head(*cmd["head"])
         for v, w, secs in cmd.get("drive", []):
             took += self.sim.drive(v, w, secs)
+            if self.sim.collided is not None:
+                log.warning("the base ran into %s at %s", self.sim.collided, self.sim.odometry())
+                break       # the rest of the motion assumed it got there
         if self.speed > 0:
             time.sleep(took / self.speed)
         self.node.reply(q, key, self._state())

@@ -113,15 +113,21 @@ def decode_command(payload: bytes) -> dict:
     return out
 
 
-def encode_state(odometry, head, sim_time: float) -> bytes:
-    return pack({"odometry": [float(v) for v in odometry], "head": [float(v) for v in head],
-                 "sim_time": float(sim_time)})
+def encode_state(odometry, head, sim_time: float, collided: str | None = None) -> bytes:
+    """The body after a command; ``collided`` names what the base ran into, if it did."""
+    d = {"odometry": [float(v) for v in odometry], "head": [float(v) for v in head], "sim_time": float(sim_time)}
+    if collided is not None:
+        d["collided"] = str(collided)
+    return pack(d)
 
 
 def decode_state(payload: bytes) -> dict:
     d = unpack(payload, "state")
+    collided = d.get("collided")
+    if collided is not None and not isinstance(collided, str):
+        raise ProtocolError("state.collided", f"expected a name, got {collided!r:.40}")
     return {"odometry": tuple(_floats(d, "state", "odometry", 3)), "head": tuple(_floats(d, "state", "head", 2)),
-            "sim_time": _number(d, "state", "sim_time")}
+            "sim_time": _number(d, "state", "sim_time"), "collided": collided}
 
 
 def encode_truth(truth: dict) -> bytes:

@@ -95,3 +95,16 @@ def test_agent_settings_are_checked():
     # The paper's grammar lacks the refutations the unknown agent proposes.
     with pytest.raises(ValueError, match="modelNotTable"):
         make_agent(UnknownAgent, Engine(load_grammar(str(GRAMMARS / "mug.aggl"))), "r", "unknown", spec)
+
+
+def test_the_approach_goes_around_what_is_in_the_way():
+    from services.agents.saccade import CLEARANCE, _seg_dist, path
+    assert path((0, 0), (3, 0), []) == [(3, 0)]
+    assert path((0, 0), (3, 0), [(1.5, 2.0, 0.3)]) == [(3, 0)]          # off the line
+    chair = (1.5, 0.1, 0.32)
+    way = path((0, 0), (3, 0), [chair])
+    assert len(way) == 2 and way[-1] == (3, 0)
+    pts = [(0, 0)] + way
+    for a, b in zip(pts, pts[1:]):
+        assert _seg_dist(chair[:2], a, b) >= chair[2] + CLEARANCE
+    assert way[0][1] < 0            # the freer side: the chair stands a little to the left

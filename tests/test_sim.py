@@ -93,18 +93,47 @@ def test_the_mug_is_seen_where_it_stands(simulation):
     np.testing.assert_allclose(d[side], mug.dims["radius"], atol=3e-3)  # a 32-sided cylinder, at most
 
 
+def _free_heading(sim) -> float:
+    """A start heading from which 1 m ahead, then 0.7 m to the left, touches nothing."""
+    x0, y0, _ = sim.layout.start
+    for k in range(12):
+        h = k * math.pi / 6
+        pts = [(x0 + t * math.cos(h), y0 + t * math.sin(h)) for t in np.linspace(0, 1, 21)]
+        pts += [(pts[-1][0] - t * math.sin(h), pts[-1][1] + t * math.cos(h)) for t in np.linspace(0, 0.7, 15)]
+        if all(sim.blocked(x, y) is None for x, y in pts):
+            return h
+    raise AssertionError("no free heading")
+
+
 def test_drive_and_head_limits(simulation):
     sim = simulation
-    sim.base = np.array(sim.layout.start)
+    x0, y0, yaw0 = sim.layout.start
+    sim.base = np.array([x0, y0, _free_heading(sim)])
+    turn = sim.base[2] - yaw0           # the odometry frame is the start pose's
     sim.drive(0.5, 0.0, 2.0)
-    x, y, yaw = sim.odometry()
-    assert (x, y, yaw) == pytest.approx((1.0, 0.0, 0.0), abs=1e-9)
+    c, s_ = math.cos(turn), math.sin(turn)
+    x, y, _ = sim.odometry()
+    assert (x, y) == pytest.approx((c, s_), abs=1e-9)
     sim.drive(0.0, 1.0, math.pi / 2)
     sim.drive(5.0, 0.0, 1.0)                        # clamped to 0.7 m/s
-    x, y, yaw = sim.odometry()
-    assert (x, y, yaw) == pytest.approx((1.0, 0.7, math.pi / 2), abs=1e-6)
+    x, y, _ = sim.odometry()
+    assert (x, y) == pytest.approx((c - 0.7 * s_, s_ + 0.7 * c), abs=1e-6)
+    assert sim.collided is None
     sim.head(4.0, -3.0)
     assert sim.head_angles == pytest.approx([math.radians(170), math.radians(-70)])
+
+
+def test_the_base_stops_where_it_touches_furniture(simulation):
+    sim = simulation
+    t = sim.layout.of_kind("table")[0]
+    x0, y0, _ = sim.layout.start
+    sim.base = np.array([x0, y0, math.atan2(t.y - y0, t.x - x0)])
+    sim.collided = None
+    moved = sim.drive(0.5, 0.0, 30.0)
+    assert sim.collided is not None and moved < 30.0
+    if sim.collided == t.name:   # nothing else on the way
+        gap = math.hypot(sim.base[0] - t.x, sim.base[1] - t.y) - t.dims["radius"] - 0.25
+        assert 0 <= gap < 0.011    # one 2 cm step at 0.5 m/s
 
 
 # -- the wire --------------------------------------------------------------------------

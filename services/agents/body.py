@@ -99,18 +99,23 @@ class Body:
         yaw = wrap(math.atan2(y - by, x - bx) - byaw)
         self.command(head=(yaw, -math.atan2(1.2 - z, max(d, 0.1))))
 
-    def goto(self, x: float, y: float, face: tuple[float, float] | None = None) -> dict:
-        """Turn, drive straight, turn to face ``face``: three differential-drive segments."""
-        bx, by, byaw = self.state()["odometry"]
+    def goto(self, waypoints: list[tuple[float, float]], face: tuple[float, float] | None = None) -> dict:
+        """Through the waypoints (turn, drive straight, for each), then turn to face
+        ``face``: differential-drive segments, sent as one command."""
+        bx, by, heading = self.state()["odometry"]
         segs = []
-        dist = math.hypot(x - bx, y - by)
-        heading = byaw
-        if dist > 0.02:
-            heading = math.atan2(y - by, x - bx)
-            segs += [_turn(byaw, heading), (0.6, 0.0, dist / 0.6)]
+        for x, y in waypoints:
+            dist = math.hypot(x - bx, y - by)
+            if dist > 0.02:
+                h = math.atan2(y - by, x - bx)
+                segs += [_turn(heading, h), (0.6, 0.0, dist / 0.6)]
+                bx, by, heading = x, y, h
         if face is not None:
-            segs.append(_turn(heading, math.atan2(face[1] - y, face[0] - x)))
-        return self.command(head=(0.0, LOOK_PITCH), drive=[s for s in segs if s[2] > 0])
+            segs.append(_turn(heading, math.atan2(face[1] - by, face[0] - bx)))
+        state = self.command(head=(0.0, LOOK_PITCH), drive=[s for s in segs if s[2] > 0])
+        if state.get("collided"):
+            log.warning("the base ran into %s on the way", state["collided"])
+        return state
 
 
 def _turn(frm: float, to: float, w: float = 1.2) -> tuple[float, float, float]:
