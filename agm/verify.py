@@ -190,7 +190,8 @@ class Verifier:
                 problems.append(f"symbol {i} ({t}) is gone, but no rule deletes a '{t}'")
         ptype = lambda st, i: prop.types.get(i) or cur.types.get(i)
         for s, d, l in sorted(prop.links - cur.links):
-            if not self._link_change(ptype(prop, s), l, ptype(prop, d), create=True):
+            if not any(self._link_change(ts, l, td, create=True)
+                       for ts in self._types_along(cur, prop, s) for td in self._types_along(cur, prop, d)):
                 problems.append(f"link {s}->{d}({l}) is new, but no rule creates a '{l}' link from "
                                 f"'{ptype(prop, s)}' to '{ptype(prop, d)}'")
         for s, d, l in sorted(cur.links - prop.links):
@@ -253,8 +254,21 @@ class Verifier:
                     ok_d = th.is_a(dt, r.lhs.nodes[d].type) if d in r.lhs.nodes else True
                 if ok_s and ok_d:
                     return True
-        # A retyped endpoint may have received the link under its old type.
-        return bool(self._retypable_to(st) or self._retypable_to(dt)) if create else False
+        return False
+
+    def _types_along(self, cur: State, prop: State, i: int) -> set[str]:
+        """The types symbol ``i`` may have had on the way from ``cur`` to ``prop``: its
+        type in each, and for a new one, the types a rule retypes into its final type
+        (it may have been created as one of them and got its links then)."""
+        out = {t for t in (cur.types.get(i), prop.types.get(i)) if t is not None}
+        if i not in cur.types and i in prop.types:
+            th, final = self.grammar.types, prop.types[i]
+            for cr in self.rules:
+                for n, t in cr.rule.retyped.items():
+                    if t == final:
+                        out.add(cr.rule.lhs.nodes[n].type)
+                        out.update(x for x in th.names() if th.is_a(x, cr.rule.lhs.nodes[n].type))
+        return out
 
 
 def _touched(st: State, prop: State) -> set[int]:

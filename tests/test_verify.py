@@ -138,3 +138,21 @@ def test_verification_ignores_attributes(mug):
     prop = w.copy()
     prop.symbols[1].attributes["x"] = "3.5"
     assert Verifier(g).verify(w, prop).valid
+
+
+def test_a_link_no_rule_makes_is_named_even_when_its_end_could_have_been_retyped():
+    """A chair can come from an obstacle, but no rule puts a mug in a chair (or in the
+    obstacle it was): the reason names the link, not just 'no sequence found'."""
+    g = grammar("""
+        examineAsChair : active(1) { { o:obstacle(0,0) } => { o:chair(0,0) } }
+        examineAsTable : active(1) { { o:obstacle(0,0) } => { o:table(0,0) } }
+        findMugOnTable : active(1) { { t:table(0,0) } => { t:table(0,0) m:mug(0,0) m->t(in) } }
+        """, "(obstacle) (chair) (table) (mug)")
+    cur = model_from_structure({3: "chair", 4: "table", 6: "obstacle"}, [])
+    v = Verifier(g)
+    out = v.verify(cur, model_from_structure({3: "chair", 4: "table", 5: "mug", 6: "obstacle"}, [(5, 3, "in")]))
+    assert not out.valid and "no rule creates a 'in' link from 'mug' to 'chair'" in out.reason, out.reason
+    assert v.verify(cur, model_from_structure({3: "chair", 4: "table", 5: "mug", 6: "obstacle"},
+                                              [(5, 4, "in")])).valid
+    # An obstacle becoming a table and getting its mug in one proposal is fine.
+    assert v.verify(cur, model_from_structure({3: "chair", 4: "table", 5: "mug", 6: "table"}, [(5, 6, "in")])).valid
