@@ -1,4 +1,7 @@
-"""Geometric perception helpers (plane, sphere and cylinder fitting on point clouds).
+"""Perception of point clouds: ``scene.perceive`` turns one depth frame into the floor,
+walls, table tops, objects and obstacles (``percept``), built on plane, sphere and
+cylinder fits (``fitting``) and small geometry (``geometry``); ``wire`` and
+``service`` put it on Zenoh.
 
 Knows nothing about grammars or world models: everything works on numpy (N, 3) arrays.
 """

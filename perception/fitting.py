@@ -159,7 +159,7 @@ def _ransac_plane(pts: np.ndarray, distance: float, iterations: int, seed: int):
     return model.numpy().astype(float), inliers.numpy().astype(np.int64)
 
 
-def _svd_plane(pts: np.ndarray) -> tuple[np.ndarray, float] | None:
+def svd_plane(pts: np.ndarray) -> tuple[np.ndarray, float] | None:
     """Least-squares plane (smallest principal direction); None if the points are collinear."""
     c = pts.mean(axis=0)
     centred = pts - c
@@ -192,7 +192,7 @@ def fit_plane(points, distance: float = 0.01, iterations: int = 1000, seed: int 
     d = float(model[3] / np.linalg.norm(model[:3]))
     # Refine on the RANSAC inliers, then re-select inliers with the refined plane (twice).
     for _ in range(2):
-        ref = _svd_plane(pts[inliers]) if len(inliers) >= 3 else None
+        ref = svd_plane(pts[inliers]) if len(inliers) >= 3 else None
         if ref is None:
             break
         n_ref, d_ref = ref

@@ -14,231 +14,12 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
 from .fitting import fit_cylinder, fit_plane, fit_sphere
-
-Vec2 = tuple[float, float]
-Vec3 = tuple[float, float, float]
-
-
-# --------------------------------------------------------------------------- results
-
-@dataclass
-class Floor:
-    normal: Vec3          # unit, up
-    d: float              # normal . x + d = 0
-    points: int
-    rms: float
-
-
-@dataclass
-class Wall:
-    normal: Vec3          # unit, horizontal, pointing toward the sensor
-    d: float              # normal . x + d = 0
-    start: Vec2           # the visible extent's ends, on the floor (x, y)
-    end: Vec2
-    height: float         # visible vertical extent (m)
-    points: int
-    rms: float
-
-
-@dataclass
-class Table:
-    center: Vec2
-    z: float              # top surface height
-    radius: float         # circle fitted to the top's outline
-    points: int
-    rms: float            # of the outline's circle fit
-
-
-@dataclass
-class Object:
-    kind: str             # "cylinder" | "sphere" | "unknown"
-    table: int            # index into Percept.tables
-    center: Vec3          # cylinder: middle of its axis; sphere: centre
-    radius: float
-    bottom: Vec3 | None   # cylinder end centres (None for spheres)
-    top: Vec3 | None
-    points: int
-    rms: float            # distance of the points to the fitted surface
-
-
-@dataclass
-class Obstacle:
-    center: Vec2          # smallest circle holding the cluster's footprint
-    radius: float
-    zmin: float
-    zmax: float
-    points: int
-    table: int            # index of the table top in this cluster, -1 if none
-    wall_gap: float | None  # distance to the nearest detected wall (None: no wall seen)
-
-
-@dataclass
-class Percept:
-    floor: list[Floor] = field(default_factory=list)
-    walls: list[Wall] = field(default_factory=list)
-    tables: list[Table] = field(default_factory=list)
-    objects: list[Object] = field(default_factory=list)
-    obstacles: list[Obstacle] = field(default_factory=list)
-    timings: dict[str, float] = field(default_factory=dict)   # stage -> ms
-    points: int = 0                                          # finite input points
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "Percept":
-        """Inverse of to_dict (trusts its input: perception.wire validates first)."""
-        def build(kind, x):
-            return kind(**{f.name: tuple(float(c) for c in x[f.name]) if isinstance(x[f.name], (list, tuple))
-                           else x[f.name] for f in fields(kind)})
-        return cls(*[[build(kind, x) for x in d[name]] for name, kind in ELEMENTS.items()],
-                   {str(k): float(v) for k, v in d["timings"].items()}, int(d["points"]))
-
-
-ELEMENTS = {"floor": Floor, "walls": Wall, "tables": Table, "objects": Object, "obstacles": Obstacle}
-
-
-@dataclass(frozen=True)
-class Params:
-    max_height: float = 2.3         # ignore anything above (the walls' top edge)
-    max_range: float = 12.0         # ... or farther than this (horizontally) from the sensor
-    floor_band: float = 0.15        # floor candidates: z below this
-    floor_tol: float = 0.012        # floor inliers (6 sigma of 2 mm noise)
-    wall_tol: float = 0.02
-    wall_length: float = 1.0        # a wall spans more than this horizontally ...
-    wall_height: float = 1.2        # ... and this vertically,
-    wall_top: float = 1.0           # ... or, cut by the view, reaches above this (no furniture
-    wall_cut: float = 0.4           # does) and spans this vertically; or it is the room's edge
-    wall_piece: float = 0.3         # shorter tall planes (and room-edge strips over wall_strip)
-    wall_strip: float = 0.1         # are dropped, not reported: pieces of walls the view cuts
-    table_band: tuple = (0.55, 1.1)
-    table_tol: float = 0.008
-    table_radius: tuple = (0.25, 0.8)   # the room's are 0.35..0.5
-    table_cell: float = 0.03        # grid of the table-top pieces
-    object_height: float = 0.45     # objects on a table: up to this above its top
-    object_cell: float = 0.015
-    cell: float = 0.03              # obstacle grid
-    bridge: int = 2                 # dilation (cells): gaps up to 2 * bridge cells are bridged
-    min_points: int = 30            # smallest obstacle reported
-    object_points: int = 12         # smallest object (a mug 5 m away gives ~20 points)
-    seed: int = 0
-
-
-# --------------------------------------------------------------------------- helpers
-
-def _v(a) -> tuple:
-    return tuple(float(x) for x in a)
-
-
-def _grid_labels(xy: np.ndarray, cell: float, bridge: int):
-    """Label points by connected pieces of a 2-D occupancy grid (8-neighbourhood), occupied
-    cells dilated by ``bridge`` first.  Returns (labels 1..n per point, n, cell (i, j) per point,
-    occupancy grid)."""
-    from scipy import ndimage
-
-    lo = xy.min(axis=0) - (bridge + 1) * cell
-    ij = ((xy - lo) / cell).astype(np.int64)
-    shape = ij.max(axis=0) + bridge + 2
-    flat = ij[:, 0] * shape[1] + ij[:, 1]
-    occ = np.zeros(int(shape[0] * shape[1]), bool)
-    occ[flat] = True
-    occ = occ.reshape(shape)
-    eight = np.ones((3, 3), bool)
-    grown = ndimage.binary_dilation(occ, eight, iterations=bridge) if bridge else occ
-    lab, n = ndimage.label(grown, eight)
-    return lab.ravel()[flat], n, ij, occ
-
-
-def _svd_plane(p: np.ndarray):
-    p = np.asarray(p, dtype=np.float64)
-    c = p.mean(axis=0)
-    n = np.linalg.eigh((p - c).T @ (p - c))[1][:, 0]
-    return n, -float(n @ c)
-
-
-def _refine_plane(pts, n, d, tol, rng, rounds=2, sample=6000):
-    """Least-squares plane on (a sample of) the points within tol of (n, d), re-selected."""
-    sub = pts if len(pts) <= 3 * sample else pts[rng.choice(len(pts), 3 * sample, replace=False)]
-    for _ in range(rounds):
-        near = sub[np.abs(sub @ n.astype(np.float32) + np.float32(d)) < tol]
-        if len(near) < 10:
-            break
-        if len(near) > sample:
-            near = near[rng.choice(len(near), sample, replace=False)]
-        n2, d2 = _svd_plane(near)
-        n, d = (n2, d2) if n2 @ n >= 0 else (-n2, -d2)
-    return n, d
-
-
-def _dist(pts, n, d) -> np.ndarray:
-    return np.abs(pts @ np.asarray(n, np.float32) + np.float32(d))
-
-
-def _fit_circle(xy: np.ndarray):
-    """Circle through 2-D points: algebraic (Kasa) fit, then Gauss-Newton with Huber weights
-    (hull vertices from neighbouring clutter are outliers).  Returns centre, radius, residuals."""
-    a = np.column_stack([2 * xy, np.ones(len(xy))])
-    sol = np.linalg.lstsq(a, (xy ** 2).sum(1), rcond=None)[0]
-    c, r = sol[:2], math.sqrt(max(sol[2] + sol[:2] @ sol[:2], 1e-12))
-    for _ in range(10):
-        diff = xy - c
-        rho = np.maximum(np.linalg.norm(diff, axis=1), 1e-9)
-        res = rho - r
-        s = max(1.4826 * float(np.median(np.abs(res))), 0.003)
-        w = np.minimum(1.0, 1.5 * s / np.maximum(np.abs(res), 1e-12))
-        jac = np.column_stack([-diff / rho[:, None], -np.ones(len(xy))])
-        step = np.linalg.lstsq(jac * w[:, None], -res * w, rcond=None)[0]
-        c, r = c + step[:2], r + step[2]
-        if np.abs(step).max() < 1e-5:
-            break
-    return c, float(r), np.linalg.norm(xy - c, axis=1) - r
-
-
-def _min_circle(pts) -> tuple[np.ndarray, float]:
-    """Smallest enclosing circle (Welzl, iterative) of a few points, in plain floats."""
-    pts = [tuple(map(float, p)) for p in np.asarray(pts)[np.random.default_rng(0).permutation(len(pts))]]
-
-    def two(a, b):
-        return ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2, math.dist(a, b) / 2)
-
-    def three(a, b, c):
-        d = 2 * (a[0] * (b[1] - c[1]) + b[0] * (c[1] - a[1]) + c[0] * (a[1] - b[1]))
-        if abs(d) < 1e-12:
-            return max(two(a, b), two(a, c), two(b, c), key=lambda x: x[2])
-        sa, sb, sc = a[0] ** 2 + a[1] ** 2, b[0] ** 2 + b[1] ** 2, c[0] ** 2 + c[1] ** 2
-        ux = (sa * (b[1] - c[1]) + sb * (c[1] - a[1]) + sc * (a[1] - b[1])) / d
-        uy = (sa * (c[0] - b[0]) + sb * (a[0] - c[0]) + sc * (b[0] - a[0])) / d
-        return (ux, uy, math.dist(a, (ux, uy)))
-
-    def inside(c, p):
-        return math.dist((c[0], c[1]), p) <= c[2] + 1e-9
-
-    circ = (*pts[0], 0.0)
-    for i in range(1, len(pts)):
-        if inside(circ, pts[i]):
-            continue
-        circ = (*pts[i], 0.0)
-        for j in range(i):
-            if inside(circ, pts[j]):
-                continue
-            circ = two(pts[i], pts[j])
-            for k in range(j):
-                if not inside(circ, pts[k]):
-                    circ = three(pts[i], pts[j], pts[k])
-    return np.array(circ[:2]), circ[2]
-
-
-def _hull(xy: np.ndarray) -> np.ndarray:
-    from scipy.spatial import ConvexHull, QhullError
-    try:
-        return xy[ConvexHull(xy).vertices]
-    except (QhullError, ValueError):
-        return xy
+from .geometry import convex_hull, fit_circle, grid_labels, min_circle, refine_plane, vec
+from .percept import Floor, Object, Obstacle, Params, Percept, Table, Wall  # noqa: F401  (re-exported)
 
 
 # --------------------------------------------------------------------------- stages
@@ -261,14 +42,14 @@ def _floor(p, prm, rng):
         sub = np.delete(sub, pl.inliers, axis=0)
     else:
         return none
-    n, d = _refine_plane(p[low], pl.normal, pl.d, prm.floor_tol, rng)
+    n, d = refine_plane(p[low], pl.normal, pl.d, prm.floor_tol, rng)
     res = p[low] @ n.astype(np.float32) + np.float32(d)
     inl = np.abs(res) < prm.floor_tol
     if inl.sum() < 30:
         return none
     mask = np.zeros(len(p), bool)
     mask[low[inl]] = True
-    return Floor(_v(n), float(d), int(inl.sum()), float(np.sqrt(np.mean(res[inl] ** 2)))), mask
+    return Floor(vec(n), float(d), int(inl.sum()), float(np.sqrt(np.mean(res[inl] ** 2)))), mask
 
 
 def _ransac_line(xy, tol, rng, iters=128, sample=800):
@@ -327,7 +108,7 @@ def _walls(r, floor_pts, origin, prm, rng):
         q = np.flatnonzero(near & ~on_wall)
         if len(q) < 100:
             continue
-        n, d = _refine_plane(r[q], np.array([n2[0], n2[1], 0.0]), c, prm.wall_tol, rng)
+        n, d = refine_plane(r[q], np.array([n2[0], n2[1], 0.0]), c, prm.wall_tol, rng)
         if abs(n[2]) > math.sin(math.radians(5)):
             continue
         if n @ origin + d < 0:             # toward the sensor
@@ -366,7 +147,7 @@ def _walls(r, floor_pts, origin, prm, rng):
             continue
         a, b = np.percentile(along[mask], [0.5, 99.5])
         foot = -d * n[:2]                  # the wall's point nearest the origin, on the floor
-        walls.append(Wall(_v(n), float(d), _v(foot + a * t), _v(foot + b * t), float(np.ptp(r[mask, 2])),
+        walls.append(Wall(vec(n), float(d), vec(foot + a * t), vec(foot + b * t), float(np.ptp(r[mask, 2])),
                           int(mask.sum()), float(np.sqrt(np.mean(dist[mask] ** 2)))))
     return walls, on_wall
 
@@ -390,22 +171,22 @@ def _table_top(q, z0, origin, over, prm, rng):
     the true edge by up to a row spacing: the circle is fitted to the near and lateral sides
     (where the rim is seen and sampling is dense) when there are enough of them.  ``over`` are
     the band's points: a slice through walls is no top, as the walls go on above it."""
-    n, d = _refine_plane(q, np.array([0, 0, 1.0]), -z0, prm.table_tol, rng)
+    n, d = refine_plane(q, np.array([0, 0, 1.0]), -z0, prm.table_tol, rng)
     if n[2] < math.cos(math.radians(3)):
         return None
     h = q @ n.astype(np.float32) + np.float32(d)
     top = q[np.abs(h) < prm.table_tol]
     if len(top) < 50:
         return None
-    hull = _hull(q[(h > -0.035) & (h < prm.table_tol), :2].astype(np.float64))
+    hull = convex_hull(q[(h > -0.035) & (h < prm.table_tol), :2].astype(np.float64))
     if len(hull) < 8:
         return None
-    c, r, res = _fit_circle(hull)
+    c, r, res = fit_circle(hull)
     out = (hull - c) / np.maximum(np.linalg.norm(hull - c, axis=1), 1e-9)[:, None]
     view = hull - origin[:2]
     near = (out * view).sum(1) < 0.5 * np.linalg.norm(view, axis=1)
     if near.sum() >= 8:
-        c, r, _ = _fit_circle(hull[near])
+        c, r, _ = fit_circle(hull[near])
         res = np.linalg.norm(hull - c, axis=1) - r
     good = np.abs(res) < 0.015
     if not (prm.table_radius[0] < r < prm.table_radius[1]) or good.mean() < 0.7:
@@ -422,7 +203,7 @@ def _table_top(q, z0, origin, over, prm, rng):
     zt = float(-(d + n[0] * c[0] + n[1] * c[1]) / n[2])
     if _stacked(top, over[(over[:, 2] > zt + 0.02) & (over[:, 2] < zt + 0.12)]) > 0.5 * len(top):
         return None
-    return Table(_v(c), zt, r, len(top), float(np.sqrt(np.mean(res[good] ** 2))))
+    return Table(vec(c), zt, r, len(top), float(np.sqrt(np.mean(res[good] ** 2))))
 
 
 def _tables(r, free, origin, prm, rng):
@@ -443,7 +224,7 @@ def _tables(r, free, origin, prm, rng):
         slab = np.flatnonzero(avail & (np.abs(z - z0) < 0.015))
         if len(slab) < 50:
             continue
-        lab, n, _, _ = _grid_labels(r[band[slab], :2], prm.table_cell, 1)
+        lab, n, _, _ = grid_labels(r[band[slab], :2], prm.table_cell, 1)
         for k in np.flatnonzero(np.bincount(lab, minlength=n + 1)[1:] >= 50) + 1:
             t = _table_top(r[band[slab[lab == k]]], z0, origin, r[band], prm, rng)
             if t is None:
@@ -488,10 +269,10 @@ def _classify(p, zt, ti) -> Object:
         pass
     if not cands:
         c = p.mean(0)
-        return Object("unknown", ti, _v(c), float(np.linalg.norm(p[:, :2] - c[:2], axis=1).max()),
+        return Object("unknown", ti, vec(c), float(np.linalg.norm(p[:, :2] - c[:2], axis=1).max()),
                       None, None, len(p), 0.0)
     kind, c, rad, b, t, rms = min(cands, key=lambda x: x[-1])
-    return Object(kind, ti, _v(c), float(rad), None if b is None else _v(b), None if t is None else _v(t),
+    return Object(kind, ti, vec(c), float(rad), None if b is None else vec(b), None if t is None else vec(t),
                   len(p), rms)
 
 
@@ -503,7 +284,7 @@ def _objects(r, tables, prm) -> list[Object]:
         if len(idx) < prm.object_points:
             continue
         q = r[idx].astype(np.float64)
-        lab, n, _, _ = _grid_labels(q[:, :2], prm.object_cell, 1)
+        lab, n, _, _ = grid_labels(q[:, :2], prm.object_cell, 1)
         for k in np.flatnonzero(np.bincount(lab, minlength=n + 1)[1:] >= prm.object_points) + 1:
             out.append(_classify(q[lab == k], t.z, ti))
     return out
@@ -532,7 +313,7 @@ def _obstacles(r, free, origin, walls, tables, prm) -> list[Obstacle]:
     if len(idx) < prm.min_points:
         return []
     q = r[idx]
-    lab, n, ij, occ = _grid_labels(q[:, :2], prm.cell, prm.bridge)
+    lab, n, ij, occ = grid_labels(q[:, :2], prm.cell, prm.bridge)
     ids = np.arange(1, n + 1)
     zmin = np.asarray(ndimage.minimum(q[:, 2], lab, ids))
     zmax = np.asarray(ndimage.maximum(q[:, 2], lab, ids))
@@ -541,9 +322,9 @@ def _obstacles(r, free, origin, walls, tables, prm) -> list[Obstacle]:
     e = np.flatnonzero(edge[ij[:, 0], ij[:, 1]])
     e = e[np.argsort(lab[e], kind="stable")]
     cuts = np.searchsorted(lab[e], ids)
-    rim = {k: _hull(q[e[cuts[k - 1]:cuts[k] if k < n else None], :2].astype(np.float64))
+    rim = {k: convex_hull(q[e[cuts[k - 1]:cuts[k] if k < n else None], :2].astype(np.float64))
            for k in ids if count[k - 1] > 0}
-    circles = {k: _min_circle(h) for k, h in rim.items()}
+    circles = {k: min_circle(h) for k, h in rim.items()}
     parent = {k: k for k in circles}
 
     def root(k):
@@ -574,12 +355,12 @@ def _obstacles(r, free, origin, walls, tables, prm) -> list[Obstacle]:
         if pts < prm.min_points:
             continue
         hull = np.concatenate([rim[k] for k in group])
-        c, rad = circles[top] if len(group) == 1 else _min_circle(_hull(hull))
+        c, rad = circles[top] if len(group) == 1 else min_circle(convex_hull(hull))
         z0, z1 = float(min(zmin[k - 1] for k in group)), float(max(zmax[k - 1] for k in group))
         table = next((i for i, t in enumerate(tables)
                       if np.linalg.norm(np.array(t.center) - c) < rad and z0 - 0.05 < t.z < z1 + 0.05), -1)
         gap = min((float(np.abs(hull @ np.array(w.normal[:2]) + w.d).min()) for w in walls), default=None)
-        out.append(Obstacle(_v(c), float(rad), z0, z1, pts, table, gap))
+        out.append(Obstacle(vec(c), float(rad), z0, z1, pts, table, gap))
     out.sort(key=lambda o: -o.points)
     return out
 

@@ -3,7 +3,7 @@ reply (the Percept plus where the cloud was taken), and the sim's cloud (``sim.w
 
 Decoding validates every field, in agm.protocol's style: a bad payload raises ProtocolError
 naming the field (``scan.percept.walls[1].normal: expected 3 numbers, got [0.0, 1.0]``).
-Field types come from the dataclasses in perception.scene, so there is one definition.
+Field types come from the dataclasses in perception.percept, so there is one definition.
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import numpy as np
 from agm.protocol import ProtocolError, pack, unpack
 from sim.wire import Cloud, decode_cloud, encode_cloud  # noqa: F401  (the cloud's one definition)
 
-from .scene import ELEMENTS, Percept
+from .percept import ELEMENTS, Percept
 
 KINDS = ("cylinder", "sphere", "unknown")
 
@@ -33,7 +33,7 @@ def _vector(v, n: int, where: str) -> tuple:
 
 
 def _value(v, kind: str, where: str):
-    """Check one field against its annotation in perception.scene (a string, e.g. 'Vec3 | None')."""
+    """Check one field against its annotation in perception.percept (a string, e.g. 'Vec3 | None')."""
     if kind.endswith(" | None"):
         return None if v is None else _value(v, kind[:-7], where)
     if v is None:
