@@ -190,17 +190,26 @@ class Simulation:
     def capture(self) -> tuple[np.ndarray, np.ndarray]:
         """One depth frame as points (n, 3) float32 and the camera pose (4x4),
         both in the odometry frame."""
+        pts, cam, _ = self.capture_rgbd(colour=False)
+        return pts, cam
+
+    def capture_rgbd(self, colour: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``capture`` plus each point's colour, (n, 3) uint8 RGB (None without ``colour``)."""
         self.scene.update_render()
         self.camera.take_picture()
         pos = self.camera.get_picture("Position")           # OpenGL camera frame, 4th: depth in [0, 1)
         valid = pos[..., 3] < 1.0
+        rgb = None
+        if colour:
+            c = self.camera.get_picture("Color")[valid][:, :3]
+            rgb = np.clip(np.asarray(c) * 255.0 + 0.5, 0, 255).astype(np.uint8)
         pts = pos[valid][:, :3].astype(np.float64)
         if self.noise > 0:
             pts[:, 2] += self._rng.normal(0.0, self.noise, len(pts))  # along the ray, roughly
         to_odom = self._to_odom()
         gl = to_odom @ self.camera.get_model_matrix()
         pts = pts @ gl[:3, :3].T + gl[:3, 3]
-        return pts.astype(np.float32), to_odom @ self._camera_world()
+        return pts.astype(np.float32), to_odom @ self._camera_world(), rgb
 
     def truth(self) -> dict:
         return {"layout": self.layout.to_dict(), "robot": [float(v) for v in self.base],

@@ -10,7 +10,8 @@ Settings keys: ``seed`` (the layout), ``mug_on`` / ``nearest`` (see
 sim.layout), ``width`` / ``height`` (the camera's image), ``noise`` (depth
 noise, m), ``speed`` (1.0: motions take their real time; 4.0 four times
 faster; 0: instantaneous), ``stream_hz`` (also put a frame on ``sim/cloud``
-this many times a second, for viewers; default 0: frames on request only).
+this many times a second, for viewers; default 0: frames on request only),
+``colour`` (send each point's RGB too; default true).
 """
 
 from __future__ import annotations
@@ -31,8 +32,8 @@ log = logging.getLogger("agm.sim")
 
 
 class SimService:
-    def __init__(self, sim: Simulation, speed: float = 1.0, stream_hz: float = 0.0):
-        self.sim, self.speed, self.stream_hz = sim, speed, stream_hz
+    def __init__(self, sim: Simulation, speed: float = 1.0, stream_hz: float = 0.0, colour: bool = True):
+        self.sim, self.speed, self.stream_hz, self.colour = sim, speed, stream_hz, colour
         self.jobs: queue.Queue = queue.Queue()
         self.node: Node | None = None
 
@@ -73,9 +74,9 @@ class SimService:
         return encode_state(self.sim.odometry(), self.sim.head_angles, self.sim.sim_time, self.sim.collided)
 
     def _frame(self) -> bytes:
-        pts, cam = self.sim.capture()
+        pts, cam, rgb = self.sim.capture_rgbd(self.colour)
         return encode_cloud(pts, self.sim.odometry(), self.sim.head_angles, cam, self.sim.width, self.sim.height,
-                            self.sim.sim_time)
+                            self.sim.sim_time, rgb)
 
     def _cloud(self, key, q, _payload) -> None:
         self.node.reply(q, key, self._frame())
@@ -107,4 +108,5 @@ def from_settings(comp: dict) -> SimService:
     layout = make_layout(int(comp.get("seed", 0)), comp.get("mug_on"), comp.get("nearest"))
     sim = Simulation(layout, int(comp.get("width", 320)), int(comp.get("height", 240)),
                      noise=float(comp.get("noise", 0.0)), seed=int(comp.get("seed", 0)))
-    return SimService(sim, float(comp.get("speed", 1.0)), float(comp.get("stream_hz", 0.0)))
+    return SimService(sim, float(comp.get("speed", 1.0)), float(comp.get("stream_hz", 0.0)),
+                      bool(comp.get("colour", True)))

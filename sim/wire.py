@@ -24,6 +24,7 @@ class Cloud:
     width: int
     height: int
     stamp: float                  # the body's clock (seconds)
+    rgb: np.ndarray | None = None  # (n, 3) uint8: each point's colour (an RGB-D camera), if sent
 
     @property
     def origin(self) -> np.ndarray:
@@ -45,11 +46,14 @@ def _number(d: dict, what: str, name: str) -> float:
 
 
 def encode_cloud(points: np.ndarray, odometry, head, camera: np.ndarray, width: int, height: int,
-                 stamp: float) -> bytes:
+                 stamp: float, rgb: np.ndarray | None = None) -> bytes:
     pts = np.ascontiguousarray(points, dtype="<f4").reshape(-1, 3)
-    return pack({"stamp": float(stamp), "frame": "odom", "odometry": [float(v) for v in odometry],
-                 "head": [float(v) for v in head], "camera": [float(v) for v in np.asarray(camera).ravel()],
-                 "width": int(width), "height": int(height), "n": len(pts), "points": pts.tobytes()})
+    d = {"stamp": float(stamp), "frame": "odom", "odometry": [float(v) for v in odometry],
+         "head": [float(v) for v in head], "camera": [float(v) for v in np.asarray(camera).ravel()],
+         "width": int(width), "height": int(height), "n": len(pts), "points": pts.tobytes()}
+    if rgb is not None:
+        d["rgb"] = np.ascontiguousarray(rgb, dtype=np.uint8).reshape(-1, 3).tobytes()
+    return pack(d)
 
 
 def decode_cloud(payload: bytes) -> Cloud:
@@ -71,8 +75,14 @@ def decode_cloud(payload: bytes) -> Cloud:
     size = [d.get("width"), d.get("height")]
     if not all(isinstance(v, int) and v > 0 for v in size):
         raise ProtocolError(f"{what}.width", f"expected positive image sizes, got {size}")
+    rgb = d.get("rgb")
+    if rgb is not None:
+        if not isinstance(rgb, bytes) or len(rgb) != n * 3:
+            size = len(rgb) if isinstance(rgb, bytes) else type(rgb).__name__
+            raise ProtocolError(f"{what}.rgb", f"expected {n} x 3 bytes ({n * 3}), got {size}")
+        rgb = np.frombuffer(rgb, dtype=np.uint8).reshape(n, 3)
     return Cloud(pts, tuple(_floats(d, what, "odometry", 3)), tuple(_floats(d, what, "head", 2)), cam,
-                 size[0], size[1], _number(d, what, "stamp"))
+                 size[0], size[1], _number(d, what, "stamp"), rgb)
 
 
 # -- commands -------------------------------------------------------------------------

@@ -91,6 +91,13 @@ def test_the_mug_is_seen_where_it_stands(simulation):
     side = (d < mug.dims["radius"] + 2e-3) & (w[:, 2] > mug.dims["z"] + 0.005) & (w[:, 2] < top - 0.005)
     assert side.sum() > 100
     np.testing.assert_allclose(d[side], mug.dims["radius"], atol=3e-3)  # a 32-sided cylinder, at most
+    # The RGB-D camera's colours: the mug is red, the walls and floor grey.
+    pts2, _, rgb = sim.capture_rgbd()
+    np.testing.assert_array_equal(pts2, pts)
+    red = rgb[side].astype(int)
+    assert np.median(red[:, 0] - red[:, 1]) > 60
+    rest = rgb[~side].astype(int)
+    assert np.median(np.abs(rest[:, 0] - rest[:, 1])) < 30
 
 
 def _free_heading(sim) -> float:
@@ -143,9 +150,12 @@ def test_cloud_round_trip_and_bad_payloads():
     b = encode_cloud(pts, (1, 2, 0.5), (0.1, -0.2), np.eye(4), 320, 240, 3.5)
     c = decode_cloud(b)
     np.testing.assert_array_equal(c.points, pts)
+    assert c.rgb is None
+    rgb = np.arange(300, dtype=np.uint8).reshape(100, 3)
+    np.testing.assert_array_equal(decode_cloud(encode_cloud(pts, (0, 0, 0), (0, 0), np.eye(4), 1, 1, 0, rgb)).rgb, rgb)
     assert c.odometry == (1, 2, 0.5) and c.head == (0.1, -0.2) and c.stamp == 3.5
     d = unpack(b, "x")
-    for field, value, msg in (("points", b"123", "cloud.points"), ("n", -1, "cloud.n"),
+    for field, value, msg in (("points", b"123", "cloud.points"), ("n", -1, "cloud.n"), ("rgb", b"12", "cloud.rgb"),
                               ("camera", [1, 2], "cloud.camera"), ("frame", "map", "cloud.frame")):
         with pytest.raises(ProtocolError, match=msg):
             decode_cloud(pack(dict(d, **{field: value})))
@@ -189,6 +199,7 @@ def test_sim_service_over_zenoh(tmp_path):
             assert a is not None and a.ok
             c = decode_cloud(a.payload)
             assert len(c.points) > 50000 and c.odometry == pytest.approx((0, 0, 0))
+            assert c.rgb is not None and c.rgb.shape == c.points.shape
             a = router.get_one(k.sim_command, encode_command(head=(0.5, 0.0), drive=[(0.4, 0.0, 1.0)]), timeout=5)
             s = decode_state(a.payload)
             assert s["odometry"][0] == pytest.approx(0.4) and s["head"] == pytest.approx((0.5, 0.0))
