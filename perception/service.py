@@ -15,25 +15,23 @@ Settings keys: ``cloud_timeout`` (s, default 5; the sim's first render of a proc
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
 
-from agm.protocol import MALFORMED, ProtocolError, encode_error
-from agm.runtime.node import Node
+from agm.protocol import encode_error
+from agm.runtime.node import InOrder, Node
 
 from .scene import Params, perceive
 from .wire import decode_cloud, encode_scan
 
 log = logging.getLogger("agm.perception")
-UNAVAILABLE, FAILED = "unavailable", "error"
+UNAVAILABLE = "unavailable"
 
 
 class PerceptionService:
     def __init__(self, params: Params | None = None, cloud_timeout: float = 5.0, retries: int = 1):
         self.params = params or Params()
         self.cloud_timeout, self.retries = cloud_timeout, retries
-        self.jobs: queue.Queue = queue.Queue()
         self.node: Node | None = None
 
     def warm_up(self) -> float:
@@ -50,20 +48,10 @@ class PerceptionService:
 
     def serve(self, node: Node, stop: threading.Event) -> None:
         self.node = node
-        node.queryable(node.keys.perception_scan, lambda q: self.jobs.put((q, _payload(q))))
+        work = InOrder(node, log)
+        work.queryable(node.keys.perception_scan, self._scan, what="cloud")
         node.announce()
-        while not stop.is_set():
-            try:
-                q, payload = self.jobs.get(timeout=0.2)
-            except queue.Empty:
-                continue
-            try:
-                self._scan(q, payload)
-            except Exception as e:  # noqa: BLE001 - one bad frame must not stop the service
-                log.exception("perception failed")
-                node.reply_err(q, encode_error(FAILED, f"{type(e).__name__}: {e}"))
-            finally:
-                q.drop()
+        work.serve(stop)
 
     def _fetch(self) -> tuple[bytes | None, str]:
         """(cloud payload, '') or (None, why not)."""
@@ -86,12 +74,7 @@ class PerceptionService:
                 log.warning("scan: %s", why)
                 self.node.reply_err(q, encode_error(UNAVAILABLE, why))
                 return
-        try:
-            cloud = decode_cloud(payload)
-        except ProtocolError as e:
-            log.warning("scan: bad cloud: %s", e)
-            self.node.reply_err(q, encode_error(MALFORMED, str(e)))
-            return
+        cloud = decode_cloud(payload)        # a bad one: InOrder replies 'malformed', naming the field
         percept = perceive(cloud.points, cloud.origin, self.params)
         out = encode_scan(percept, cloud)
         log.info("scan of %d points in %.1f ms: %d walls, %d tables, %d objects, %d obstacles", percept.points,
@@ -100,9 +83,6 @@ class PerceptionService:
         self.node.reply(q, k.perception_scan, out)
         self.node.put(k.perception_primitives, out)
 
-
-def _payload(q) -> bytes:
-    return q.payload.to_bytes() if q.payload is not None else b""
 
 
 def from_settings(comp: dict) -> PerceptionService:

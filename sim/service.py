@@ -17,12 +17,10 @@ this many times a second, for viewers; default 0: frames on request only),
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
 
-from agm.protocol import MALFORMED, ProtocolError, encode_error
-from agm.runtime.node import Node
+from agm.runtime.node import InOrder, Node
 
 from .layout import make_layout
 from .scene import Simulation
@@ -34,8 +32,8 @@ log = logging.getLogger("agm.sim")
 class SimService:
     def __init__(self, sim: Simulation, speed: float = 1.0, stream_hz: float = 0.0, colour: bool = True):
         self.sim, self.speed, self.stream_hz, self.colour = sim, speed, stream_hz, colour
-        self.jobs: queue.Queue = queue.Queue()
         self.node: Node | None = None
+        self.next_frame = 0.0       # when the stream puts its next frame
 
     def warm_up(self) -> float:
         """Render once: the first frame of a process compiles shaders (seconds)."""
@@ -46,29 +44,20 @@ class SimService:
     def serve(self, node: Node, stop: threading.Event) -> None:
         self.node = node
         k = node.keys
-        for key, fn in ((k.sim_cloud, self._cloud), (k.sim_command, self._command), (k.sim_truth, self._truth)):
-            node.queryable(key, lambda q, fn=fn, key=key: self.jobs.put((fn, key, q, _payload(q))))
+        work = InOrder(node, log)
+        work.queryable(k.sim_cloud, lambda q, _: node.reply(q, k.sim_cloud, self._frame()))
+        work.queryable(k.sim_command, self._command)
+        work.queryable(k.sim_truth, lambda q, _: node.reply(q, k.sim_truth, encode_truth(self.sim.truth())))
         node.announce()
-        next_frame = time.monotonic()
-        while not stop.is_set():
-            if self.stream_hz > 0 and time.monotonic() >= next_frame:
-                next_frame = time.monotonic() + 1.0 / self.stream_hz
-                node.put(k.sim_cloud, self._frame())
-            try:
-                fn, key, q, payload = self.jobs.get(timeout=0.2 if self.stream_hz <= 0
-                                                    else max(0.0, next_frame - time.monotonic()))
-            except queue.Empty:
-                continue
-            try:
-                fn(key, q, payload)
-            except ProtocolError as e:
-                log.warning("bad %s request: %s", key.rsplit("/", 1)[-1], e)
-                node.reply_err(q, encode_error(MALFORMED, str(e)))
-            except Exception as e:  # noqa: BLE001 - one bad request must not stop the body
-                log.exception("%s failed", key)
-                node.reply_err(q, encode_error("error", f"{type(e).__name__}: {e}"))
-            finally:
-                q.drop()
+        work.serve(stop, self._stream if self.stream_hz > 0 else None)
+
+    def _stream(self) -> float:
+        """Put a frame on ``sim/cloud`` when one is due; seconds until the next."""
+        now = time.monotonic()
+        if now >= self.next_frame:
+            self.next_frame = now + 1.0 / self.stream_hz
+            self.node.put(self.node.keys.sim_cloud, self._frame())
+        return self.next_frame - time.monotonic()
 
     def _state(self) -> bytes:
         return encode_state(self.sim.odometry(), self.sim.head_angles, self.sim.sim_time, self.sim.collided)
@@ -78,10 +67,7 @@ class SimService:
         return encode_cloud(pts, self.sim.odometry(), self.sim.head_angles, cam, self.sim.width, self.sim.height,
                             self.sim.sim_time, rgb)
 
-    def _cloud(self, key, q, _payload) -> None:
-        self.node.reply(q, key, self._frame())
-
-    def _command(self, key, q, payload) -> None:
+    def _command(self, q, payload: bytes) -> None:
         cmd = decode_command(payload)
         self.sim.collided = None
         took = 0.0
@@ -94,14 +80,7 @@ class SimService:
                 break       # the rest of the motion assumed it got there
         if self.speed > 0:
             time.sleep(took / self.speed)
-        self.node.reply(q, key, self._state())
-
-    def _truth(self, key, q, _payload) -> None:
-        self.node.reply(q, key, encode_truth(self.sim.truth()))
-
-
-def _payload(q) -> bytes:
-    return q.payload.to_bytes() if q.payload is not None else b""
+        self.node.reply(q, self.node.keys.sim_command, self._state())
 
 
 def from_settings(comp: dict) -> SimService:

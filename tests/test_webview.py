@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import tempfile
 import urllib.error
 import urllib.request
 
@@ -24,9 +23,6 @@ from agm.rewrite import Engine, Step, apply_to_model
 
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 ARTIFACTS = ROOT / "build" / "artifacts"
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--disable-quic",
-                  "--no-first-run", "--disable-background-networking", "--disable-component-update",
-                  "--disable-sync", "--window-size=1400,1000"]
 
 
 def http(url: str, timeout: float = 3.0) -> tuple[int, str, bytes]:
@@ -115,18 +111,13 @@ def test_http_state_svg_and_event_stream(view_stack):
 
 
 @pytest.fixture(scope="module")
-def browser(tmp_path_factory):
-    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed")
+def browser():
+    pytest.importorskip("selenium.webdriver", reason="selenium is not installed")
     for exe in (CHROMIUM, CHROMEDRIVER):
         if not (os.access(exe, os.X_OK) or shutil.which(os.path.basename(exe))):
             pytest.skip(f"{exe} not found (Debian: apt-get install chromium chromium-driver)")
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM if os.access(CHROMIUM, os.X_OK) else shutil.which("chromium")
-    for a in CHROMIUM_FLAGS:
-        opts.add_argument(a)
-    opts.add_argument(f"--user-data-dir={tempfile.mkdtemp(dir=tmp_path_factory.mktemp('chromium'))}")
-    driver_path = CHROMEDRIVER if os.access(CHROMEDRIVER, os.X_OK) else shutil.which("chromedriver")
-    d = webdriver.Chrome(service=webdriver.ChromeService(executable_path=driver_path), options=opts)
+    from tools.screenshot import browser as headless_chromium   # the same browser the README's tool uses
+    d = headless_chromium(1400, 1000)
     d.set_page_load_timeout(20)
     try:
         yield d

@@ -23,7 +23,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..protocol import decode_event, decode_mission_reply, encode_mission
+from ..protocol import decode_event, decode_mission_reply, decode_model, encode_mission, unpack
 from .demo_report import render_report, report
 from .settings import PATH_KEYS, load_settings
 
@@ -176,23 +176,19 @@ def _follow(node, settings, exe: dict, r: Run, opt: Options) -> dict:
     while not done.wait(0.2) and time.monotonic() < end:
         pass        # short waits: Ctrl-C (delivered to any thread) is seen at once
 
-    model = _get(node, k.model, "model")
-    truth = _get(node, k.sim_truth, "sim truth")
+    model = decode_model(_get(node, k.model, "model"))
+    truth = unpack(_get(node, k.sim_truth, "sim truth"), "truth")  # the sim's ground truth, as plain data
+    for key in ("layout", "start"):
+        if key not in truth:
+            raise DemoError(f"sim truth without {key!r}")
     return report(r, model, truth)
 
 
-def _get(node, key: str, what: str):
-    from ..protocol import decode_model, unpack
+def _get(node, key: str, what: str) -> bytes:
     a = node.get_one(key, timeout=10)
     if a is None or not a.ok:
         raise DemoError(f"no {what} (key {key})")
-    if what == "model":
-        return decode_model(a.payload)
-    truth = unpack(a.payload, "truth")     # the sim's ground truth (sim/wire.py), read as plain data
-    for k in ("layout", "start"):
-        if k not in truth:
-            raise DemoError(f"sim truth without {k!r}")
-    return truth
+    return a.payload
 
 
 class _Tee:

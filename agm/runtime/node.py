@@ -6,11 +6,14 @@ closed on exit (an undeclared callback subscriber hangs interpreter shutdown).
 from __future__ import annotations
 
 import logging
+import queue
+import threading
 from dataclasses import dataclass
+from typing import Callable
 
 import zenoh
 
-from ..protocol import ENCODING, Keys, ProtocolError
+from ..protocol import ENCODING, MALFORMED, Keys, ProtocolError, encode_error
 from .config import zenoh_config
 
 log = logging.getLogger("agm.node")
@@ -144,3 +147,48 @@ class Node:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def query_payload(query) -> bytes:
+    """A query's body (empty when it has none)."""
+    return query.payload.to_bytes() if query.payload is not None else b""
+
+
+class InOrder:
+    """Queries answered one at a time, in arrival order, by the thread that runs
+    ``serve``: for a service that owns what must not be shared between threads
+    (a renderer), or whose work is CPU-bound.  A handler's ProtocolError is a
+    ``malformed`` error reply naming the field; any other failure an ``error``
+    reply and a log line.  The service stays up either way."""
+
+    def __init__(self, node: Node, log: logging.Logger):
+        self.node, self.log = node, log
+        self.jobs: queue.Queue = queue.Queue()
+
+    def queryable(self, key: str, handler: Callable[[object, bytes], None], what: str | None = None) -> None:
+        """``handler(query, payload)`` runs in ``serve``'s thread; it replies itself.
+        ``what`` names a bad payload in the log (default: "<last key chunk> request")."""
+        what = what or f"{key.rsplit('/', 1)[-1]} request"
+        self.node.queryable(key, lambda q: self.jobs.put((key, what, handler, q, query_payload(q))))
+
+    def serve(self, stop: threading.Event, tick: Callable[[], float] | None = None) -> None:
+        """Until ``stop``; ``tick()`` (if given) runs between queries and returns the
+        seconds until it wants to run again."""
+        wait = 0.2
+        while not stop.is_set():
+            if tick is not None:
+                wait = min(0.2, max(0.0, tick()))
+            try:
+                key, what, handler, q, payload = self.jobs.get(timeout=wait)
+            except queue.Empty:
+                continue
+            try:
+                handler(q, payload)
+            except ProtocolError as e:
+                self.log.warning("bad %s: %s", what, e)
+                self.node.reply_err(q, encode_error(MALFORMED, str(e)))
+            except Exception as e:  # noqa: BLE001 - one bad request must not stop the service
+                self.log.exception("%s failed", key)
+                self.node.reply_err(q, encode_error("error", f"{type(e).__name__}: {e}"))
+            finally:
+                q.drop()

@@ -92,17 +92,19 @@ class Body:
     def look_around(self, pitch: float = LOOK_PITCH) -> list:
         return [self.look(y, pitch) for y in AROUND]
 
-    def gaze(self, x: float, y: float, z: float) -> None:
-        """Point the head at a point of the odometry frame."""
-        bx, by, byaw = self.state()["odometry"]
+    def gaze(self, x: float, y: float, z: float, pose=None) -> dict:
+        """Point the head at a point of the odometry frame; ``pose``: the base's, if known."""
+        bx, by, byaw = pose or self.state()["odometry"]
         d = math.hypot(x - bx, y - by)
         yaw = wrap(math.atan2(y - by, x - bx) - byaw)
-        self.command(head=(yaw, -math.atan2(1.2 - z, max(d, 0.1))))
+        return self.command(head=(yaw, -math.atan2(1.2 - z, max(d, 0.1))))
 
-    def goto(self, waypoints: list[tuple[float, float]], face: tuple[float, float] | None = None) -> dict:
+    def goto(self, waypoints: list[tuple[float, float]], face: tuple[float, float] | None = None,
+             pose=None) -> dict:
         """Through the waypoints (turn, drive straight, for each), then turn to face
-        ``face``: differential-drive segments, sent as one command."""
-        bx, by, heading = self.state()["odometry"]
+        ``face``: differential-drive segments, sent as one command.  ``pose``: the
+        base's, if known."""
+        bx, by, heading = pose or self.state()["odometry"]
         segs = []
         for x, y in waypoints:
             dist = math.hypot(x - bx, y - by)

@@ -42,8 +42,9 @@ class DistanceAgent(PaperAgent):
     def _measure(self, model, wall_id: int) -> dict[str, str] | None:
         sym = model.symbols[wall_id]
         direction = num(sym, "direction")
+        heading = self.body.state()["odometry"][2]
         for pitch in (0.0, math.radians(15)):        # over the furniture if it hides the wall
-            scan = self.body.look(direction - self.body.state()["odometry"][2], pitch)
+            scan = self.body.look(direction - heading, pitch)
             w = facing_wall(scan.percept.walls, direction)
             if w is not None:
                 attrs = wall_attributes(w)

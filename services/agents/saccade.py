@@ -90,7 +90,6 @@ class SaccadeAgent(PaperAgent):
         way = path((bx, by), (tx, ty), others)
         if len(way) > 1:
             log.info("saccade: going round something in the way, via (%.2f, %.2f)", *way[0])
-        self.body.goto(way, face=(ox, oy))
-        self.body.gaze(ox, oy, h)
-        self.report_pose(model, self.body.state())
+        there = self.body.goto(way, face=(ox, oy), pose=(bx, by, byaw))
+        self.report_pose(model, self.body.gaze(ox, oy, h, pose=there["odometry"]))
         return self.apply(model, step)

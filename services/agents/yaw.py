@@ -33,7 +33,8 @@ class YawAgent(PaperAgent):
     RULES = ("modelYaw",)
 
     def on_modelYaw(self, model, step):
-        walls = [w for scan in self.body.look_around() for w in scan.percept.walls]
+        scans = self.body.look_around()
+        walls = [w for scan in scans for w in scan.percept.walls]
         yaw = room_yaw(walls)
         if yaw is None:
             log.warning("yaw: no wall in sight")
@@ -41,5 +42,5 @@ class YawAgent(PaperAgent):
         log.info("yaw: room axis at %.2f deg from %d wall sightings", math.degrees(yaw), len(walls))
         new = self.apply(model, step)
         new.symbols[int(step.params["f"])].attributes["yaw"] = fmt(yaw)
-        self.report_pose(model, self.body.state())
+        self.report_pose(model, {"odometry": scans[-1].odometry, "head": scans[-1].head})  # where it looked last
         return new

@@ -22,7 +22,7 @@ from agm.protocol import (ACCEPTED, Event, PlanMsg, ProtocolError, decode_agent_
                           encode_plan_request, encode_proposal_reply, encode_verify_request)
 from agm.runtime.executive import ExecutiveCore
 from agm.runtime.journal import Journal
-from agm.runtime.node import Node
+from agm.runtime.node import Node, query_payload
 from agm.runtime.planning import make_plan, verify_proposal
 from agm.runtime.service import service_main, spec_for
 from agm.verify import Verifier
@@ -60,7 +60,7 @@ class ExecutiveService:
         self.plan_bytes = None
         node.queryable(k.model, lambda q: node.reply(q, k.model, self.model_bytes))
         node.queryable(k.plan, self._get_plan)
-        node.queryable(k.proposal, lambda q: self.commands.put(("proposal", q, _payload(q))))
+        node.queryable(k.proposal, lambda q: self.commands.put(("proposal", q, query_payload(q))))
         node.queryable(k.mission, self._mission_query)
         node.subscribe(k.attributes, lambda s: self.commands.put(("attributes", None, s.payload.to_bytes())))
         self.live_agents: set[str] = set()
@@ -106,7 +106,7 @@ class ExecutiveService:
             self.node.reply(query, self.node.keys.plan, self.plan_bytes)
 
     def _mission_query(self, query):
-        payload = _payload(query)
+        payload = query_payload(query)
         if payload:
             self.commands.put(("mission", query, payload))
         else:
@@ -266,10 +266,6 @@ class ExecutiveService:
         why = "no planner service answered" if a is None else "the planner service's answer was unusable"
         self.event("planner_fallback", reason=f"{why} within {self.planner_timeout:g} s; planning in-process")
         return None
-
-
-def _payload(query) -> bytes:
-    return query.payload.to_bytes() if query.payload is not None else b""
 
 
 def run(settings, comp, stop):

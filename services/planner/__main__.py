@@ -13,7 +13,7 @@ from agm.aggl import GrammarError, load_grammar
 from agm.planner import MissionError
 from agm.protocol import (MALFORMED, PlanMsg, ProtocolError, decode_model, decode_plan_request,
                           decode_verify_request, encode_error, encode_plan, encode_verify_reply)
-from agm.runtime.node import Node
+from agm.runtime.node import Node, query_payload
 from agm.runtime.planning import load_mission_text, make_plan, verify_proposal
 from agm.runtime.service import service_main, spec_for
 from agm.verify import Verifier
@@ -35,7 +35,7 @@ class PlannerService:
         node.subscribe(k.model, self._on_model)
 
     def _spawn(self, fn, query):
-        payload = query.payload.to_bytes() if query.payload is not None else b""
+        payload = query_payload(query)
         threading.Thread(target=fn, args=(query, payload), daemon=True).start()
 
     def _newer(self, version: int) -> None:
