@@ -17,8 +17,8 @@ from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from . import formula as F
-from .grammar import (ComboPart, ComboRule, Grammar, Location, Mission, Pattern, PatternLink,
-                      PatternNode, Rule, TypeHierarchy, is_int)
+from .grammar import (ORIGINAL, ComboPart, ComboRule, Grammar, Location, Mission, Pattern, PatternLink,
+                      PatternNode, Rule, Semantics, TypeHierarchy, is_int)
 from .worldio import WorldFileError, parse_xml
 
 
@@ -99,7 +99,8 @@ def _parse_tree(text: str, source: str, start: str = "start") -> Tree:
 class _Builder:
     """Turns the lark tree into the grammar model, checking meaning as it goes."""
 
-    def __init__(self, source: str):
+    def __init__(self, source: str, semantics: Semantics = ORIGINAL):
+        self.semantics = semantics
         self.source = source
         self.warnings: list[str] = []
 
@@ -207,10 +208,19 @@ class _Builder:
             if len(args) != 2:
                 raise GrammarError("'when' takes a condition and an effect", where)
             return F.When(self.sexpr(self._need_tree(args[0], op)), self.sexpr(self._need_tree(args[1], op)))
-        if op == "=":
+        if op in ("=", "eq"):  # the original reads both as identity of symbols
             if len(args) != 2 or any(isinstance(a, Tree) for a in args):
-                raise GrammarError("'=' takes two terms", where)
+                raise GrammarError(f"'{op}' takes two terms", where)
             return F.Eq(str(args[0]), str(args[1]))
+        if op == "retype":
+            if len(args) != 2 or any(isinstance(a, Tree) for a in args):
+                raise GrammarError("'retype' takes a variable and a type: (retype x T)", where)
+            return F.Retype(str(args[0]), str(args[1]))
+        if op in ("create", "delete"):
+            # The original parses these but its planner fails on them (its generated
+            # code uses an undefined map); symbols are created and deleted by the RHS.
+            raise GrammarError(f"'({op} ...)' in a formula is not supported (nor by the original AGM's "
+                               f"planner): {op} symbols in the rule's right-hand side instead", where)
         # A link atom: (label src dst)
         if len(args) != 2 or any(isinstance(a, Tree) for a in args):
             raise GrammarError(f"link atom '({op} ...)' takes two terms, source and destination", where)
@@ -263,7 +273,8 @@ class _Builder:
                 eff = self.formula_block(c, f"effect of '{h['name']}'")
         return Rule(name=h["name"], lhs=lhs, rhs=rhs, active=h["active"], cost=h["cost"],
                     success=h["success"], hierarchical=h["hierarchical"], dormant=h["dormant"],
-                    activates=h["activates"], precondition=pre, effect=eff, location=h["loc"])
+                    activates=h["activates"], precondition=pre, effect=eff, location=h["loc"],
+                    semantics=self.semantics)
 
     def combo(self, tree: Tree) -> ComboRule:
         h = self.head(tree.children[0])
@@ -289,7 +300,11 @@ def parse_grammar(text: str, source: str = "<string>", search_path: list[str] | 
     are looked up by file name the same way)."""
     props, body = _split_header(text)
     tree = _parse_tree(body, source)
-    b = _Builder(source)
+    try:
+        semantics = Semantics.from_properties(props)
+    except ValueError as e:
+        raise GrammarError(f"{source}: {e}") from None
+    b = _Builder(source, semantics)
     types_tree = next((c for c in tree.children if isinstance(c, Tree) and c.data == "types_section"), None)
     types = b.types(types_tree)
     rules: dict[str, Rule | ComboRule] = {}
@@ -326,7 +341,7 @@ def parse_grammar(text: str, source: str = "<string>", search_path: list[str] | 
             continue
         rules[r.name] = r
     g = Grammar(name=props.get("name", Path(source).stem), types=types, rules=rules, properties=props,
-                source=source, warnings=warnings + b.warnings)
+                source=source, warnings=warnings + b.warnings, semantics=semantics)
     check_grammar(g)
     return g
 
@@ -379,6 +394,13 @@ def check_grammar(g: Grammar) -> None:
             for term in F.free_terms(f):
                 if term not in bound and not is_int(term):
                     raise GrammarError(f"rule '{r.name}': {what} uses unknown variable '{term}'", r.location)
+            for rt in F.retypes(f):
+                if what == "precondition":
+                    raise GrammarError(f"rule '{r.name}': {F.to_text(rt)} is an effect, not a precondition",
+                                       r.location)
+                if not g.types.known(rt.type):
+                    raise GrammarError(f"rule '{r.name}': {F.to_text(rt)} names undeclared type '{rt.type}'",
+                                       r.location)
     for r in g.rules.values():
         for a in r.activates:
             if a not in g.rules:

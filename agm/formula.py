@@ -1,8 +1,9 @@
 """Preconditions and effects: the PDDL-like formulas of AGGL rules and missions.
 
-Atoms are links, written ``(label src dst)``, and equalities ``(= a b)``.
-Connectives: ``and``, ``or``, ``not``, ``forall v:type ... body``,
-``exists v:type ... body`` and, in effects, ``when cond effect``.
+Atoms are links, written ``(label src dst)``, and equalities ``(= a b)`` (the
+original also spells it ``(eq a b)``).  Connectives: ``and``, ``or``, ``not``,
+``forall v:type ... body``, ``exists v:type ... body`` and, in effects,
+``when cond effect`` and ``(retype x T)``.
 Terms are rule variables, quantified variables, or integer symbol ids.
 """
 
@@ -23,6 +24,13 @@ class LinkAtom:
 class Eq:
     a: str
     b: str
+
+
+@dataclass(frozen=True)
+class Retype:
+    """An effect: the symbol ``var`` gets type ``type``."""
+    var: str
+    type: str
 
 
 @dataclass(frozen=True)
@@ -58,7 +66,7 @@ class When:
     effect: "Formula"
 
 
-Formula = Union[LinkAtom, Eq, Not, And, Or, Forall, Exists, When]
+Formula = Union[LinkAtom, Eq, Retype, Not, And, Or, Forall, Exists, When]
 
 TRUE = And(())
 
@@ -69,6 +77,8 @@ def free_terms(f: Formula, bound: frozenset[str] = frozenset()) -> set[str]:
         return {t for t in (f.src, f.dst) if t not in bound}
     if isinstance(f, Eq):
         return {t for t in (f.a, f.b) if t not in bound}
+    if isinstance(f, Retype):
+        return {f.var} - bound
     if isinstance(f, Not):
         return free_terms(f.arg, bound)
     if isinstance(f, (And, Or)):
@@ -101,6 +111,19 @@ def link_atoms(f: Formula):
     yield from walk(f, True)
 
 
+def retypes(f: Formula) -> list[Retype]:
+    """The ``retype`` effects in ``f``."""
+    if isinstance(f, Retype):
+        return [f]
+    if isinstance(f, (And, Or)):
+        return [r for a in f.args for r in retypes(a)]
+    if isinstance(f, (Forall, Exists)):
+        return retypes(f.body)
+    if isinstance(f, When):
+        return retypes(f.effect)
+    return []
+
+
 def quantified_types(f: Formula) -> dict[str, str]:
     out = {}
     def walk(g):
@@ -124,6 +147,8 @@ def to_text(f: Formula) -> str:
         return f"({f.label} {f.src} {f.dst})"
     if isinstance(f, Eq):
         return f"(= {f.a} {f.b})"
+    if isinstance(f, Retype):
+        return f"(retype {f.var} {f.type})"
     if isinstance(f, Not):
         return f"(not {to_text(f.arg)})"
     if isinstance(f, And):

@@ -6,9 +6,10 @@ retypes), so that every backend (native search, verification, PDDL) reads the
 same meaning from the same place.
 
 Semantics of a ``*`` (negated) link: on the LHS it must be absent for the rule
-to match.  On the RHS it means "absent afterwards": the rule deletes it if it is
-there.  A negated link present on both sides is only a condition.  Every
-backend follows this.
+to match.  On the RHS, by default, the star is ignored as the original AGM's
+planner ignored it: the link is created.  The opt-in ``rhs_negated = absent``
+(see ``Semantics``) reads it as "absent afterwards".  Every backend follows
+``Rule.links_deleted`` / ``Rule.links_created``.
 """
 
 from __future__ import annotations
@@ -76,6 +77,48 @@ class TypeHierarchy:
 
 
 @dataclass(frozen=True)
+class Semantics:
+    """Where the original AGM's meaning is not the cleanest reading, a grammar
+    may opt in to another one in its header (``key = value`` lines).  The
+    defaults are the original planner's meaning (docs/semantics.md).
+
+    - ``rhs_negated``: ``create`` (default) -- a ``*`` on an RHS link is
+      ignored, the link is created; ``absent`` -- the link is absent afterwards.
+    - ``effect_order``: ``sequence`` (default) -- an effect's literals apply in
+      the order written, so a later literal wins; ``deletes_first`` -- all
+      deletions, then all additions (PDDL's reading: additions win).
+    - ``effect_domain``: ``after`` (default) -- an effect's ``forall`` ranges
+      over the symbols after the graph rewrite (created ones included, deleted
+      ones not, with their new types); ``before`` -- over the symbols before.
+    """
+
+    rhs_negated: str = "create"
+    effect_order: str = "sequence"
+    effect_domain: str = "after"
+
+    CHOICES = {"rhs_negated": ("create", "absent"), "effect_order": ("sequence", "deletes_first"),
+               "effect_domain": ("after", "before")}
+
+    @classmethod
+    def from_properties(cls, props: dict[str, str]) -> "Semantics":
+        """The choices named in a grammar header; ``ValueError`` names a bad value."""
+        values = {}
+        for key, allowed in cls.CHOICES.items():
+            if key in props:
+                v = props[key].strip()
+                if v not in allowed:
+                    raise ValueError(f"header '{key} = {v}': expected one of {', '.join(allowed)}")
+                values[key] = v
+        return cls(**values)
+
+    def non_default(self) -> dict[str, str]:
+        return {k: getattr(self, k) for k, allowed in self.CHOICES.items() if getattr(self, k) != allowed[0]}
+
+
+ORIGINAL = Semantics()
+
+
+@dataclass(frozen=True)
 class PatternNode:
     name: str
     type: str
@@ -124,6 +167,7 @@ class Rule:
     precondition: Formula | None = None
     effect: Formula | None = None
     location: Location | None = None
+    semantics: Semantics = ORIGINAL
 
     @property
     def plan_cost(self) -> float:
@@ -150,22 +194,40 @@ class Rule:
 
     @cached_property
     def links_deleted(self) -> list[tuple[str, str, str]]:
-        """Positive LHS links that the RHS drops, plus RHS negated links (deleted if present)."""
-        rhs_pos = {l.key for l in self.rhs.positive}
+        """Links the rewrite removes, applied before ``links_created``.
+
+        As the original: every LHS link (star included) that the RHS does not
+        repeat exactly is removed (a starred one was absent anyway), except
+        links of deleted nodes, which go with them.  With ``rhs_negated =
+        absent``, RHS-only starred links are removed too."""
         gone = set(self.deleted)
-        out = [l.key for l in self.lhs.positive
-               if l.key not in rhs_pos and l.src not in gone and l.dst not in gone]
-        lhs_neg = {l.key for l in self.lhs.negative}
-        lhs_pos = {l.key for l in self.lhs.positive}
-        for l in self.rhs.negative:
-            if l.key not in lhs_neg and l.key not in lhs_pos:
-                out.append(l.key)  # absent afterwards: delete if present
+        rhs = {(l.key, l.negated) for l in self.rhs.links}
+        out = list(dict.fromkeys(
+            l.key for l in self.lhs.links
+            if not l.negated and (l.key, l.negated) not in rhs and l.src not in gone and l.dst not in gone))
+        if self.semantics.rhs_negated == "absent":
+            lhs_keys = {l.key for l in self.lhs.links}
+            out += [l.key for l in self.rhs.negative if l.key not in lhs_keys and l.key not in out]
         return out
 
     @cached_property
     def links_created(self) -> list[tuple[str, str, str]]:
-        lhs_pos = {l.key for l in self.lhs.positive}
-        return [l.key for l in self.rhs.positive if l.key not in lhs_pos]
+        """Links the rewrite adds.  As the original: every RHS link the LHS
+        does not have exactly, a starred one included (its star is ignored);
+        with ``rhs_negated = absent`` starred RHS links are never created."""
+        lhs = {(l.key, l.negated) for l in self.lhs.links}
+        absent = self.semantics.rhs_negated == "absent"
+        return list(dict.fromkeys(l.key for l in self.rhs.links
+                                  if (l.key, l.negated) not in lhs and not (absent and l.negated)))
+
+    @cached_property
+    def links_after(self) -> list[tuple[str, str, str]]:
+        """Links certainly present after the rewrite (before the effect): kept
+        positive links and created ones."""
+        deleted = set(self.links_deleted)
+        kept = [l.key for l in self.lhs.positive if l.key not in deleted
+                and l.src not in self.deleted and l.dst not in self.deleted]
+        return list(dict.fromkeys(kept + self.links_created))
 
     @cached_property
     def creation_context(self) -> dict[str, tuple[str, ...]]:
@@ -218,6 +280,7 @@ class Grammar:
     properties: dict[str, str] = field(default_factory=dict)
     source: str = "<string>"
     warnings: list[str] = field(default_factory=list)
+    semantics: Semantics = ORIGINAL
 
     @property
     def plain_rules(self) -> list[Rule]:

@@ -314,10 +314,13 @@ class RelaxedHeuristic:
                 else:
                     tau[n] = sigma[n]
             adds = {("T", lb, t) for lb, t in tau.values()}
+            if r.effect is not None:
+                adds |= self._effect_retypes(r, tau, moves)
             if moves:
                 adds.add(marker)
                 retypes += [(marker, old, new) for old, new in moves]
-            adds |= {("L", tau[l.src][0], l.label, tau[l.dst][0]) for l in r.rhs.positive}
+            rhs_links = dict.fromkeys([l.key for l in r.rhs.positive] + r.links_created)
+            adds |= {("L", tau[s][0], lb, tau[d][0]) for s, d, lb in rhs_links}
             if r.effect is not None:
                 adds |= self._effect_adds(r, tau)
             for f in adds:
@@ -326,10 +329,18 @@ class RelaxedHeuristic:
             if self._limit is not None and len(self.actions) > self._limit:
                 raise _TooBig
 
+    def _quantified_labels(self, qtype: str, tau: dict) -> set[tuple[str, str]]:
+        """(label, type) of every symbol an effect's ``forall x:qtype`` may
+        bind: symbols of the world and those this rule creates or retypes."""
+        out = {(lb, d) for d in self.th.descendants(qtype) for lb in self.labels_by_type.get(d, ())}
+        out |= {(d, d) for d in self.th.descendants(qtype)}
+        out |= {(lb, t) for lb, t in tau.values() if self.th.is_a(t, qtype)}
+        return out
+
     def _effect_adds(self, r: Rule, tau: dict) -> set[Fact]:
         qtypes = F.quantified_types(r.effect)
         out = set()
-        every = {lb for lbs in self.labels_by_type.values() for lb in lbs}
+        every = {lb for lbs in self.labels_by_type.values() for lb in lbs} | {lb for lb, _ in tau.values()}
         for atom, positive in F.link_atoms(r.effect):
             if not positive:
                 continue
@@ -338,12 +349,30 @@ class RelaxedHeuristic:
                 if t in tau:
                     ends.append({tau[t][0]})
                 elif t in qtypes:
-                    ends.append({lb for d in self.th.descendants(qtypes[t])
-                                 for lb in self.labels_by_type.get(d, ())} | {d for d in
-                                self.th.descendants(qtypes[t])})
+                    ends.append({lb for lb, _ in self._quantified_labels(qtypes[t], tau)})
                 else:
                     ends.append(every)
             out |= {("L", a, atom.label, b) for a in ends[0] for b in ends[1]}
+        return out
+
+    def _effect_retypes(self, r: Rule, tau: dict, moves: list) -> set[Fact]:
+        """Type facts an effect's ``(retype x T)`` may add (relaxed: every
+        symbol ``x`` may bind); a type-labelled symbol's links move along."""
+        qtypes = F.quantified_types(r.effect)
+        out = set()
+        for rt in F.retypes(r.effect):
+            if rt.var in tau:
+                cands = {tau[rt.var]}
+            elif rt.var in qtypes:
+                cands = self._quantified_labels(qtypes[rt.var], tau)
+            else:
+                continue
+            for lb, old in cands:
+                if lb[0] in "#@":
+                    out.add(("T", lb, rt.type))
+                else:
+                    out.add(("T", rt.type, rt.type))
+                    moves.append((old, rt.type))
         return out
 
     def _retype_transfers(self, retypes: list) -> None:

@@ -225,89 +225,19 @@ class Matcher:
         return next(self.matches(state, fixed), None)
 
 
-def _term(t: str, binding: Binding) -> int | None:
-    v = binding.get(t)
-    if v is not None:
-        return v
-    try:
-        return int(t)
-    except ValueError:
-        return None
-
-
-def _domain(state: State, typ: str, hierarchy: TypeHierarchy) -> list[int]:
-    allowed = hierarchy.descendants(typ)
-    return [i for t in allowed for i in state.by_type.get(t, ())]
-
-
-def holds(f: F.Formula, state: State, binding: Binding, hierarchy: TypeHierarchy) -> bool:
-    """Evaluate a precondition in ``state`` under ``binding``."""
-    if isinstance(f, F.LinkAtom):
-        s, d = _term(f.src, binding), _term(f.dst, binding)
-        return s is not None and d is not None and (s, d, f.label) in state.links
-    if isinstance(f, F.Eq):
-        return _term(f.a, binding) == _term(f.b, binding)
-    if isinstance(f, F.Not):
-        return not holds(f.arg, state, binding, hierarchy)
-    if isinstance(f, F.And):
-        return all(holds(a, state, binding, hierarchy) for a in f.args)
-    if isinstance(f, F.Or):
-        return any(holds(a, state, binding, hierarchy) for a in f.args)
-    if isinstance(f, (F.Forall, F.Exists)):
-        want_all = isinstance(f, F.Forall)
-        for b in _quantify(f.vars, state, binding, hierarchy):
-            if holds(f.body, state, b, hierarchy) != want_all:
-                return not want_all
-        return want_all
-    if isinstance(f, F.When):  # as a condition: cond implies effect
-        return (not holds(f.cond, state, binding, hierarchy)) or holds(f.effect, state, binding, hierarchy)
-    raise TypeError(f)
-
-
 def _quantify(vars_, state, binding, hierarchy):
     if not vars_:
         yield binding
         return
     (name, typ), rest = vars_[0], vars_[1:]
-    for sym in _domain(state, typ, hierarchy):
+    for sym in _domain_fn(typ, hierarchy)(state):
         b = dict(binding)
         b[name] = sym
         yield from _quantify(rest, state, b, hierarchy)
 
 
-def effect_changes(f: F.Formula, state: State, binding: Binding, hierarchy: TypeHierarchy,
-                   adds: set, dels: set) -> None:
-    """Collect the link additions and deletions an effect makes, evaluating its
-    conditions in ``state`` (the state before the rule), as PDDL does."""
-    if isinstance(f, F.LinkAtom):
-        s, d = _term(f.src, binding), _term(f.dst, binding)
-        if s is not None and d is not None:
-            adds.add((s, d, f.label))
-    elif isinstance(f, F.Not):
-        a = f.arg
-        if not isinstance(a, F.LinkAtom):
-            raise ValueError(f"effects can only negate link atoms, found {F.to_text(f)}")
-        s, d = _term(a.src, binding), _term(a.dst, binding)
-        if s is not None and d is not None:
-            dels.add((s, d, a.label))
-    elif isinstance(f, F.And):
-        for a in f.args:
-            effect_changes(a, state, binding, hierarchy, adds, dels)
-    elif isinstance(f, F.Forall):
-        for b in _quantify(f.vars, state, binding, hierarchy):
-            effect_changes(f.body, state, b, hierarchy, adds, dels)
-    elif isinstance(f, F.When):
-        if holds(f.cond, state, binding, hierarchy):
-            effect_changes(f.effect, state, binding, hierarchy, adds, dels)
-    elif isinstance(f, F.Eq):
-        raise ValueError(f"'=' cannot be an effect: {F.to_text(f)}")
-    else:
-        raise ValueError(f"'{type(f).__name__.lower()}' cannot be an effect: {F.to_text(f)}")
-
-
 # -- formulas compiled to closures --------------------------------------------
-# The same meaning as ``holds`` and ``effect_changes``, without re-reading the
-# formula tree at every evaluation.
+# Read once, evaluated many times: no walk over the formula tree per state.
 
 def _term_getter(t: str):
     try:
@@ -329,7 +259,7 @@ def _domain_fn(typ: str, hierarchy: TypeHierarchy):
 
 
 def compile_condition(f: F.Formula, hierarchy: TypeHierarchy):
-    """``f`` as a function ``(state, binding) -> bool``, equal to ``holds``."""
+    """``f`` as a function ``(state, binding) -> bool``."""
     if isinstance(f, F.LinkAtom):
         gs, gd, label = _term_getter(f.src), _term_getter(f.dst), f.label
 
@@ -367,9 +297,7 @@ def compile_condition(f: F.Formula, hierarchy: TypeHierarchy):
         eff = compile_condition(f.effect, hierarchy)
         return lambda state, b: (not cond(state, b)) or eff(state, b)
 
-    def bad(state, b):
-        raise TypeError(f)
-    return bad
+    raise ValueError(f"{F.to_text(f)} is an effect, not a condition")
 
 
 def _quantifier(vars_, hierarchy: TypeHierarchy):
@@ -391,62 +319,102 @@ def _quantifier(vars_, hierarchy: TypeHierarchy):
     return many
 
 
-def compile_effect(f: F.Formula, hierarchy: TypeHierarchy):
-    """``f`` as a function ``(state, binding, adds, dels)``, equal to ``effect_changes``."""
+def compile_effect(f: F.Formula, hierarchy: TypeHierarchy, domain_after: bool = True):
+    """``f`` as a function ``(state, binding, ops, after)`` that appends the
+    effect's edits, in the order written, to ``ops``: ``("+", link)``,
+    ``("-", link)`` or ``("t", symbol, type)``.
+
+    Conditions (``when``) are read in ``state``, the state before the rule.
+    ``forall`` ranges over the symbols after the graph rewrite when
+    ``domain_after`` (the original's reading): ``after`` is then ``(types,
+    changed)``, the symbols' types after the rewrite and the ids the rewrite
+    created or retyped; otherwise over ``state``'s symbols."""
     if isinstance(f, F.LinkAtom):
         gs, gd, label = _term_getter(f.src), _term_getter(f.dst), f.label
 
-        def add(state, b, adds, dels):
+        def add(state, b, ops, after):
             s, d = gs(b), gd(b)
             if s is not None and d is not None:
-                adds.add((s, d, label))
+                ops.append(("+", (s, d, label)))
         return add
     if isinstance(f, F.Not) and isinstance(f.arg, F.LinkAtom):
         a = f.arg
         gs, gd, label = _term_getter(a.src), _term_getter(a.dst), a.label
 
-        def delete(state, b, adds, dels):
+        def delete(state, b, ops, after):
             s, d = gs(b), gd(b)
             if s is not None and d is not None:
-                dels.add((s, d, label))
+                ops.append(("-", (s, d, label)))
         return delete
-    if isinstance(f, F.And):
-        parts = [compile_effect(a, hierarchy) for a in f.args]
+    if isinstance(f, F.Retype):
+        gv, typ = _term_getter(f.var), f.type
 
-        def both(state, b, adds, dels):
+        def retype(state, b, ops, after):
+            v = gv(b)
+            if v is not None:
+                ops.append(("t", v, typ))
+        return retype
+    if isinstance(f, F.And):
+        parts = [compile_effect(a, hierarchy, domain_after) for a in f.args]
+
+        def both(state, b, ops, after):
             for p in parts:
-                p(state, b, adds, dels)
+                p(state, b, ops, after)
         return both
     if isinstance(f, F.Forall):
-        body = compile_effect(f.body, hierarchy)
-        fast = _indexed_forall(f, hierarchy)
+        fast = _indexed_forall(f, hierarchy, domain_after)
         if fast is not None:
             return fast
-        quant = _quantifier(f.vars, hierarchy)
+        body = compile_effect(f.body, hierarchy, domain_after)
+        doms = [(name, _effect_domain(typ, hierarchy, domain_after)) for name, typ in f.vars]
 
-        def every(state, b, adds, dels):
-            for b2 in quant(state, b):
-                body(state, b2, adds, dels)
+        def every(state, b, ops, after):
+            def rec(i, b2):
+                if i == len(doms):
+                    body(state, b2, ops, after)
+                    return
+                name, dom = doms[i]
+                for sym in dom(state, after):
+                    b3 = dict(b2)
+                    b3[name] = sym
+                    rec(i + 1, b3)
+            rec(0, b)
         return every
     if isinstance(f, F.When):
         cond = compile_condition(f.cond, hierarchy)
-        eff = compile_effect(f.effect, hierarchy)
+        eff = compile_effect(f.effect, hierarchy, domain_after)
 
-        def when(state, b, adds, dels):
+        def when(state, b, ops, after):
             if cond(state, b):
-                eff(state, b, adds, dels)
+                eff(state, b, ops, after)
         return when
+    if isinstance(f, F.Not):
+        raise ValueError(f"effects can only negate link atoms, found {F.to_text(f)}")
+    kind = "'='" if isinstance(f, F.Eq) else f"'{type(f).__name__.lower()}'"
+    raise ValueError(f"{kind} cannot be an effect: {F.to_text(f)}")
 
-    # Not an effect: fail when applied, as effect_changes does.
-    def bad(state, b, adds, dels):
-        effect_changes(f, state, b, hierarchy, adds, dels)
-    return bad
+
+def _effect_domain(typ: str, hierarchy: TypeHierarchy, domain_after: bool):
+    """The symbols an effect's ``forall x:typ`` ranges over, in id order."""
+    allowed = hierarchy.descendants(typ)
+
+    def before(state, after):
+        bt = state.by_type
+        return sorted(i for t in allowed for i in bt.get(t, ()))
+
+    def after_rewrite(state, after):
+        types, changed = after
+        bt = state.by_type
+        out = {i for t in allowed for i in bt.get(t, ()) if types.get(i) in allowed}
+        out.update(i for i in changed if types.get(i) in allowed)
+        return sorted(out)
+    return after_rewrite if domain_after else before
 
 
-def _indexed_forall(f: F.Forall, hierarchy: TypeHierarchy):
+def _indexed_forall(f: F.Forall, hierarchy: TypeHierarchy, domain_after: bool):
     """``forall x:T (when (L x t) E)`` (or ``(L t x)``), t not x: only the x
-    linked to t can satisfy the condition, so take them from the link index
-    (those of a type under T) instead of testing every symbol of type T."""
+    linked to t in the state before the rule can satisfy the condition, so take
+    them from the link index instead of testing every symbol of type T."""
     if len(f.vars) != 1 or not isinstance(f.body, F.When) or not isinstance(f.body.cond, F.LinkAtom):
         return None
     name, typ = f.vars[0]
@@ -456,9 +424,10 @@ def _indexed_forall(f: F.Forall, hierarchy: TypeHierarchy):
     x_is_src = c.src == name
     other = _term_getter(c.dst if x_is_src else c.src)
     label = c.label
-    eff = compile_effect(f.body.effect, hierarchy)
+    eff = compile_effect(f.body.effect, hierarchy, domain_after)
+    allowed = hierarchy.descendants(typ)
 
-    def every(state, b, adds, dels):
+    def every(state, b, ops, after):
         t = other(b)
         if t is None:
             return
@@ -466,11 +435,10 @@ def _indexed_forall(f: F.Forall, hierarchy: TypeHierarchy):
         xs = idx.get((t, label))
         if not xs:
             return
-        allowed = hierarchy.descendants(typ)
-        types = state.types
+        types = after[0] if domain_after else state.types
         b2 = dict(b)
-        for sym in xs:
+        for sym in sorted(xs):
             if types.get(sym) in allowed:
                 b2[name] = sym
-                eff(state, b2, adds, dels)
+                eff(state, b2, ops, after)
     return every

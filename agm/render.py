@@ -171,7 +171,9 @@ def _add_side(c, rule: Rule, side: str, prefix: str, pos: dict | None) -> list[s
         ids.append(prefix + k)
     deleted, created = set(rule.links_deleted), set(rule.links_created)
     for l in pat.links:
-        if l.negated:
+        if l.negated and side == "R" and l.key in created:
+            role = "created"  # the original ignores an RHS star (agm.grammar.Semantics)
+        elif l.negated:
             role = "deleted" if side == "R" and l.key in deleted else "absent"
         elif side == "L":
             role = "deleted" if l.key in deleted else "kept"

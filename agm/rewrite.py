@@ -2,11 +2,13 @@
 
 A match of the LHS is injective.  LHS-only nodes are deleted with their links,
 RHS-only nodes are created with fresh ids, a kept node whose RHS type differs
-is retyped, LHS-only links are deleted and RHS-only links created, negated LHS
-links must be absent, negated RHS links are deleted if present (see
-``agm.grammar``).  Then the ``effect{}`` is applied: its conditions are read
-in the state before the rule, its deletions then its additions are applied
-after the graph rewrite, and atoms that mention a deleted symbol are dropped.
+is retyped, then ``Rule.links_deleted`` are removed and ``Rule.links_created``
+added (``agm.grammar`` says what a ``*`` on either side means).  Then the
+``effect{}`` is applied, as the original AGM does: its conditions are read in
+the state before the rule, its ``forall`` ranges over the symbols after the
+rewrite, and its literals apply in the order written (the grammar's
+``Semantics`` may choose otherwise).  Effect links that mention a symbol the
+rule deleted are dropped.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import weakref
 from dataclasses import dataclass, field
 from typing import Iterator
 
+from . import formula as F
 from .grammar import ComboRule, Grammar, Rule
 from .matching import Binding, Matcher, compile_effect
 from .model import GEOMETRIC_LABELS, WorldModel
@@ -57,7 +60,11 @@ class CompiledRule:
         self.links_deleted = rule.links_deleted
         self.links_created = rule.links_created
         self.effect = rule.effect
-        self._effect_fn = compile_effect(rule.effect, grammar.types) if rule.effect is not None else None
+        sem = rule.semantics
+        self._effect_fn = (compile_effect(rule.effect, grammar.types, sem.effect_domain == "after")
+                           if rule.effect is not None else None)
+        self._deletes_first = sem.effect_order == "deletes_first"
+        self._effect_retypes = bool(rule.effect is not None and F.retypes(rule.effect))
         self.activates = frozenset(rule.activates)
         self.context = rule.creation_context
 
@@ -71,7 +78,7 @@ class CompiledRule:
         nid = state.next_id
         # Types are never mutated once in a State: share the parent's when the
         # rule creates, deletes and retypes nothing.
-        same_types = not (self.created or self.deleted or self.retyped)
+        same_types = not (self.created or self.deleted or self.retyped or self._effect_retypes)
         types = state.types if same_types else dict(state.types)
         for n, t in self.created:
             if new_ids and n in new_ids:
@@ -95,11 +102,20 @@ class CompiledRule:
         for s, d, l in self.links_created:
             links.add((b[s], b[d], l))
         if self.effect is not None:
-            adds: set = set()
-            dels: set = set()
-            self._effect_fn(state, b, adds, dels)
-            links -= dels
-            links |= {k for k in adds if k[0] in types and k[1] in types}
+            ops: list = []
+            changed = [b[n] for n, _ in self.created] + [b[n] for n, _ in self.retyped]
+            self._effect_fn(state, b, ops, (types, changed))
+            if self._deletes_first:
+                ops.sort(key=lambda op: op[0] != "-")
+            for op in ops:
+                if op[0] == "+":
+                    k = op[1]
+                    if k[0] in types and k[1] in types:
+                        links.add(k)
+                elif op[0] == "-":
+                    links.discard(op[1])
+                elif op[1] in types:
+                    types[op[1]] = op[2]
         activated = state.activated | self.activates if self.activates else state.activated
         links = frozenset(links)
         # Keep the set of links touching created symbols up to date from the

@@ -110,19 +110,34 @@ go : active(1)
     assert isinstance(eff.body, F.When)
 
 
-def test_negated_links_on_both_sides():
-    g = grammar("""
+TIDY = """
 tidy : active(1)
 {
-	{ r:robot t:table r->t(near)* }
+	{ r:robot t:table r->t(near)* r->t(holds) }
 	=>
-	{ r:robot t:table r->t(near) t->t(dirty)* }
+	{ r:robot t:table r->t(near) t->t(dirty)* r->t(holds)* }
 }
-""")
-    r = g.rules["tidy"]
+"""
+
+
+def test_negated_links_on_the_rhs_are_created_as_in_the_original():
+    r = grammar(TIDY).rules["tidy"]
     assert [l.key for l in r.lhs.negative] == [("r", "t", "near")]
+    # The original's planner ignores an RHS star: the link is created (and a
+    # positive LHS link starred on the RHS is removed, then created again).
+    assert r.links_created == [("r", "t", "near"), ("t", "t", "dirty"), ("r", "t", "holds")]
+    assert r.links_deleted == [("r", "t", "holds")]
+
+
+def test_negated_links_on_the_rhs_absent_afterwards_when_the_grammar_opts_in():
+    r = parse_grammar("name=t\nrhs_negated = absent\n===\n" + TIDY).rules["tidy"]
     assert r.links_created == [("r", "t", "near")]
-    assert r.links_deleted == [("t", "t", "dirty")]  # RHS-only negation: deleted if present
+    assert r.links_deleted == [("r", "t", "holds"), ("t", "t", "dirty")]
+
+
+def test_a_bad_semantics_choice_is_named():
+    with pytest.raises(GrammarError, match="effect_order = later.*sequence, deletes_first"):
+        parse_grammar("name=t\neffect_order = later\n===\n" + TIDY)
 
 
 def test_combo_rule():
@@ -224,3 +239,11 @@ def test_old_agm_form_without_kind_or_separator(tmp_path):
                  "\t\tr:robot(1,2)\n\t}\n}\n")
     g = load_grammar(f)
     assert g.rules["startRule"].active and g.rules["startRule"].created == ["r"]
+
+
+def test_eq_and_equals_are_the_same_comparison_and_create_is_refused():
+    g = grammar("r : active(1)\n{\n{ a:t b:t }\n=>\n{ a:t b:t }\n"
+                "precondition { (and (not (eq a b)) (not (= a b))) }\n}\n")
+    assert g.rules["r"].precondition == F.And((F.Not(F.Eq("a", "b")), F.Not(F.Eq("a", "b"))))
+    with pytest.raises(GrammarError, match=r"<string>:\d+.*'\(create \.\.\.\)' in a formula is not supported"):
+        grammar("r : active(1)\n{\n{ a:t }\n=>\n{ a:t }\neffect { (create n t) }\n}\n")

@@ -388,10 +388,13 @@ tag : active(1)
 
 
 def test_negated_links():
-    # tag needs mark absent (negated LHS link); reset deletes mark (RHS-only
-    # negated link) for 1, cheaper than unmark's 5.
-    g = parse_grammar(NEGATED)
+    # tag needs mark absent (negated LHS link).  Read as the original's planner
+    # does, reset's RHS-only negated link creates mark: only unmark (5) helps.
     w = world("1:robot 2:item", "1->2(mark)")
+    native, fd = same_cost(parse_grammar(NEGATED), w, parse_mission("{ 1:robot 2:item 1->2(tag) }"), expect=6)
+    assert [s.rule for s in fd.steps] == ["unmark", "tag"]
+    # Opted in to "absent afterwards", reset deletes mark for 1.
+    g = parse_grammar("name=negated\nrhs_negated = absent\n===\n" + NEGATED)
     native, fd = same_cost(g, w, parse_mission("{ 1:robot 2:item 1->2(tag) }"), expect=2)
     assert [s.rule for s in fd.steps] == ["reset", "tag"]
     # A negated mission link is a negative precondition of the goal.

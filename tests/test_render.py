@@ -9,7 +9,7 @@ import shutil
 
 import pytest
 
-from agm import render
+from agm import parse_grammar, render
 from agm.cli import main
 from agm.plans import format_plan
 from agm.problem import load_problem
@@ -91,7 +91,10 @@ def test_rule_marks_what_is_created_deleted_and_retyped():
     assert role(edge_attrs(src, "rR_a", "rR_b", "holds")) == "kept"
     sees = edge_attrs(src, "rL_a", "rL_c", "¬sees")            # must be absent: a condition only
     assert role(sees) == "absent" and "dashed" in sees
-    assert role(edge_attrs(src, "rR_a", "rR_b", "¬broken")) == "deleted"  # removed if present
+    assert role(edge_attrs(src, "rR_a", "rR_b", "¬broken")) == "created"  # the original ignores the star
+    absent = parse_grammar("name=t\nrhs_negated = absent\n===\n" + CHANGE)
+    src = render.rule_graph(absent.rules["change"]).source
+    assert role(edge_attrs(src, "rR_a", "rR_b", "¬broken")) == "deleted"  # opted in: removed if present
     assert "cluster_rL" in src and "cluster_rR" in src and "⇒" in src
     assert "legend" in src and "retyped (old → new)" in src
     assert "change   [active(1), cost 1, success 0.5]" in src

@@ -4,6 +4,8 @@ from agm.model import model_from_structure
 from agm.rewrite import Engine
 from agm.state import State
 
+from agm import parse_grammar
+
 from conftest import grammar
 
 
@@ -78,12 +80,88 @@ def test_negated_lhs_link_must_be_absent():
     assert apply_all(g, {1: "robot", 2: "obstacle"}, [(1, 2, "close")], "approach") == []
 
 
-def test_negated_rhs_only_link_is_deleted_if_present():
-    g = grammar("clean : active(1)\n{\n{ t:table }\n=>\n{ t:table t->t(dirty)* t->t(clean) }\n}\n")
+CLEAN = "clean : active(1)\n{\n{ t:table }\n=>\n{ t:table t->t(dirty)* t->t(clean) }\n}\n"
+
+
+def test_negated_rhs_only_link_is_created_as_the_original_planner_does():
+    [(_, st)] = apply_all(grammar(CLEAN), {1: "table"}, [], "clean")
+    assert st.links == frozenset({(1, 1, "clean"), (1, 1, "dirty")})
+
+
+def test_negated_rhs_only_link_is_deleted_if_present_when_the_grammar_opts_in():
+    g = parse_grammar("name=t\nrhs_negated = absent\n===\n" + CLEAN)
     [(_, st)] = apply_all(g, {1: "table"}, [(1, 1, "dirty")], "clean")
     assert st.links == frozenset({(1, 1, "clean")})
     [(_, st)] = apply_all(g, {1: "table"}, [], "clean")  # and applies when absent too
     assert st.links == frozenset({(1, 1, "clean")})
+
+
+TOGGLE = """
+toggle : active(1)
+{
+	{ a:node b:node }
+	=>
+	{ a:node b:node }
+	effect
+	{
+		(and (on a b) (not (on a b)) (not (off a b)) (off a b))
+	}
+}
+"""
+
+
+def test_effect_literals_apply_in_the_order_written():
+    [(b, st), _] = apply_all(grammar(TOGGLE), {1: "node", 2: "node"}, [], "toggle")
+    assert st.links == frozenset({(b["a"], b["b"], "off")})  # the later literal wins
+
+
+def test_effect_deletions_first_when_the_grammar_opts_in():
+    g = parse_grammar("name=t\neffect_order = deletes_first\n===\n" + TOGGLE)
+    [(b, st), _] = apply_all(g, {1: "node", 2: "node"}, [], "toggle")
+    assert st.links == frozenset({(b["a"], b["b"], "on"), (b["a"], b["b"], "off")})
+
+
+SPAWN = """
+spawn : active(1)
+{
+	{ r:room }
+	=>
+	{ r:room n:thing r->n(has) }
+	effect
+	{
+		(forall x:thing (seen x x))
+	}
+}
+"""
+
+
+def test_effect_forall_ranges_over_the_symbols_the_rule_creates():
+    [(b, st)] = apply_all(grammar(SPAWN), {1: "room", 2: "thing"}, [], "spawn")
+    assert (2, 2, "seen") in st.links and (b["n"], b["n"], "seen") in st.links
+
+
+def test_effect_forall_over_the_symbols_before_when_the_grammar_opts_in():
+    g = parse_grammar("name=t\neffect_domain = before\n===\n" + SPAWN)
+    [(b, st)] = apply_all(g, {1: "room", 2: "thing"}, [], "spawn")
+    assert (2, 2, "seen") in st.links and (b["n"], b["n"], "seen") not in st.links
+
+
+def test_effect_retype():
+    g = grammar("""
+paint : active(1)
+{
+	{ a:thing }
+	=>
+	{ a:thing }
+	effect
+	{
+		(forall x:thing (when (and (not (= x a)) (near a x)) (retype x painted)))
+	}
+}
+""", types="(thing)\n(painted : thing)")
+    res = {b["a"]: st for b, st in apply_all(g, {1: "thing", 2: "thing", 3: "thing"}, [(1, 2, "near")], "paint")}
+    assert res[1].types == {1: "thing", 2: "painted", 3: "thing"}
+    assert res[2].types == {1: "thing", 2: "thing", 3: "thing"}
 
 
 def test_self_links_and_parallel_links_with_different_labels():
@@ -212,3 +290,24 @@ def test_apply_to_model_keeps_attributes_and_geometry(mug):
     assert (1, 2, "yaw") in after.links
     assert after.symbols[1].attributes == {"pose": "0 0 0", "name": "robot"}
     assert after.links[(1, 50, "RT")].attributes == {"tx": "1.5"}
+
+
+def test_eq_compares_symbols_as_the_original_does():
+    # The construct of the deployed grammar that once read as a link labelled
+    # 'eq' and made missions falsely unsolvable.
+    g = grammar("""
+settle : active(1)
+{
+	{ self:obj }
+	=>
+	{ self:obj }
+	effect
+	{
+		(forall x:obj (when (not (eq self x)) (not (reach x x))))
+	}
+}
+""")
+    types = {1: "obj", 2: "obj"}
+    res = {b["self"]: st for b, st in apply_all(g, types, [(1, 1, "reach"), (2, 2, "reach")], "settle")}
+    assert res[1].links == frozenset({(1, 1, "reach")})
+    assert res[2].links == frozenset({(2, 2, "reach")})
