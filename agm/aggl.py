@@ -320,10 +320,13 @@ def parse_grammar(text: str, source: str = "<string>", search_path: list[str] | 
                 raise GrammarError(f"include cycle through {path}", Location(source, tok.line, tok.column))
             inc = load_grammar(path, search_path, _seen + (source,))
             warnings += inc.warnings
+            here = Location(source, tok.line, tok.column)
             for name, r in inc.rules.items():
                 if name in rules:
-                    raise GrammarError(f"rule '{name}' from {path} is already defined",
-                                       Location(source, tok.line, tok.column))
+                    _same_or_fail(rules[name], r, f"included at {here}")
+                    b.warnings.append(f"{r.location}: rule '{name}' (included at {here}) repeats its "
+                                      f"definition at {rules[name].location} word for word; the repeat is ignored")
+                    continue
                 rules[name] = r
             for t, parents in inc.types.parents.items():
                 types.add(t, parents)
@@ -333,9 +336,7 @@ def parse_grammar(text: str, source: str = "<string>", search_path: list[str] | 
         r = b.rule(item) if item.data == "rule" else b.combo(item)
         if r.name in rules:
             first = rules[r.name]
-            if dataclasses.replace(first, location=None) != dataclasses.replace(r, location=None):
-                raise GrammarError(f"rule '{r.name}' is defined twice, differently "
-                                   f"(first at {first.location})", r.location)
+            _same_or_fail(first, r)
             b.warnings.append(f"{r.location}: rule '{r.name}' repeats its definition at "
                               f"{first.location} word for word; the repeat is ignored")
             continue
@@ -344,6 +345,14 @@ def parse_grammar(text: str, source: str = "<string>", search_path: list[str] | 
                 source=source, warnings=warnings + b.warnings, semantics=semantics)
     check_grammar(g)
     return g
+
+
+def _same_or_fail(first, again, how: str = "") -> None:
+    """A rule defined twice must be the same word for word (then the repeat is
+    ignored, with a warning); a different redefinition is an error naming both."""
+    if dataclasses.replace(first, location=None) != dataclasses.replace(again, location=None):
+        raise GrammarError(f"rule '{again.name}' is defined twice, differently: at {again.location}"
+                           f"{' (' + how + ')' if how else ''} and at {first.location}", again.location)
 
 
 def _resolve_include(target: str, source: str, search_path: list[str], where: Location) -> Path:

@@ -7,6 +7,7 @@ Exit codes (every command):
   3  unsolvable: the search space was exhausted without reaching the mission
   4  time limit reached before a plan was found
   5  unsupported feature (e.g. a construct the PDDL backend cannot express)
+  6  bound reached: no plan grows the world by at most --max-new-symbols symbols
   70 internal error (a bug: please report it with the input files)
 """
 
@@ -19,11 +20,14 @@ import sys
 import time
 from pathlib import Path
 
+from .planner import MAX_NEW_SYMBOLS
+
 EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT, EXIT_UNSOLVABLE, EXIT_TIMEOUT, EXIT_UNSUPPORTED = 0, 1, 2, 3, 4, 5
+EXIT_BOUND = 6
 EXIT_INTERNAL = 70
 
 STATUS_EXIT = {"solved": EXIT_OK, "unsolvable": EXIT_UNSOLVABLE, "timeout": EXIT_TIMEOUT,
-               "cancelled": EXIT_TIMEOUT, "unsupported": EXIT_UNSUPPORTED}
+               "cancelled": EXIT_TIMEOUT, "unsupported": EXIT_UNSUPPORTED, "bound reached": EXIT_BOUND}
 
 
 def _print_json(obj) -> None:
@@ -49,7 +53,8 @@ def cmd_plan(args) -> int:
                                                   getattr(res, "message", ""))
         status = getattr(status, "value", status)
     else:
-        res = plan(pb.grammar, pb.world, pb.mission, mode=args.mode, time_limit=args.time_limit)
+        res = plan(pb.grammar, pb.world, pb.mission, mode=args.mode, time_limit=args.time_limit,
+                   max_new_symbols=args.max_new_symbols)
         status, steps, cost, seconds, message = res.status.value, res.steps, res.cost, res.seconds, res.message
     if args.json:
         _print_json({"status": status, "plan": [s.to_dict() for s in steps], "cost": cost, "seconds": seconds,
@@ -103,18 +108,21 @@ def cmd_pddl(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .aggl import load_grammar
+    from .aggl import load_grammar, load_mission
     from .lint import check
-    from .problem import align_types
+    from .problem import align_types, check_world_types
     from .worldio import load_world
 
     g = load_grammar(args.grammar, args.include)
-    world = None
+    world = mission = None
     warnings = list(g.warnings)
+    if args.mission:
+        mission = load_mission(args.mission)
     if args.world:
         world = load_world(args.world)
-        warnings += align_types(g, world, None, args.world)
-    findings = check(g, world)
+        warnings += align_types(g, world, mission, args.world)
+        check_world_types(g, world, args.world)
+    findings = check(g, world, mission)
     if args.json:
         _print_json({"grammar": g.name, "rules": len(g.rules), "warnings": warnings,
                      "findings": [f.to_dict() for f in findings]})
@@ -383,10 +391,21 @@ def _add_runtime_commands(sub) -> None:
     sp.set_defaults(func=cmd_mission)
 
 
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return n
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="agm", description="Active Grammar-based Modeling tools",
                                 epilog="exit codes: 0 ok, 1 invalid, 2 bad input, 3 unsolvable, "
-                                       "4 time limit, 5 unsupported feature, 70 internal error")
+                                       "4 time limit, 5 unsupported feature, 6 bound reached, "
+                                       "70 internal error")
     sub = p.add_subparsers(dest="command", required=True)
 
     def common(sp):
@@ -402,6 +421,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--backend", choices=["native", "fd"], default="native",
                     help="native graph search, or Fast Downward on the PDDL export")
     sp.add_argument("--time-limit", type=float, default=None, metavar="SECONDS")
+    sp.add_argument("--max-new-symbols", type=_positive_int, default=MAX_NEW_SYMBOLS, metavar="N",
+                    help=f"plans never grow the world by more than N symbols (default {MAX_NEW_SYMBOLS}; "
+                         f"exit 6 'bound reached' when no plan fits)")
     sp.add_argument("--json", action="store_true")
     sp.set_defaults(func=cmd_plan)
 
@@ -425,6 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp = common(sub.add_parser("check", help="lint a grammar"))
     sp.add_argument("grammar")
     sp.add_argument("--world", help="also check which rules can fire from this world")
+    sp.add_argument("--mission", help="also check the link labels this mission tests")
     sp.add_argument("--strict", action="store_true", help="exit 1 when there are findings")
     sp.add_argument("--json", action="store_true")
     sp.set_defaults(func=cmd_check)

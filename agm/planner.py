@@ -2,16 +2,17 @@
 
 ``plan(grammar, world, mission)`` returns a ``PlanResult`` whose ``status``
 tells the outcomes apart: SOLVED, UNSOLVABLE (the search space was
-exhausted), TIMEOUT, CANCELLED.  Bad input raises (``MissionError``,
+exhausted), BOUND (no plan within the growth bound), TIMEOUT, CANCELLED.  Bad input raises (``MissionError``,
 ``GrammarError``) before any search.
 
 Modes: ``optimal`` is A* with the admissible LM-cut heuristic (plans of
 least total cost); ``fast`` is A* on the inadmissible hadd (good plans, far
 fewer expansions).
 States are compared up to renaming of created symbols (``State.key``), so
-rules that create symbols do not blow the search up, and there is no cap on
-how many symbols a plan may create.  Hierarchical rules plan as single steps;
-``decompose`` then plans each one's effect with the other rules.
+rules that create symbols do not blow the search up.  World growth is bounded
+(``max_new_symbols``), so that the outcome says which bound was hit: UNSOLVABLE is a proof, BOUND and TIMEOUT
+are not.  Hierarchical rules plan as single steps; when the first step is
+hierarchical it is decomposed into the concrete rules, as the original does.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 from math import inf
 
+from . import formula as F
 from .grammar import Grammar, Mission, Pattern, PatternLink, PatternNode
 from .heuristic import RelaxedHeuristic
 from .matching import Matcher
@@ -36,6 +38,7 @@ class Status(str, Enum):
     SOLVED = "solved"
     UNSOLVABLE = "unsolvable"
     TIMEOUT = "timeout"
+    BOUND = "bound reached"  # no plan within the growth bound (max_new_symbols); not a proof
     CANCELLED = "cancelled"
 
 
@@ -73,6 +76,10 @@ class Goal:
             want = mission.pattern.nodes[name].type
             if not grammar.types.known(want):
                 raise MissionError(f"{mission.source}: mission node {name} has unknown type '{want}'")
+            have = initial.types[sid]
+            if not any(grammar.types.is_a(t, want) for t in retype_closure(grammar, have)):
+                raise MissionError(f"{mission.source}: mission constant {sid} is a '{want}', but symbol {sid} "
+                                   f"of the world is a '{have}' and no rule can make it one")
         for n in mission.pattern.nodes.values():
             if not grammar.types.known(n.type):
                 raise MissionError(f"{mission.source}: mission node '{n.name}' has unknown type '{n.type}'")
@@ -86,43 +93,75 @@ class Goal:
         return self.match(state) is not None
 
 
+MAX_NEW_SYMBOLS = 64  # default bound on world growth; the original AGM's was 5
+def retype_closure(grammar: Grammar, start: str) -> set[str]:
+    """Every type a symbol of type ``start`` may get by rules' retyping (RHS
+    retypes and effect ``retype``), ``start`` included."""
+    th = grammar.types
+    edges = []  # (LHS type matched, new type); None matches anything (effects)
+    for r in grammar.plain_rules:
+        edges += [(r.lhs.nodes[n].type, t) for n, t in r.retyped.items()]
+        if r.effect is not None:
+            edges += [(None, rt.type) for rt in F.retypes(r.effect)]
+    out, todo = {start}, [start]
+    while todo:
+        t = todo.pop()
+        for old, new in edges:
+            if new not in out and (old is None or th.is_a(t, old)):
+                out.add(new)
+                todo.append(new)
+    return out
+
+
 def plan(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: str = "optimal",
          time_limit: float | None = None, cancel: threading.Event | None = None,
-         decompose: bool = True, engine: Engine | None = None) -> PlanResult:
+         decompose: bool = True, engine: Engine | None = None,
+         max_new_symbols: int = MAX_NEW_SYMBOLS) -> PlanResult:
+    """Plan ``mission`` from ``world``.  Plans never grow the world by more
+    than ``max_new_symbols`` symbols above its size at the start, so that a
+    mission with no plan within that bound answers BOUND, and UNSOLVABLE only
+    when the space was exhausted with no bound in the way."""
     t0 = time.perf_counter()
     start = world if isinstance(world, State) else State.from_model(world)
     engine = engine or Engine.for_grammar(grammar)
     goal = Goal(grammar, mission, start)
     h = RelaxedHeuristic.cached(grammar, mission, start, distinct="auto")
     deadline = None if time_limit is None else t0 + time_limit
-    hierarchical = decompose and any(r.hierarchical and r.active for r in grammar.rules.values())
-    if not hierarchical:
-        result = search(engine, start, goal, h, mode, deadline, cancel)
-    else:
-        # Hierarchical rules are a shortcut: plan with them and decompose, in
-        # part of the time; if that fails, plan with the concrete rules alone.
-        share = t0 + (time_limit * HIERARCHY_SHARE if time_limit is not None else HIERARCHY_BUDGET)
-        result = search(engine, start, goal, h, mode, share, cancel)
-        if result.solved and any(s.hierarchical for s in result.steps):
-            result = _decompose(engine, start, result, goal, h, mode, share, cancel)
-        if not result.solved and result.status is not Status.CANCELLED:
-            expanded = result.expanded
-            concrete = RelaxedHeuristic.cached(grammar, mission, start, distinct="auto", hierarchical=False)
-            result = search(engine, start, goal, concrete, mode, deadline, cancel, include_hierarchical=False)
-            result.expanded += expanded
-            if result.solved:
-                result.message = "planned without hierarchical rules (their decomposition failed)"
+    result = bounded(engine, start, goal, h, mode, deadline, cancel, max_new_symbols)
+    if decompose and result.solved and result.steps and result.steps[0].hierarchical:
+        result = _decompose_first(engine, start, result, goal, h, mode, deadline, cancel, max_new_symbols)
     result.seconds = time.perf_counter() - t0
     return result
 
 
-HIERARCHY_SHARE = 0.5    # of the time limit, for planning with hierarchical rules and decomposing
-HIERARCHY_BUDGET = 10.0  # seconds for that when there is no time limit
+def deadline_passed(deadline: float | None) -> bool:
+    return deadline is not None and time.perf_counter() > deadline
+
+
+def bounded(engine: Engine, start: State, goal, h, mode: str, deadline: float | None,
+            cancel: threading.Event | None, max_new_symbols: int = MAX_NEW_SYMBOLS, **kw) -> PlanResult:
+    """``search`` with world growth bounded by ``max_new_symbols``: an
+    exhausted space is UNSOLVABLE only if the bound cut nothing off, BOUND
+    otherwise."""
+    res, cut_f = search(engine, start, goal, h, mode, deadline, cancel, max_growth=max_new_symbols, **kw)
+    if cut_f is None:
+        return res
+    if res.status is Status.UNSOLVABLE:
+        return PlanResult(Status.BOUND, expanded=res.expanded, generated=res.generated,
+                          message=f"no plan adds at most {max_new_symbols} symbols to the world "
+                                  f"(bound reached: max_new_symbols)")
+    if res.solved and mode == "optimal" and cut_f < res.cost - 1e-9:
+        res.message = f"optimal among plans that add at most {max_new_symbols} symbols to the world"
+    return res
 
 
 def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | None,
            cancel: threading.Event | None, active_only: bool = True,
-           include_hierarchical: bool = True, forbidden: set | None = None) -> PlanResult:
+           include_hierarchical: bool = True, forbidden: set | None = None,
+           max_growth: int | None = None) -> tuple[PlanResult, float | None]:
+    """A* (optimal: LM-cut; fast: hadd).  States with more than ``max_growth``
+    symbols above the start's count are cut; returns the result and the least
+    f of a cut state (None when nothing was cut)."""
     if mode not in ("optimal", "fast"):
         raise ValueError(f"unknown planning mode '{mode}' (use 'optimal' or 'fast')")
     optimal = mode == "optimal"
@@ -135,8 +174,10 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
         hfun = lambda s, parent=None: h(s)[idx]  # noqa: E731
     h0 = hfun(start)
     if h0 == inf:
-        return PlanResult(Status.UNSOLVABLE, message="the mission is unreachable even ignoring deletions")
-    # Entries: (priority, -g or g tie-break, counter, g, state, parent-entry, step)
+        return PlanResult(Status.UNSOLVABLE, message="the mission is unreachable even ignoring deletions"), None
+    size_cap = None if max_growth is None else len(start.types) + max_growth
+    cut_f: float | None = None
+    # Entries: (priority, -g tie-break, counter, g, state)
     parents: dict = {start.key(): (None, None, 0.0)}
     best_g = {start.key(): 0.0}
     open_: list = [(_prio(optimal, 0.0, h0), 0.0, next(tie), 0.0, start)]
@@ -147,15 +188,15 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
         if g > best_g.get(k, inf):
             continue
         if goal(st):
-            return PlanResult(Status.SOLVED, _path(parents, k), g, expanded=expanded, generated=generated)
+            return PlanResult(Status.SOLVED, _path(parents, k), g, expanded=expanded, generated=generated), cut_f
         expanded += 1
         if expanded & 63 == 0:
             if cancel is not None and cancel.is_set():
                 return PlanResult(Status.CANCELLED, expanded=expanded, generated=generated,
-                                  message="planning was cancelled")
-            if deadline is not None and time.perf_counter() > deadline:
+                                  message="planning was cancelled"), cut_f
+            if deadline_passed(deadline):
                 return PlanResult(Status.TIMEOUT, expanded=expanded, generated=generated,
-                                  message="the time limit was reached")
+                                  message="the time limit was reached"), cut_f
         for step, nxt, cost in engine.successors(st, active_only, include_hierarchical):
             generated += 1
             if forbidden and step.hierarchical and _step_key(engine, step) in forbidden:
@@ -167,11 +208,15 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
             hv = hfun(nxt, st)
             if hv == inf:
                 continue
+            if size_cap is not None and len(nxt.types) > size_cap:
+                f = ng + hv
+                cut_f = f if cut_f is None else min(cut_f, f)
+                continue
             best_g[nk] = ng
             parents[nk] = (k, step, ng)
-            heapq.heappush(open_, (_prio(optimal, ng, hv), -ng if not optimal else -ng, next(tie), ng, nxt))
+            heapq.heappush(open_, (_prio(optimal, ng, hv), -ng, next(tie), ng, nxt))
     return PlanResult(Status.UNSOLVABLE, expanded=expanded, generated=generated,
-                      message="no sequence of active rules reaches the mission (search space exhausted)")
+                      message="no sequence of active rules reaches the mission (search space exhausted)"), cut_f
 
 
 OPTIMAL_HEURISTIC = "lmcut"  # admissible; "hmax" is cheaper per state but far weaker
@@ -203,52 +248,53 @@ def _step_key(engine: Engine, step: Step):
     return (step.rule, frozenset((k, v) for k, v in step.params.items() if k in lhs))
 
 
-def _decompose(engine: Engine, start: State, result: PlanResult, goal, h, mode: str, deadline,
-               cancel) -> PlanResult:
-    """Turn a plan with hierarchical steps into one of executable rules: for the
-    first hierarchical step, plan (with the other rules) to its right-hand
-    side, bound to the step's symbols; then replan the rest of the mission from
-    where that leaves the world, and repeat.  A hierarchical step that cannot
-    be decomposed (within DECOMPOSITION_BUDGET) is forbidden and the mission
+def _decompose_first(engine: Engine, start: State, result: PlanResult, goal, h, mode: str, deadline,
+                     cancel, max_new_symbols: int) -> PlanResult:
+    """As the original AGM: when the plan's first step is hierarchical, plan
+    (with the concrete rules) to its right-hand side bound to the step's
+    symbols, and replan the rest of the mission from where that leaves the
+    world; later hierarchical steps stay abstract until they come first (the
+    executive replans after every change).  A first step that cannot be
+    decomposed (within DECOMPOSITION_BUDGET) is forbidden and the mission
     replanned without it."""
-    out: list[Step] = []
-    state, current = start, result
-    expanded, generated = result.expanded, result.generated
     grammar = engine.grammar
+    expanded, generated = result.expanded, result.generated
     forbidden: set = set()
+    current = result
     while True:
-        for step in current.steps:
-            if not step.hierarchical:
-                out.append(step)
-                state = engine.apply_step(state, step)
-                continue
-            sub_mission = _outcome_pattern(grammar.rules[step.rule], step)
-            sub_goal = Goal(grammar, sub_mission, state)
-            sub_h = RelaxedHeuristic.cached(grammar, sub_mission, state, distinct="auto")
-            budget = time.perf_counter() + DECOMPOSITION_BUDGET
-            sub_deadline = budget if deadline is None else min(deadline, budget)
-            sub = search(engine, state, sub_goal, sub_h, mode, sub_deadline, cancel, include_hierarchical=False)
-            expanded += sub.expanded
-            if sub.status is Status.CANCELLED or (deadline is not None and time.perf_counter() > deadline):
-                return PlanResult(Status.CANCELLED if sub.status is Status.CANCELLED else Status.TIMEOUT, out,
-                                  expanded=expanded, generated=generated,
-                                  message=f"stopped while decomposing hierarchical step {step}")
-            if not sub.solved:
-                forbidden.add(_step_key(engine, step))
-                break
-            for s in sub.steps:
-                out.append(Step(s.rule, s.params, False, parent=step.rule))
-                state = engine.apply_step(state, s)
-            break
-        else:
-            cost = sum(engine.cost_of(s.rule) for s in out)
-            return PlanResult(Status.SOLVED, out, cost, expanded=expanded, generated=generated)
-        current = search(engine, state, goal, h, mode, deadline, cancel, forbidden=forbidden)
+        step = current.steps[0]
+        sub_mission = _outcome_pattern(grammar.rules[step.rule], step)
+        sub_goal = Goal(grammar, sub_mission, start)
+        sub_h = RelaxedHeuristic.cached(grammar, sub_mission, start, distinct="auto")
+        budget = time.perf_counter() + DECOMPOSITION_BUDGET
+        sub_deadline = budget if deadline is None else min(deadline, budget)
+        sub = bounded(engine, start, sub_goal, sub_h, mode, sub_deadline, cancel, max_new_symbols,
+                        include_hierarchical=False)
+        expanded += sub.expanded
+        generated += sub.generated
+        if sub.status is Status.CANCELLED or deadline_passed(deadline):
+            return PlanResult(Status.CANCELLED if sub.status is Status.CANCELLED else Status.TIMEOUT,
+                              expanded=expanded, generated=generated,
+                              message=f"stopped while decomposing hierarchical step {step}")
+        if sub.solved and sub.steps:
+            head = [Step(s.rule, s.params, False, parent=step.rule) for s in sub.steps]
+            state = replay(engine, start, head)
+            rest = bounded(engine, state, goal, h, mode, deadline, cancel, max_new_symbols)
+            expanded += rest.expanded
+            generated += rest.generated
+            if rest.solved:
+                steps = head + rest.steps
+                cost = sum(engine.cost_of(s.rule) for s in steps)
+                return PlanResult(Status.SOLVED, steps, cost, expanded=expanded, generated=generated)
+            if rest.status in (Status.TIMEOUT, Status.CANCELLED):
+                return PlanResult(rest.status, expanded=expanded, generated=generated, message=rest.message)
+        forbidden.add(_step_key(engine, step))
+        current = bounded(engine, start, goal, h, mode, deadline, cancel, max_new_symbols, forbidden=forbidden)
         expanded += current.expanded
         generated += current.generated
-        if not current.solved:
-            return PlanResult(current.status, out, expanded=expanded, generated=generated,
-                              message=current.message)
+        if not current.solved or not current.steps or not current.steps[0].hierarchical:
+            current.expanded, current.generated = expanded, generated
+            return current
 
 
 def _outcome_pattern(rule, step: Step) -> Mission:

@@ -5,7 +5,11 @@ reported as a warning, never silent:
 
 - a world or mission type that differs from a grammar type only in letter
   case (``LCTN`` vs ``lctn``) takes the grammar's spelling;
-- a mission constant (numeric id) missing from the world is an error.
+- a mission constant (numeric id) missing from the world, or whose type no
+  sequence of rules can make the mission's, is an error (``agm.planner.Goal``);
+- in a typed grammar, a world symbol of a type the grammar does not declare is
+  an error naming the symbol (it could never match, and would make a mission
+  look unsolvable).
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from dataclasses import dataclass, field
 
 from .aggl import load_grammar, load_mission
 from .grammar import Grammar, Mission, PatternNode
-from .model import WorldModel
+from .model import ModelError, WorldModel
 from .planner import MissionError
 from .worldio import load_world
 
@@ -57,6 +61,16 @@ def align_types(g: Grammar, world: WorldModel, mission: Mission | None, where: s
     return warnings
 
 
+def check_world_types(g: Grammar, world: WorldModel, where: str = "world") -> None:
+    """A typed grammar's world may only use declared types (after ``align_types``)."""
+    if not g.types.declared:
+        return
+    bad = sorted((i, s.type) for i, s in world.planning_view().symbols.items() if not g.types.known(s.type))
+    if bad:
+        listed = ", ".join(f"symbol {i} ('{t}')" for i, t in bad[:5]) + (" ..." if len(bad) > 5 else "")
+        raise ModelError(f"{where}: {listed}: type not declared in the grammar {g.source}")
+
+
 def check_mission(world: WorldModel, mission: Mission) -> None:
     for name, sid in mission.constants.items():
         if sid not in world.symbols:
@@ -69,6 +83,7 @@ def load_problem(grammar_path, world_path, mission_path=None, search_path=None) 
     m = load_mission(mission_path) if mission_path else None
     warnings = list(g.warnings)
     warnings += align_types(g, w, m, where=str(world_path))
+    check_world_types(g, w, str(world_path))
     if m is not None:
         check_mission(w, m)
     return Problem(g, w, m, warnings)

@@ -173,15 +173,19 @@ def decode_model(payload: bytes, what: str = "model") -> WorldModel:
 class PlanStep:
     rule: str
     params: dict[str, int]
+    hierarchical: bool = False  # an abstract step, decomposed when it comes first
 
     def to_dict(self) -> dict:
-        return {"rule": self.rule, "params": dict(self.params)}
+        d = {"rule": self.rule, "params": dict(self.params)}
+        if self.hierarchical:
+            d["hierarchical"] = True
+        return d
 
 
 @dataclass
 class PlanMsg:
     model_version: int
-    status: str                      # solved | unsolvable | timeout | cancelled | unsupported | error
+    status: str                      # solved | unsolvable | bound reached | timeout | cancelled | unsupported | error
     steps: list[PlanStep] = field(default_factory=list)
     cost: float = 0.0
     mission_achieved: bool = False
@@ -208,7 +212,7 @@ def plan_from_dict(d: dict, what: str = "plan") -> PlanMsg:
         for k, v in params.items():
             if not isinstance(k, str) or not isinstance(v, int) or isinstance(v, bool):
                 raise ProtocolError(f"{at}.params", f"expected variable -> integer id, got {k!r}: {v!r}")
-        steps.append(PlanStep(rule, dict(params)))
+        steps.append(PlanStep(rule, dict(params), _get(s, at, "hierarchical", bool, False, False)))
     missing = _get(d, what, "missing_agents", list, required=False, default=[])
     if not all(isinstance(x, str) for x in missing):
         raise ProtocolError(f"{what}.missing_agents", "expected a list of rule names")

@@ -36,6 +36,8 @@ class Step:
 
     def to_dict(self) -> dict:
         d = {"rule": self.rule, "params": dict(self.params)}
+        if self.hierarchical:
+            d["hierarchical"] = True
         if self.parent:
             d["parent"] = self.parent
         return d

@@ -56,8 +56,12 @@ def test_plan_time_limit_exit_code(tmp_path):
     w.write_text('<AGMModel><symbol id="1" type="room"/></AGMModel>')
     m = tmp_path / "m.aggt"
     m.write_text("{ 1:room a:obstacle b:obstacle a->1(in) b->1(in)* }")
-    p = agm("plan", str(g), str(w), str(m), "--time-limit", "0.5", "--json")
+    p = agm("plan", str(g), str(w), str(m), "--time-limit", "0.5", "--max-new-symbols", "1000000000", "--json")
     assert p.returncode == 4 and json.loads(p.stdout)["status"] == "timeout"
+    p = agm("plan", str(g), str(w), str(m), "--max-new-symbols", "5", "--json")
+    assert p.returncode == 6 and json.loads(p.stdout)["status"] == "bound reached", p.stdout
+    p = agm("plan", str(g), str(w), str(m), "--max-new-symbols", "0")
+    assert p.returncode == 2 and "positive integer" in p.stderr
 
 
 def test_verify(tmp_path):
@@ -116,3 +120,22 @@ def test_plan_with_fast_downward_backend_agrees():
     out = json.loads(p.stdout)
     assert out["status"] == "solved" and out["cost"] == 15 and len(out["plan"]) == 14
     assert out["backend"] == "fd"
+
+
+def test_world_and_mission_types_that_cannot_match_are_bad_input_not_unsolvable(tmp_path):
+    g = tmp_path / "g.aggl"
+    g.write_text("name=g\n===\ntypes\n{\n(room)\n(thing)\n(box : thing)\n}\n===\n"
+                 "pack : active(1)\n{\n{ r:room t:thing }\n=>\n{ r:room t:box }\n}\n")
+    w = tmp_path / "w.xml"
+    m = tmp_path / "m.aggt"
+    w.write_text('<AGMModel><symbol id="1" type="room"/><symbol id="2" type="tabel"/></AGMModel>')
+    m.write_text("{ 1:room }")
+    p = agm("plan", str(g), str(w), str(m))
+    assert p.returncode == 2 and "symbol 2 ('tabel'): type not declared" in p.stderr, p.stderr
+    w.write_text('<AGMModel><symbol id="1" type="room"/><symbol id="2" type="thing"/></AGMModel>')
+    m.write_text("{ 2:room }")
+    p = agm("plan", str(g), str(w), str(m))
+    assert p.returncode == 2 and "constant 2 is a 'room'" in p.stderr and "no rule can make it one" in p.stderr
+    m.write_text("{ 2:box }")  # a rule retypes things into boxes: a fine mission
+    p = agm("plan", str(g), str(w), str(m), "--json")
+    assert p.returncode == 0 and [s["rule"] for s in json.loads(p.stdout)["plan"]] == ["pack"]

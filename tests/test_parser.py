@@ -247,3 +247,16 @@ def test_eq_and_equals_are_the_same_comparison_and_create_is_refused():
     assert g.rules["r"].precondition == F.And((F.Not(F.Eq("a", "b")), F.Not(F.Eq("a", "b"))))
     with pytest.raises(GrammarError, match=r"<string>:\d+.*'\(create \.\.\.\)' in a formula is not supported"):
         grammar("r : active(1)\n{\n{ a:t }\n=>\n{ a:t }\neffect { (create n t) }\n}\n")
+
+
+def test_an_include_that_redefines_a_rule_differently_names_both_places(tmp_path):
+    (tmp_path / "base.aggl").write_text("name=base\n===\n" + MOVE)
+    top = tmp_path / "top.aggl"
+    top.write_text("name=top\n===\n" + MOVE.replace("active(3)", "active(4)") + "\ninclude(base.aggl)\n")
+    with pytest.raises(GrammarError) as e:
+        load_grammar(top)
+    msg = str(e.value)
+    assert "defined twice, differently" in msg and f"{tmp_path / 'base.aggl'}:" in msg and f"{top}:" in msg
+    top.write_text("name=top\n===\n" + MOVE + "\ninclude(base.aggl)\n")
+    g = load_grammar(top)  # the same rule word for word: a warning
+    assert any("repeats its definition" in w and "included at" in w for w in g.warnings)

@@ -90,7 +90,7 @@ more : active(1)
 """
 
 
-def test_creation_is_not_capped_and_repeated_states_are_merged():
+def test_creation_within_the_bound_and_repeated_states_are_merged():
     g = grammar(COUNTER)
     w = model_from_structure({1: "room"}, [])
     pattern = " ".join(f"o{i}:obstacle o{i}->1(in)" for i in range(12))
@@ -113,12 +113,26 @@ def test_time_limit_and_cancellation():
     g = grammar(COUNTER)
     w = model_from_structure({1: "room"}, [])
     m = parse_mission("{ 1:room a:obstacle b:obstacle a->1(in) b->1(in)* }")
-    res = plan(g, w, m, time_limit=0.3)
+    res = plan(g, w, m, time_limit=0.3, max_new_symbols=10**9)
     assert res.status is Status.TIMEOUT and "time limit" in res.message
     cancel = threading.Event()
     threading.Timer(0.2, cancel.set).start()
-    res = plan(g, w, m, cancel=cancel)
+    res = plan(g, w, m, cancel=cancel, max_new_symbols=10**9)
     assert res.status is Status.CANCELLED
+
+
+def test_bound_reached_is_not_unsolvable():
+    # The same endless creation, under the default bound on world growth: the
+    # answer says which bound was hit, and comes once the bounded space is spent.
+    g = grammar(COUNTER)
+    w = model_from_structure({1: "room"}, [])
+    m = parse_mission("{ 1:room a:obstacle b:obstacle a->1(in) b->1(in)* }")
+    res = plan(g, w, m, max_new_symbols=5)
+    assert res.status is Status.BOUND and "at most 5 symbols" in res.message
+    assert res.expanded == 6  # 0..5 obstacles
+    # Within reach of the bound, the plan is found as before.
+    pattern = " ".join(f"o{i}:obstacle o{i}->1(in)" for i in range(5))
+    assert plan(g, w, parse_mission("{ 1:room " + pattern + " }"), max_new_symbols=5).solved
 
 
 HIER = """

@@ -1,23 +1,27 @@
 """Seeded random generator of small AGM cases for the conformance suite (the original AGM as oracle).
 
-    python tools/conformance_gen.py --seed 0 --count 600 --out DIR [--without FEATURE,...]
+    python tools/conformance_gen.py --seed 0 --count 600 --out DIR [--without F,...] [--with F,...]
 
-writes DIR/case-0000/{grammar.aggl,world.xml,mission.aggt}, ... Each case is drawn from its own
-generator, seeded by (seed, index), so case i is the same whatever --count is.
+writes DIR/case-0000/{grammar.aggl,world.xml,mission.aggt}, ... Case i is drawn from its own
+generator, seeded by (seed, i): the same whatever --count is.
 
 A case is a typed grammar (2-4 types, some with parents, sometimes one with two; 2-5 rules of 1-3
-nodes a side that create, delete and retype symbols, add and remove links, with negated links, and
-now and then a precondition or an effect), a world of 2-5 symbols, and a mission: a pattern over
-constants (existing ids) and variables, negated links sometimes, a precondition sometimes. They are
-small, so that the original planner (which lets the world grow by at most 5 symbols) solves or
-exhausts them in well under a few seconds.
+nodes a side that create, delete and retype symbols, add and remove links, with negated links, now
+and then a precondition or an effect), a world of 2-5 symbols, and a mission: a pattern over
+constants (existing ids) and variables, negated links sometimes, a precondition sometimes.
+
+Cases are kept small for the original planner, which is slow (a few hundred states a second), lets
+the world grow by at most 5 symbols and tells states apart by their symbol ids: a rough model of its
+search here (rules without preconditions or effects, ids as the original gives them) must exhaust
+the state space within MAX_STATES, or the case is drawn again. Most missions are taken from a state
+of that space (so most are solvable); the rest are random patterns (mostly unsolvable).
 
 Only what both parsers accept is written: the original needs the `name=` header, a `types` section,
-integer costs, a graph's nodes before its links and one formula per precondition/effect block.
-Constructs on which the two are known to differ (see tests/conformance/constructs/) are left out by
-default: RHS-only negated links, a link negated on the RHS that the LHS requires, effects over
-deleted symbols, `exists`, `eq`, effect create/delete/retype and mission constants a rule could
-delete (the original crashes on those). --with rhs_negation puts the first two back in.
+integer costs, a graph's nodes before its links, and one formula per precondition/effect block.
+Constructs on which the two are known to differ (tests/conformance/constructs/) are left out:
+RHS-only negated links and links the LHS requires but the RHS negates (--with rhs_negation puts them
+in), effects over deleted symbols, `exists`, `eq`, `success`, effect create/delete/retype, and mission
+constants a rule could delete (the original crashes on those).
 """
 
 from __future__ import annotations
@@ -29,32 +33,38 @@ from pathlib import Path
 TYPE_NAMES = ["ta", "tb", "tc", "td"]
 LABELS = ["lk", "at", "in"]
 LHS_VARS = ["a", "b", "c"]
-NEW_VARS = ["n", "m"]
 MISSION_VARS = ["x", "y", "z"]
+MAX_STATES = 250   # the rough model's state-space bound
+MAX_GROWTH = 5     # the original's limit on world growth
 
-# Probabilities of the optional features; --without sets some to 0, --with rhs_negation sets it > 0.
+# Probabilities of the optional features (--without sets one to 0).
 FEATURES = {
-    "precondition": 0.15,   # a rule precondition
-    "effect": 0.15,         # a rule effect
+    "precondition": 0.15,           # a rule precondition
+    "effect": 0.15,                 # a rule effect
     "mission_precondition": 0.12,
-    "create": 0.3,          # the rule creates a symbol
-    "delete": 0.12,         # per LHS node: the rule deletes it
-    "retype": 0.12,         # per kept node: the rule retypes it
-    "lhs_negation": 0.3,    # per LHS link
-    "mission_negation": 0.2,
-    "passive": 0.05,
-    "rhs_negation": 0.0,    # RHS-only negated links and LHS link negated on the RHS (known divergence)
+    "create": 0.3,                  # per rule: it creates a symbol
+    "delete": 0.12,                 # per LHS node: the rule deletes it
+    "retype": 0.12,                 # per kept node: the rule retypes it
+    "lhs_negation": 0.3,            # per LHS link
+    "mission_negation": 0.2,        # per mission link
+    "passive": 0.05,                # per rule
+    "reachable_mission": 0.8,       # the mission is drawn from a reachable state
+    "rhs_negation": 0.0,            # known divergence; --with rhs_negation makes it 0.1
 }
 
 
 class Case:
-    """One random case; text() of each file."""
+    """One random case: types, rules, world, mission; *_text() give the files."""
 
     def __init__(self, rng: random.Random, name: str, features: dict[str, float]):
         self.rng, self.name, self.p = rng, name, features
-        self.types = self._types()
-        self.rules = [self._rule(f"rule{i}") for i in range(rng.randint(2, 5))]
-        self.world = self._world()
+        for _ in range(100):
+            self.types, self._sub = self._types(), {}
+            self.rules = [self._rule(f"rule{i}") for i in range(rng.randint(2, 5))]
+            self.world = self._world()
+            self.states = explore(self, self.world)
+            if self.states is not None:
+                break
         self.mission = self._mission()
 
     def chance(self, feature: str) -> bool:
@@ -75,22 +85,24 @@ class Case:
 
     def ancestors(self, t: str) -> set[str]:
         out = {t}
-        for p in self.types[t]:
+        for p in self.types.get(t, ()):
             out |= self.ancestors(p)
         return out
 
     def subtypes(self, t: str) -> set[str]:
-        return {s for s in self.types if t in self.ancestors(s)}
+        if t not in self._sub:
+            self._sub[t] = {s for s in self.types if t in self.ancestors(s)}
+        return self._sub[t]
 
     # -- rules ---------------------------------------------------------------
     def _links(self, nodes: list[str], count: int, neg: str | None, avoid=()) -> list[tuple]:
-        """Up to `count` distinct random links among `nodes` (self-links rarely)."""
+        """Up to `count` new distinct random links (src, dst, label, negated) among `nodes`."""
         rng, out, seen = self.rng, [], {l[:3] for l in avoid}
         for _ in range(count * 10):
             if len(out) == count:
                 break
             s, d = rng.choice(nodes), rng.choice(nodes)
-            if s == d and (len(nodes) > 1 and rng.random() < 0.7):
+            if s == d and len(nodes) > 1 and rng.random() < 0.7:
                 continue
             link = (s, d, rng.choice(LABELS))
             if link not in seen:
@@ -101,14 +113,18 @@ class Case:
     def _rule(self, name: str) -> dict:
         rng = self.rng
         lhs = {v: rng.choice(list(self.types)) for v in LHS_VARS[: rng.randint(1, 3)]}
-        lhs_links = self._links(list(lhs), rng.randint(0, 2), "lhs_negation")
-        kept = [v for v in lhs if not self.chance("delete")] or [rng.choice(list(lhs))]
+        names = list(lhs)
+        # the LHS nodes are connected (matches follow the world's links), plus a few more links
+        lhs_links = []
+        for i, v in enumerate(names[1:], 1):
+            u = names[rng.randrange(i)]
+            lhs_links.append(((u, v) if rng.random() < 0.5 else (v, u)) + (rng.choice(LABELS), False))
+        lhs_links += self._links(names, rng.randint(0, 2), "lhs_negation", lhs_links)
+        kept = [v for v in lhs if not self.chance("delete")] or [rng.choice(names)]
         rhs = {v: lhs[v] for v in kept}
         for v in kept:
             if self.chance("retype"):
                 rhs[v] = rng.choice([t for t in self.types if t != lhs[v]])
-        if len(rhs) < 3 and self.chance("create"):
-            rhs[NEW_VARS[0]] = rng.choice(list(self.types))
         rhs_links = []
         for s, d, label, neg in lhs_links:
             if s not in rhs or d not in rhs:
@@ -123,37 +139,43 @@ class Case:
                 rhs_links.append((s, d, label, False))
             elif self.chance("rhs_negation"):
                 rhs_links.append((s, d, label, True))
-        created = [v for v in rhs if v not in lhs]
-        if created:  # tie the new symbol to a kept one
+        created = []
+        if len(rhs) < 3 and self.chance("create"):
+            created = ["n"]
+            rhs["n"] = rng.choice(list(self.types))
             k = rng.choice(kept)
-            ends = (created[0], k) if rng.random() < 0.5 else (k, created[0])
-            rhs_links.append(ends + (rng.choice(LABELS), False))
+            rhs_links.append(("n", k, rng.choice(LABELS), False) if rng.random() < 0.5 else
+                             (k, "n", rng.choice(LABELS), False))
+            if rng.random() < 0.7:  # a guard: each match creates once
+                guard = (k, k, rng.choice(LABELS))
+                if guard not in {l[:3] for l in lhs_links}:
+                    lhs_links.append(guard + (True,))
+                    rhs_links.append(guard + (False,))
         rhs_links += self._links(list(rhs), rng.randint(0, 2 - len(created)), "rhs_negation",
                                  lhs_links + rhs_links)
-        positive = lambda links: {l for l in links if not l[3]}  # noqa: E731
-        if rhs == lhs and positive(rhs_links) == positive(lhs_links):  # make the rule do something
+        if rhs == lhs and _positive(rhs_links) == _positive(lhs_links):  # make it do something
             rhs_links += self._links(list(rhs), 1, None, lhs_links + rhs_links)
         rule = {"name": name, "cost": rng.randint(1, 5), "active": not self.chance("passive"),
                 "lhs": (lhs, lhs_links), "rhs": (rhs, rhs_links), "precondition": None, "effect": None}
         if self.chance("precondition"):
-            rule["precondition"] = self.condition(list(lhs), 2, allow_when=True)
+            rule["precondition"] = self.condition(names, 2, top=True)
         if self.chance("effect"):
-            rule["effect"] = self._effect(list(lhs), kept + created)
+            rule["effect"] = self._effect(names, kept + created)
         return rule
 
     # -- formulas --------------------------------------------------------------
     def atom(self, a: list[str], b: list[str] | None = None) -> str:
         return f"({self.rng.choice(LABELS)} {self.rng.choice(a)} {self.rng.choice(b or a)})"
 
-    def condition(self, vars_: list[str], depth: int, allow_when=False, allow_or=True, quant=True) -> str:
-        """A random condition over vars_: links, =, not, and, or, when (implication), forall."""
+    def condition(self, vars_: list[str], depth: int, top: bool = False, when: bool = False) -> str:
+        """A random condition over vars_ in the forms the original's code generator gets right:
+        links, =, not, or, forall (one variable) anywhere; and (and when, if `when`) only on top."""
         rng = self.rng
         kinds = ["atom", "atom"] + (["eq"] if len(vars_) > 1 else [])
-        if depth > 0:
-            kinds += ["not", "and"] + (["or"] if allow_or else []) + (["when"] if allow_when else [])
-            kinds += ["forall"] if quant else []
+        kinds += (["not", "or", "forall"] if depth > 0 else []) + (["and"] if top else [])
+        kinds += ["when"] if top and when else []
         k = rng.choice(kinds)
-        sub = lambda: self.condition(vars_, depth - 1, allow_when, allow_or, quant)  # noqa: E731
+        sub = lambda: self.condition(vars_, depth - 1)  # noqa: E731
         if k == "atom":
             return self.atom(vars_)
         if k == "eq":
@@ -161,15 +183,13 @@ class Case:
             return f"(= {a} {b})"
         if k == "not":
             return f"(not {sub()})"
-        if k in ("and", "or"):
+        if k in ("and", "or", "when"):
             return f"({k} {sub()} {sub()})"
-        if k == "when":
-            return f"(when {sub()} {sub()})"
-        q, t = "q", rng.choice(list(self.types))
-        body = self.atom(["q"], vars_) if rng.random() < 0.5 else self.atom(vars_, ["q"])
-        if rng.random() < 0.5:
-            body = f"(not {body})" if rng.random() < 0.5 else f"(when {self.atom(vars_)} {body})"
-        return f"(forall {q}:{t} {body})"
+        v = rng.choice(vars_)
+        body = rng.choice([self.atom(["q"], vars_), self.atom(vars_, ["q"])])
+        body = rng.choice([body, f"(not {body})", f"(when {self.atom(vars_)} {body})",
+                           f"(or (= q {v}) {body})", f"(and {self.atom(vars_)} {body})"])
+        return f"(forall q:{rng.choice(list(self.types))} {body})"
 
     def _effect(self, lhs_vars: list[str], rhs_vars: list[str]) -> str:
         """Link additions and deletions over surviving symbols, conditional (when) or over a forall."""
@@ -179,38 +199,85 @@ class Case:
             lit = self.atom(rhs_vars)
             lit = lit if k != "del" and rng.random() < 0.5 else f"(not {lit})"
             if k == "when":
-                cond = self.condition([v for v in lhs_vars if v in rhs_vars] or rhs_vars, 1,
-                                      allow_or=False, quant=False)
+                vs = [v for v in lhs_vars if v in rhs_vars]
+                cond = rng.choice([self.atom(vs), f"(not {self.atom(vs)})", f"(and {self.atom(vs)} {self.atom(vs)})"]
+                                  + ([f"(= {vs[0]} {vs[-1]})", f"(not (= {vs[0]} {vs[-1]}))"] if len(vs) > 1 else []))
                 lit = f"(when {cond} {lit})"
             elif k == "forall":
-                t, lab, other = rng.choice(list(self.types)), rng.choice(LABELS), rng.choice(rhs_vars)
+                lab, other = rng.choice(LABELS), rng.choice(rhs_vars)
                 cond = f"({lab} q {other})" if rng.random() < 0.5 else f"({lab} {other} q)"
                 lit = rng.choice([f"(when {cond} (not {cond}))", f"({rng.choice(LABELS)} q {other})",
                                   f"(when {cond} {self.atom(['q'], rhs_vars)})"])
-                lit = f"(forall q:{t} {lit})"
+                lit = f"(forall q:{rng.choice(list(self.types))} {lit})"
             parts.append(lit)
         return parts[0] if len(parts) == 1 else f"(and {' '.join(parts)})"
 
     # -- world and mission -----------------------------------------------------
-    def _world(self) -> tuple[dict[str, str], list[tuple]]:
+    def _world(self) -> tuple[dict[str, str], frozenset]:
+        """2-5 symbols, a few random links, and the LHS of one or two rules planted in it."""
         rng = self.rng
         ids = [str(i) for i in range(1, rng.randint(2, 5) + 1)]
         if rng.random() < 0.2:  # a gap in the ids
             ids[-1] = str(int(ids[-1]) + rng.randint(1, 3))
         symbols = {i: rng.choice(list(self.types)) for i in ids}
-        return symbols, [l[:3] for l in self._links(ids, rng.randint(0, 4), None)]
+        links = {l[:3] for l in self._links(ids, rng.randint(0, 3), None)}
+        for r in rng.sample(self.rules, min(len(self.rules), rng.randint(1, 2))):
+            lhs, lhs_links = r["lhs"]
+            if len(lhs) > len(ids):
+                continue
+            b = dict(zip(lhs, rng.sample(ids, len(lhs))))
+            for v, t in lhs.items():
+                symbols[b[v]] = rng.choice(sorted(self.subtypes(t)))
+            for s, d, label, neg in lhs_links:
+                (links.discard if neg else links.add)((b[s], b[d], label))
+        return symbols, frozenset(links)
 
     def _mission(self) -> dict:
         rng = self.rng
         deletable = set()
         for r in self.rules:
-            for v, t in r["lhs"][0].items():
-                if v not in r["rhs"][0]:
-                    deletable |= self.subtypes(t)
-        safe = [i for i, t in self.world[0].items() if t not in deletable]
-        nodes = {}
+            deletable |= {s for v, t in r["lhs"][0].items() if v not in r["rhs"][0] for s in self.subtypes(t)}
+        safe = {i for i, t in self.world[0].items() if t not in deletable}
+        reachable = self.states[1:] if self.states and len(self.states) > 1 else None
+        for _ in range(20):
+            if reachable and self.chance("reachable_mission"):
+                nodes, links = self._pattern_in(rng.choice(reachable), safe)
+                if rng.random() < 0.25:  # and one more link, present or absent: maybe unreachable
+                    links += [l[:3] + (rng.random() < 0.5,) for l in self._links(list(nodes), 1, None, links)]
+            else:
+                nodes, links = self._random_pattern(safe)
+            if not match(self, nodes, links, *self.world):  # not achieved from the start
+                break
+        pre = None
+        if any(not n.isdigit() for n in nodes) and self.chance("mission_precondition"):
+            pre = self.condition(list(nodes), 1, top=True, when=True)
+        return {"nodes": nodes, "links": links, "precondition": pre}
+
+    def _pattern_in(self, state, safe) -> tuple[dict, list]:
+        """A pattern that holds in `state`: 1-3 of its symbols (linked where it can) and their links."""
+        rng, (symbols, links) = self.rng, state
+        links = sorted(links)
+        picked = list(rng.choice(links)[:2]) if links and rng.random() < 0.8 else []
+        picked = list(dict.fromkeys(picked)) or [rng.choice(sorted(symbols))]
+        while len(picked) < rng.randint(1, 3):
+            near = sorted({e for l in links for e in l[:2] if picked[-1] in l[:2]} - set(picked))
+            picked.append(rng.choice(near or sorted(set(symbols) - set(picked)) or picked))
+        picked = list(dict.fromkeys(picked))
+        names, free = {}, iter(MISSION_VARS)
+        for i in picked:
+            names[i] = i if i in safe and rng.random() < 0.4 else next(free)
+        nodes = {names[i]: rng.choice(sorted(self.ancestors(symbols[i]))) for i in picked}
+        held = [(names[s], names[d], label, False) for s, d, label in links if s in names and d in names]
+        out = rng.sample(held, min(len(held), rng.randint(1, 2)))
+        if self.chance("mission_negation"):
+            absent = [l for l in self._links(list(nodes), 1, None) if l not in held]
+            out += [l[:3] + (True,) for l in absent]
+        return nodes, out
+
+    def _random_pattern(self, safe) -> tuple[dict, list]:
+        rng, nodes = self.rng, {}
         for v in MISSION_VARS[: rng.randint(1, 3)]:
-            free = [i for i in safe if i not in nodes]
+            free = sorted(safe - set(nodes))
             if free and rng.random() < 0.4:
                 c = rng.choice(free)
                 nodes[c] = rng.choice(sorted(self.ancestors(self.world[0][c])))
@@ -219,11 +286,7 @@ class Case:
         links = self._links(list(nodes), rng.randint(1, 3), "mission_negation")
         if links and all(l[3] for l in links):
             links[0] = links[0][:3] + (False,)
-        pre = None
-        names = [n for n in nodes if not n.isdigit()]
-        if names and self.chance("mission_precondition"):
-            pre = self.condition(list(nodes), 1, quant=rng.random() < 0.5)
-        return {"nodes": nodes, "links": links, "precondition": pre}
+        return nodes, links
 
     # -- text ------------------------------------------------------------------
     def graph_text(self, nodes: dict[str, str], links: list[tuple], indent: str, coords: bool) -> str:
@@ -250,7 +313,7 @@ class Case:
         symbols, links = self.world
         out = ["<AGMModel>"]
         out += [f'\t<symbol id="{i}" type="{t}" x="{int(i) * 100}" y="0" />' for i, t in symbols.items()]
-        out += [f'\t<link src="{s}" dst="{d}" label="{label}" />' for s, d, label in links]
+        out += [f'\t<link src="{s}" dst="{d}" label="{label}" />' for s, d, label in sorted(links)]
         return "\n".join(out + ["</AGMModel>"]) + "\n"
 
     def mission_text(self) -> str:
@@ -259,6 +322,75 @@ class Case:
         if m["precondition"]:
             out += ["precondition", "{", f"\t{m['precondition']}", "}"]
         return "\n".join(out) + "\n"
+
+
+# -- a rough model of the original's search space (no preconditions, no effects) ----------------
+
+def _positive(links) -> set:
+    return {l[:3] for l in links if not l[3]}
+
+
+def match(case: Case, nodes: dict[str, str], links: list[tuple], symbols: dict, world_links) -> list[dict]:
+    """Injective matches {node: id} of a pattern; numeric node names are constants."""
+    order, out = list(nodes), []
+
+    def ok(b):
+        return all(((b[s], b[d], l) in world_links) != neg for s, d, l, neg in links if s in b and d in b)
+
+    def rec(i, b):
+        if i == len(order):
+            out.append(dict(b))
+            return
+        v = order[i]
+        for sid in ([v] if v.isdigit() else sorted(symbols)):
+            if sid in symbols and sid not in b.values() and symbols[sid] in case.subtypes(nodes[v]):
+                b[v] = sid
+                if ok(b):
+                    rec(i + 1, b)
+                del b[v]
+    rec(0, {})
+    return out
+
+
+def apply(rule: dict, b: dict, symbols: dict, world_links) -> tuple[dict, frozenset]:
+    """The world after `rule` at match `b`, with ids as the original gives them (one past the largest)."""
+    (lhs, lhs_links), (rhs, rhs_links) = rule["lhs"], rule["rhs"]
+    symbols, b = dict(symbols), dict(b)
+    for v in lhs:
+        if v not in rhs:
+            del symbols[b[v]]
+        elif rhs[v] != lhs[v]:
+            symbols[b[v]] = rhs[v]
+    for v in rhs:
+        if v not in lhs:
+            b[v] = str(max(int(i) for i in symbols) + 1 if symbols else 1)
+            symbols[b[v]] = rhs[v]
+    gone, new = _positive(lhs_links) - _positive(rhs_links), _positive(rhs_links) - _positive(lhs_links)
+    links = {l for l in world_links if l[0] in symbols and l[1] in symbols}
+    links -= {(b[s], b[d], l) for s, d, l in gone}
+    links |= {(b[s], b[d], l) for s, d, l in new}
+    return symbols, frozenset(links)
+
+
+def explore(case: Case, world) -> list | None:
+    """The states reachable with the active rules, breadth first; None past MAX_STATES."""
+    limit = len(world[0]) + MAX_GROWTH
+    key = lambda s: (tuple(sorted(s[0].items())), s[1])  # noqa: E731
+    states, seen, i = [world], {key(world)}, 0
+    while i < len(states):
+        symbols, links = states[i]
+        i += 1
+        for r in case.rules:
+            if not r["active"]:
+                continue
+            for b in match(case, *r["lhs"], symbols, links):
+                s = apply(r, b, symbols, links)
+                if len(s[0]) <= limit and key(s) not in seen:
+                    if len(states) == MAX_STATES:
+                        return None
+                    seen.add(key(s))
+                    states.append(s)
+    return states
 
 
 def generate(seed: int, index: int, features: dict[str, float] | None = None) -> dict[str, str]:
@@ -274,18 +406,15 @@ def main(argv=None) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--count", type=int, default=600)
     ap.add_argument("--out", required=True, type=Path)
-    ap.add_argument("--without", default="", help=f"comma-separated features to leave out: {', '.join(FEATURES)}")
-    ap.add_argument("--with", dest="with_", default="", help="comma-separated features to put in (rhs_negation)")
+    ap.add_argument("--without", default="", help=f"features to leave out, comma-separated: {', '.join(FEATURES)}")
+    ap.add_argument("--with", dest="with_", default="", help="features to put in (rhs_negation)")
     args = ap.parse_args(argv)
     features = dict(FEATURES)
-    for f in filter(None, args.without.split(",")):
-        if f not in features:
-            ap.error(f"unknown feature {f!r}")
-        features[f] = 0.0
-    for f in filter(None, args.with_.split(",")):
-        if f not in features:
-            ap.error(f"unknown feature {f!r}")
-        features[f] = features[f] or 0.1
+    for names, value in ((args.without, 0.0), (args.with_, 0.1)):
+        for f in filter(None, names.split(",")):
+            if f not in features:
+                ap.error(f"unknown feature {f!r}")
+            features[f] = value if value == 0.0 else features[f] or value
     for i in range(args.count):
         d = args.out / f"case-{i:04d}"
         d.mkdir(parents=True, exist_ok=True)

@@ -16,18 +16,19 @@ project cost <= the original's; null when either side gave no verdict (timeout, 
 
 Python API (tools/ is not a package: sys.path.insert(0, "tools"); import oracle):
 run_original(original_dir, grammar, world, mission, timeout=30), run_project(grammar, world,
-mission, timeout=30), compare(original, project) -> (agree, why), choose_original(grammar, typed,
-untyped).
+mission, timeout=30), compare(original, project) -> (agree, why), choose_original(grammar,
+mission, typed, untyped, xml), cross_check(...), replay_in_project(...).
 
 Setting up the original (nothing of it is copied into this repository; it is run where it lies):
 - Python 2.7 (pyenv: `pyenv install 2.7.18`; the interpreter is $AGM_ORACLE_PYTHON, default
   ~/.pyenv/versions/2.7.18/bin/python).  No packages are needed: the original ships its own
   pyparsing (python/pyparsinglocal.py), and xmllib is in 2.7's standard library.
-- Two checkouts of github.com/ljmanso/AGM (`--setup` makes them; `--source` picks the clone URL):
-  fbfc41a (2020, typed AGGL: grammars with a `types {}` section) for --original, and 56126a2 (2017,
-  the last whose parser reads untyped grammars) for --original-untyped; the grammar's text picks
-  one.  Defaults: $AGM_ORIGINAL / $AGM_ORIGINAL_UNTYPED, else ../agm-orig/fbfc41a and
-  ../agm-orig/56126a2 beside this repository.
+- Checkouts of github.com/ljmanso/AGM (`--setup` clones them; `--source` picks the clone URL):
+  fbfc41a (2020, typed AGGL: grammars with a `types {}` section) for --original; 56126a2 (2017-03,
+  the last whose parser reads untyped grammars) for --original-untyped; 9df0163 (2017-08, the last
+  that reads types and still plans XML targets) for --original-xml.  The grammar's text and the
+  mission's extension pick one.  Defaults: $AGM_ORIGINAL, $AGM_ORIGINAL_UNTYPED, $AGM_ORIGINAL_XML,
+  else ../agm-orig/<commit> beside this repository.
 - tools/oracle_driver_py2.py does what the original's AGGLPlanner/agglplan.py does, but writes the
   generated domain and target code into a private temporary directory (the original hard-codes
   /tmp/domain.py), so cases run in parallel safely (--jobs).
@@ -37,7 +38,8 @@ worlds grown by at most 5 symbols (6 in 56126a2), it stops 5 s after its first p
 are not always optimal), or when the open list is empty ("unsolvable" is therefore bounded by that
 growth limit).  --timeout stops its search (its own stop flag), and kills it 15 s later.
 fbfc41a cannot plan XML targets (its generateTarget is gone; it says "use AGGT files"), nor
-decompose hierarchical actions (same function): those runs are reported as errors, as they are.
+decompose hierarchical actions (same function), hence 9df0163 for those; what fails is reported as an
+error, as it is.  --cross replays, on a disagreement, each side's plan with the other's engine.
 """
 
 from __future__ import annotations
@@ -59,9 +61,10 @@ DRIVER = Path(__file__).resolve().with_name("oracle_driver_py2.py")
 PY2 = os.environ.get("AGM_ORACLE_PYTHON", str(Path.home() / ".pyenv/versions/2.7.18/bin/python"))
 ORIGINAL = os.environ.get("AGM_ORIGINAL", str(ROOT.parent / "agm-orig" / "fbfc41a"))
 ORIGINAL_UNTYPED = os.environ.get("AGM_ORIGINAL_UNTYPED", str(ROOT.parent / "agm-orig" / "56126a2"))
+ORIGINAL_XML = os.environ.get("AGM_ORIGINAL_XML", str(ROOT.parent / "agm-orig" / "9df0163"))
 CORPUS = Path(os.environ.get("AGM_CORPUS", str(ROOT.parent / "shared" / "agm-corpus")))
 SOURCE = "https://github.com/ljmanso/AGM.git"
-COMMITS = {"typed": "fbfc41a", "untyped": "56126a2"}
+COMMITS = {"typed": "fbfc41a", "untyped": "56126a2", "xml": "9df0163"}
 GRACE = 15.0  # seconds past the timeout before a process is killed
 EPS = 1e-9
 
@@ -72,9 +75,12 @@ def is_typed(grammar) -> bool:
     return re.search(r"^\s*types\s*(\{|$)", text.split("===", 1)[-1], re.M) is not None
 
 
-def choose_original(grammar, typed=ORIGINAL, untyped=None) -> str:
-    """The checkout that reads this grammar: `untyped` (if given) for grammars without types."""
-    return typed if untyped is None or is_typed(grammar) else untyped
+def choose_original(grammar, mission, typed=ORIGINAL, untyped=None, xml=None) -> str:
+    """The checkout for this case: `untyped` (if given) for grammars without types; `xml` (if given)
+    for typed grammars with an XML target; else `typed`."""
+    if untyped is not None and not is_typed(grammar):
+        return untyped
+    return xml if xml is not None and not str(mission).lower().endswith(".aggt") else typed
 
 
 def _run(cmd, timeout, env=None):
@@ -96,14 +102,18 @@ def _checkout(original_dir) -> str:
     return r.stdout.strip() if r.returncode == 0 else Path(original_dir).name
 
 
-def run_original(original_dir, grammar, world, mission, timeout=30.0, include=(), python=PY2) -> dict:
-    """Plan one case with the original AGGLPlanner (a fresh Python 2.7 process)."""
+def run_original(original_dir, grammar, world, mission, timeout=30.0, include=(), python=PY2, replay=None) -> dict:
+    """Plan one case with the original AGGLPlanner (a fresh Python 2.7 process).  With replay (a list
+    of {"rule", "params"}) plan nothing: apply those steps with the original's rule code instead."""
     grammar, world, mission = (str(Path(p).resolve()) for p in (grammar, world, mission))
     env = dict(os.environ, AGGLPATH=";".join([str(Path(grammar).parent)] + [str(Path(i).resolve()) for i in include]))
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="agm-oracle-") as wd:
-        rc, out, err, killed = _run([python, str(DRIVER), str(original_dir), wd, grammar, world, mission,
-                                     str(timeout)], timeout + GRACE, env)
+        cmd = [python, str(DRIVER), str(original_dir), wd, grammar, world, mission, str(timeout)]
+        if replay is not None:
+            Path(wd, "replay.json").write_text(json.dumps(replay))
+            cmd.append(str(Path(wd, "replay.json")))
+        rc, out, err, killed = _run(cmd, timeout + GRACE, env)
         log = Path(wd, "original.log")
         log = log.read_text(errors="replace") if log.exists() else ""
     lines = out.strip().splitlines()
@@ -143,6 +153,37 @@ def run_project(grammar, world, mission, timeout=30.0, include=(), mode="optimal
     return res
 
 
+def replay_in_project(grammar, world, mission, steps, include=()) -> str:
+    """Apply steps (the original's plan) with this project's engine (tools/corpus.py's replay)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import corpus  # needs the project's venv
+    from agm.aggl import load_grammar, load_mission
+    from agm.problem import align_types
+    from agm.worldio import load_world
+    try:
+        g = load_grammar(grammar, [str(i) for i in include])
+        w, m = load_world(world), load_mission(mission)
+        align_types(g, w, m)
+    except Exception as e:  # noqa: BLE001 - any refusal is the answer
+        return f"does not load: {e}"
+    with tempfile.NamedTemporaryFile("w", suffix=".plan") as f:
+        f.write("".join(f"{s['rule']}@{s['params']!r}\n" for s in steps))
+        f.flush()
+        return corpus.replay_reference(Path("/"), corpus.Case(str(grammar), str(world), str(mission), f.name), g, w, m)
+
+
+def cross_check(orig, grammar, world, mission, a, b, timeout=30.0, include=()) -> dict:
+    """Each side's plan replayed by the other side's engine."""
+    out = {}
+    if b.get("outcome") == "solved":
+        r = run_original(orig, grammar, world, mission, timeout, include, replay=b["plan"])
+        out["project_plan_in_original"] = r.get("replay") or r.get("message")
+    if a.get("outcome") == "solved":
+        steps = [s for s in a["plan"] if not s["decomposed"]]
+        out["original_plan_in_project"] = replay_in_project(grammar, world, mission, steps, include)
+    return out
+
+
 def compare(a: dict, b: dict):
     """(agree, why) for the original's result a and the project's b; agree is None without two verdicts."""
     oa, ob = a["outcome"], b["outcome"]
@@ -156,12 +197,13 @@ def compare(a: dict, b: dict):
                        f"exhausted its bounded search ({a.get('explored')} nodes): {a.get('end')}")
     if oa == "unsolvable":
         return True, "both unsolvable"
-    hier = any(s["hierarchical"] or s["decomposed"] for s in a["plan"])
-    ref = a["rules_cost"] if hier else a["cost"]  # a hierarchical plan's search cost is its abstract plan's
-    if b["cost"] <= ref + EPS:
-        return True, f"both solved; cost {b['cost']:g} (project) <= {ref:g} (original" + (
-            ", sum of its plan's rule costs)" if hier else ")")
-    return False, f"both solved, but the project's cost {b['cost']:g} > the original's {ref:g}"
+    if any(s["hierarchical"] for s in a["plan"]):
+        # The original decomposes only the first hierarchical action: its plan is partly abstract.
+        return True, (f"both solved; costs not comparable: the original's plan is partly abstract (search cost "
+                      f"{a['cost']:g}, rule costs {a['rules_cost']:g}), the project's cost {b['cost']:g}")
+    if b["cost"] <= a["cost"] + EPS:
+        return True, f"both solved; cost {b['cost']:g} (project) <= {a['cost']:g} (original)"
+    return False, f"both solved, but the project's cost {b['cost']:g} > the original's {a['cost']:g}"
 
 
 def case_name(grammar, world, mission) -> str:
@@ -174,13 +216,15 @@ def case_name(grammar, world, mission) -> str:
 
 
 def run_case(grammar, world, mission, args, include=()) -> dict:
-    orig = choose_original(grammar, args.original, args.original_untyped)
+    orig = choose_original(grammar, mission, args.original, args.original_untyped, args.original_xml)
     a = run_original(orig, grammar, world, mission, args.timeout, include)
     out = {"case": case_name(grammar, world, mission), "original": a}
     if not args.original_only:
         b = run_project(grammar, world, mission, args.timeout, include)
         out["project"] = b
         out["agree"], out["why"] = compare(a, b)
+        if args.cross and out["agree"] is False:
+            out["cross"] = cross_check(orig, grammar, world, mission, a, b, args.timeout, include)
     return out
 
 
@@ -234,8 +278,11 @@ def run_all(cases, args):
 
 
 def setup(args) -> int:
-    """Clone the two checkouts (if missing) and plan examples/basic with the untyped one."""
-    for d, commit in ((args.original, COMMITS["typed"]), (args.original_untyped, COMMITS["untyped"])):
+    """Clone the three checkouts (if missing) and plan examples/basic with the untyped one."""
+    for d, commit in ((args.original, COMMITS["typed"]), (args.original_untyped, COMMITS["untyped"]),
+                      (args.original_xml, COMMITS["xml"])):
+        if not d:
+            continue
         if not Path(d).exists():
             subprocess.run(["git", "clone", "-q", args.source, d], check=True)
             subprocess.run(["git", "-C", d, "checkout", "-q", commit], check=True)
@@ -254,19 +301,23 @@ def main(argv=None) -> int:
     ap.add_argument("--original", default=ORIGINAL, help="checkout of the original (typed AGGL)")
     ap.add_argument("--original-untyped", default=ORIGINAL_UNTYPED,
                     help="checkout for grammars without types{} ('' to always use --original)")
+    ap.add_argument("--original-xml", default=ORIGINAL_XML,
+                    help="checkout for typed grammars with XML targets ('' to use --original)")
     ap.add_argument("--timeout", type=float, default=30.0, help="seconds per planner run")
     ap.add_argument("-I", "--include", action="append", default=[], help="include(...) directory")
     ap.add_argument("--corpus-cases", action="store_true", help="the cases of tools/corpus.py")
     ap.add_argument("--corpus", default=str(CORPUS))
     ap.add_argument("--only", action="append", help="with --corpus-cases: paths containing this text")
     ap.add_argument("--jobs", type=int, default=1, help="cases run in parallel (times get noisier)")
+    ap.add_argument("--cross", action="store_true",
+                    help="on disagreement, replay each side's plan with the other's engine")
     ap.add_argument("--original-only", action="store_true", help="do not run the project")
     ap.add_argument("--record", metavar="FILE", help="write the original's results as JSON data")
     ap.add_argument("--check", metavar="FILE", help="re-run the original and compare with FILE")
     ap.add_argument("--setup", action="store_true", help="clone the originals and smoke-test them")
     ap.add_argument("--source", default=SOURCE, help="git URL to clone the original from (--setup)")
     args = ap.parse_args(argv)
-    args.original_untyped = args.original_untyped or None
+    args.original_untyped, args.original_xml = args.original_untyped or None, args.original_xml or None
     CORPUS = Path(args.corpus)
     if args.setup:
         return setup(args)

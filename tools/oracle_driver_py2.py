@@ -2,20 +2,20 @@
 #
 #   python2.7 oracle_driver_py2.py ORIGINAL_DIR WORKDIR GRAMMAR WORLD MISSION TIMEOUT [PLAN.json]
 #
-# With PLAN.json (a JSON list of {"rule", "params"}) it plans nothing: it applies those steps with the
-# original's generated rule code (each step's left-hand side checked) and says if the mission holds.
-#
 # ORIGINAL_DIR is a checkout of github ljmanso/AGM; none of its code is copied here: this file does
 # what its AGGLPlanner/agglplan.py (and the `agglplanner` command it calls) do, with every generated
 # file in WORKDIR instead of /tmp (so runs can go in parallel) and the results read from the planner
 # object instead of its printout.  The planner's own printout goes to WORKDIR/original.log; one JSON
 # object goes to stdout.  Include files are looked up as the original does ('/', '.', then the
 # AGGLPATH directories, ';'-separated); tools/oracle.py sets AGGLPATH.
+#
+# With PLAN.json (a JSON list of {"rule", "params"}) it plans nothing: it applies those steps with the
+# original's generated rule code (each step's left-hand side checked) and says if the mission holds.
 import imp, inspect, json, os, sys, threading, time, traceback
 
 orig, workdir, grammar, world, mission, timeout = sys.argv[1:7]
-replay = json.load(open(sys.argv[7])) if len(sys.argv) > 7 else None
 timeout = float(timeout)
+replay = json.load(open(sys.argv[7])) if len(sys.argv) > 7 else None
 sys.path[:0] = [os.path.join(orig, 'python'), os.path.join(orig, 'AGGLPlanner')]
 grammar, world, mission = [os.path.abspath(p) for p in (grammar, world, mission)]
 os.chdir(workdir)
@@ -26,19 +26,19 @@ os.dup2(log, 2)
 sys.stdout = sys.stderr = os.fdopen(1, 'w', 0)
 result = {'outcome': 'error', 'plan': None, 'cost': None, 'rules_cost': None, 'explored': None,
           'end': None, 'plans_found': None, 'search_seconds': None, 'message': ''}
-t0 = time.time()
-stage = 'import'
-try:
+stage = ['import']
+
+
+def load():
+    """Parse the grammar and mission and generate their code, as agglplan.py does."""
     from parseAGGL import AGMFileDataParsing
     import generateAGGLPlannerCode as gen
     import xmlModelParser
-    import agglplanner
-
-    stage = 'parse grammar'
+    stage[0] = 'parse grammar'
     agm = AGMFileDataParsing.fromFile(grammar)
-    stage = 'generate domain code'
+    stage[0] = 'generate domain code'
     agm.generateAGGLPlannerCode(os.path.join(workdir, 'domain.py'), skipPassiveRules=True)
-    stage = 'generate target code'
+    stage[0] = 'generate target code'
     if mission.lower().endswith('.aggt'):
         fn, arg = gen.generateTarget_AGGT, AGMFileDataParsing.targetFromFile(mission)
     else:
@@ -49,28 +49,34 @@ try:
     code = fn(agm, arg) if inspect.getargspec(fn).args[0] == 'agm' else fn(arg)
     with open(os.path.join(workdir, 'target.py'), 'w') as f:
         f.write(code)
-    stage = 'load generated code'
+    stage[0] = 'load generated code'
     rules = imp.load_source('module__na_me', os.path.join(workdir, 'domain.py')).RuleSet()
     target = imp.load_source('modeeeule__na_me', os.path.join(workdir, 'target.py')).CheckTarget
-    if replay is not None:
-        stage = 'replay'
-        from agglplannerplan import WorldStateHistory
-        node = WorldStateHistory([xmlModelParser.graphFromXMLFile(world), agm.getInitiallyAwakeRules()])
-        triggers = rules.getTriggers()
-        rep = {'steps': len(replay), 'applied': 0, 'achieved': False, 'cost': None, 'error': ''}
-        result.update(outcome='replayed', replay=rep)
-        for step in replay:
-            try:
-                params = dict((str(k), str(v)) for k, v in step['params'].items())
-                node = triggers[str(step['rule'])](node, params, checked=False)
-            except Exception as e:
-                rep['error'] = 'step %d (%s): %s: %s' % (rep['applied'] + 1, step['rule'], type(e).__name__, e)
-                break
-            rep['applied'] += 1
-        else:
-            rep.update(achieved=bool(target(node.graph)[1]), cost=float(node.cost))
-        raise SystemExit
-    stage = 'plan'
+    return agm, rules, target
+
+
+def do_replay(agm, rules, target):
+    import xmlModelParser
+    from agglplannerplan import WorldStateHistory
+    stage[0] = 'replay'
+    node = WorldStateHistory([xmlModelParser.graphFromXMLFile(world), agm.getInitiallyAwakeRules()])
+    triggers = rules.getTriggers()
+    rep = {'steps': len(replay), 'applied': 0, 'achieved': False, 'cost': None, 'error': ''}
+    result.update(outcome='replayed', replay=rep)
+    for step in replay:
+        try:
+            params = dict((str(k), str(v)) for k, v in step['params'].items())
+            node = triggers[str(step['rule'])](node, params, checked=False)
+        except Exception as e:
+            rep['error'] = 'step %d (%s): %s: %s' % (rep['applied'] + 1, step['rule'], type(e).__name__, e)
+            return
+        rep['applied'] += 1
+    rep.update(achieved=bool(target(node.graph)[1]), cost=float(node.cost))
+
+
+def do_plan(agm, rules, target):
+    import agglplanner
+    stage[0] = 'plan'
     resultfile = open(os.path.join(workdir, 'result.plan'), 'w')
     p = agglplanner.AGGLPlanner(agm, rules, world, target, '', dict(), [], resultfile)
     timer = threading.Timer(max(timeout - (time.time() - t0), 0.01), p.setStopFlag)
@@ -88,11 +94,11 @@ try:
         costs = dict((r.name, float(r.cost)) for r in agm.agm.rules)
         steps = []
         for a in plan.data:
-            name, decomposed = a.name, a.name.startswith('#!')
-            hierarchical = a.hierarchical or (decomposed and name[2:].startswith('*'))
-            name = name.lstrip('#!*')
-            steps.append({'rule': name, 'params': dict((str(k), str(v)) for k, v in a.parameters.items()),
-                          'hierarchical': hierarchical, 'decomposed': decomposed})
+            # '#!NAME' marks a hierarchical action already decomposed into the steps before it.
+            decomposed = a.name.startswith('#!')
+            hierarchical = a.hierarchical or (decomposed and a.name[2:].startswith('*'))
+            steps.append({'rule': a.name.lstrip('#!*'), 'hierarchical': hierarchical, 'decomposed': decomposed,
+                          'params': dict((str(k), str(v)) for k, v in a.parameters.items())})
         best = min(p.results, key=lambda r: r.cost)
         result.update(outcome='solved', plan=steps, cost=float(best.cost),
                       rules_cost=sum(costs.get(s['rule'], 0.0) for s in steps if not s['decomposed']))
@@ -100,10 +106,14 @@ try:
         result['outcome'] = 'timeout'
     else:
         result['outcome'] = 'unsolvable'
-except SystemExit:
-    pass
+
+
+t0 = time.time()
+try:
+    loaded = load()
+    (do_plan if replay is None else do_replay)(*loaded)
 except BaseException as e:  # the original's failures are facts to report, whatever they are
-    result['message'] = '%s: %s: %s' % (stage, type(e).__name__, str(e).strip()[:500])
+    result['message'] = '%s: %s: %s' % (stage[0], type(e).__name__, str(e).strip()[:500])
     traceback.print_exc()
 result['seconds'] = time.time() - t0
 out.write(json.dumps(result) + '\n')

@@ -37,7 +37,7 @@ def make_plan(grammar: Grammar, model: WorldModel, mission: Mission, mode: str =
     if achieved(grammar, mission, model):
         return PlanMsg(model.version, "solved", [], 0.0, mission_achieved=True, planner=planner)
     res = plan(grammar, model, mission, mode=mode, time_limit=time_limit, cancel=cancel)
-    steps = [PlanStep(s.rule, dict(s.params)) for s in res.steps] if res.solved else []
+    steps = [PlanStep(s.rule, dict(s.params), s.hierarchical) for s in res.steps] if res.solved else []
     return PlanMsg(model.version, res.status.value, steps, res.cost if res.solved else 0.0,
                    mission_achieved=False, message=res.message, planner=planner, seconds=res.seconds)
 
