@@ -21,8 +21,9 @@ Encoding
   case-insensitive) and sanitised, clashes get a ``_2`` suffix.
 * **Matching is injective**: ``(not (= ?a ?b))`` is emitted only for pairs of
   parameters whose types can overlap (share a descendant).
-* A **negated LHS link** is a negative precondition; a **negated RHS link** not
-  negated on the LHS is deleted (``agm.grammar``).
+* A **negated LHS link** is a negative precondition; what a **negated RHS
+  link** does comes from ``Rule.links_created`` / ``links_deleted``
+  (``agm.grammar.Semantics``: created, as the original, or absent afterwards).
 * **Deleting** a symbol deletes every ``is-`` predicate it can have and, with
   one universal effect, every link touching it.  Every parameter and every
   quantified variable requires an ``is-`` predicate, so a deleted object is
@@ -33,9 +34,16 @@ Encoding
   that may touch a symbol deleted by the rule are guarded by ``(not (= ..))``;
   additions to a constant symbol (``(l x 5)``) are guarded by ``(alive s5)``
   when rules delete symbols (the engine drops atoms on symbols that are gone);
-  and because the engine applies effect deletions *after* the RHS's link
+  because the engine applies effect deletions *after* the RHS's link
   creation (whereas in PDDL an add beats a delete), an RHS link that the
-  effect may delete is added under the negation of the deleting condition.
+  effect may delete is added under the negation of the deleting condition;
+  and, as the original applies an effect's literals in order, an effect
+  addition that a later deletion may cancel gets the same guard (unless the
+  grammar chose ``effect_order = deletes_first``: PDDL's own reading).  An
+  effect ``forall`` ranges over the symbols after the rewrite: its variable's
+  type condition also admits the symbols the rule creates or retypes into the
+  type, and leaves out those it deletes or retypes away.  ``retype`` in an
+  effect is not exported (``UnsupportedFeature``).
 * **precondition{}** formulas become PDDL goal descriptions (``or``,
   ``exists``, ``forall`` via ``imply``).  A universal quantifier in a
   precondition makes Fast Downward create axioms (see ``agm.fastdownward``
@@ -594,13 +602,62 @@ class _Compiler:
                 pv = self._qvar(v)
                 env2[v] = ("q", pv, t)
                 qv.append((pv, t))
-                cs.append((self.type_pred[t], pv))
+                cs.append(self._effect_domain(t, pv))
             self._flatten_effect(f.body, env2, qv, cs, out, ctx)
         elif isinstance(f, F.When):
             c = self.condition(f.cond, env, ctx)
             self._flatten_effect(f.effect, env, qvars, [*conds, c], out, ctx)
+        elif isinstance(f, F.Retype):
+            raise UnsupportedFeature(f"{ctx}: {F.to_text(f)} (retype in an effect) has no PDDL export yet; "
+                                     f"the native planner handles it")
         else:
             raise UnsupportedFeature(f"{ctx}: '{type(f).__name__.lower()}' cannot be an effect: {F.to_text(f)}")
+
+    def _effect_domain(self, t: str, pv: str) -> tuple:
+        """``pv`` is a symbol an effect's ``forall pv:t`` ranges over: as the
+        original, the symbols after the rewrite (created ones in, deleted ones
+        out, retyped ones by their new type) unless the grammar chose
+        ``effect_domain = before``."""
+        base = (self.type_pred[t], pv)
+        r, P = self._rule, self._current_params
+        if r.semantics.effect_domain == "before":
+            return base
+        th = self.th
+        ins = [P[c] for c in r.created if th.is_a(r.rhs.nodes[c].type, t)]
+        ins += [P[v] for v, new in r.retyped.items() if th.is_a(new, t)]
+        outs = [P[v] for v, new in r.retyped.items() if not th.is_a(new, t) and self.overlap(r.lhs.nodes[v].type, t)]
+        outs += [P[d] for d in r.deleted if self.overlap(r.lhs.nodes[d].type, t)]
+        before = _and([base, *(("not", ("=", pv, x)) for x in outs)]) if outs else base
+        return _or([before, *(("=", pv, x) for x in ins)]) if ins else before
+
+    def _cancelled(self, add, later) -> tuple | None:
+        """The condition (pre-state) under which the effect deletion ``later``,
+        written after the addition ``add``, removes the same link -- the later
+        literal wins in the original -- or None if it never does."""
+        aq, _, _, _, *a_ends = add
+        dq, dconds, _, _, *d_ends = later
+        created = set(self._rule.created)
+        shared = {q for q, _ in aq}
+        subst: dict[str, str] = {}
+        checks = []
+        for ta, td in zip(a_ends, d_ends):
+            if td[0] == "q" and td[1] not in shared:
+                if td[1] in subst and subst[td[1]] != ta[1]:
+                    checks.append(("=", subst[td[1]], ta[1]))
+                else:
+                    subst[td[1]] = ta[1]
+            elif ta[0] == td[0] == "r" or ta[0] == td[0] == "c":
+                if ta[1] != td[1]:
+                    return None  # two rule variables (an injective match), or two ids
+            elif any(t[0] == "r" and t[2] in created for t in (ta, td)) and "c" in (ta[0], td[0]):
+                return None  # a created symbol is no constant of the world
+            elif ta[1] != td[1]:
+                checks.append(("=", ta[1], td[1]))
+        cond = _subst(_and(list(dconds)), subst) if dconds else ("and",)
+        rest = tuple(q for q, _ in dq if q not in subst and q not in shared)
+        if rest:
+            cond = ("exists", rest, cond)
+        return _and([*checks, cond]) if checks or cond != ("and",) else ("and",)
 
     # -- one rule body -------------------------------------------------------------
     def rule_body(self, r: Rule, check_dormant: bool = True):
@@ -615,6 +672,7 @@ class _Compiler:
             params.append((v, pv))
         P = {v: pv for v, pv in params}
         self._current_params = P
+        self._rule = r
         pre: list = []
         eff: list = []
         lhs = r.lhs.nodes
@@ -688,6 +746,8 @@ class _Compiler:
                 cond = _or(clash)
                 if cond != ("and",):  # not deleted unconditionally
                     eff.append(("when", _not(cond), atom))
+        if r.semantics.effect_order == "sequence":
+            entries = self._in_order(entries)
         groups: dict[tuple, list] = {}
         for qvars, conds, positive, label, a, b in entries:
             lit = (self.link_pred[label], a[1], b[1])
@@ -719,6 +779,23 @@ class _Compiler:
                 eff.append((self.activated_pred[a],))
         return params, pre, self._simplified(pre, eff)
 
+    def _in_order(self, entries: list) -> list:
+        """Effect entries with each addition conditioned on no later deletion
+        of the same link (PDDL lets additions win; the original applies the
+        literals in order); additions a later deletion always cancels go."""
+        out = []
+        for i, e in enumerate(entries):
+            if not e[2]:
+                out.append(e)
+                continue
+            clashes = [c for later in entries[i + 1:] if not later[2] and later[3] == e[3]
+                       for c in [self._cancelled(e, later)] if c is not None]
+            if not clashes:
+                out.append(e)
+            elif ("and",) not in clashes:
+                out.append((e[0], (*e[1], _not(_or(clashes))), *e[2:]))
+        return out
+
     @staticmethod
     def _simplified(pre: list, eff: list) -> list:
         """Effects with the conditions the precondition decides removed."""
@@ -747,8 +824,8 @@ class _Compiler:
                 if var in created:
                     return None
                 checks.append(("=", pvar, pterm))
-            else:  # quantified: ranges over symbols of the state before the rule
-                if var in created:
+            else:  # quantified: its domain condition (in conds) says whether it may be var
+                if var in created and self._rule.semantics.effect_domain == "before":
                     return None
                 if pterm in subst and subst[pterm] != pvar:
                     return None

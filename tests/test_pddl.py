@@ -808,3 +808,93 @@ def test_effect_on_a_deleted_constant_is_dropped():
     assert "(alive s2)" in fd.task.problem
     # With 2 alive the link is made.
     same_cost(g, world("2:thing"), parse_mission("{ 2:thing } precondition { (flag 2 2) }"), expect=1)
+
+
+ORDER = """
+types
+{
+	(node)
+}
+===
+flip : active(1)
+{
+	{ a:node }
+	=>
+	{ a:node }
+	effect
+	{
+		(and (on a a) (not (on a a)))
+	}
+}
+slow : active(5)
+{
+	{ a:node }
+	=>
+	{ a:node a->a(on) }
+}
+"""
+
+
+@pytest.mark.parametrize("header, cost", [("", 5), ("effect_order = deletes_first\n===\n", 1)])
+def test_effect_literal_order_in_both_backends(header, cost):
+    # In order (the original), flip's later deletion wins: only slow helps.
+    g = parse_grammar(header + ORDER)
+    native, fd = same_cost(g, world("1:node"), parse_mission("{ 1:node 1->1(on) }"), expect=cost)
+    assert [s.rule for s in fd.steps] == (["slow"] if cost == 5 else ["flip"])
+
+
+SPAWN = """
+types
+{
+	(room)
+	(thing)
+}
+===
+spawn : active(1)
+{
+	{ r:room }
+	=>
+	{ r:room n:thing r->n(has) }
+	effect
+	{
+		(forall x:thing (seen x x))
+	}
+}
+look : active(3)
+{
+	{ t:thing }
+	=>
+	{ t:thing t->t(seen) }
+}
+"""
+
+
+@pytest.mark.parametrize("header, cost", [("", 1), ("effect_domain = before\n===\n", 2)])
+def test_effect_forall_over_created_symbols_in_both_backends(header, cost):
+    # After the rewrite (the original) a new thing sees itself; before it, the
+    # cheapest plan spawns twice (the second spawn's effect sees the first).
+    g = parse_grammar(header + SPAWN)
+    same_cost(g, world("1:room"), parse_mission("{ 1:room x:thing 1->x(has) x->x(seen) }"), expect=cost, pool=2)
+
+
+def test_eq_in_an_effect_condition_in_both_backends():
+    g = parse_grammar("""
+types
+{
+	(obj)
+}
+===
+settle : active(1)
+{
+	{ self:obj }
+	=>
+	{ self:obj self->self(done) }
+	effect
+	{
+		(forall x:obj (when (not (eq self x)) (not (reach x x))))
+	}
+}
+""")
+    w = world("1:obj 2:obj", "1->1(reach) 2->2(reach)")
+    native, fd = same_cost(g, w, parse_mission("{ 1:obj 2:obj 1->1(done) 1->1(reach) 2->2(reach)* }"), expect=1)
+    assert "link-eq" not in compile_pddl(g, w, parse_mission("{ 1:obj 1->1(done) }")).domain

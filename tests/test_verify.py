@@ -156,3 +156,25 @@ def test_a_link_no_rule_makes_is_named_even_when_its_end_could_have_been_retyped
                                               [(5, 4, "in")])).valid
     # An obstacle becoming a table and getting its mug in one proposal is fine.
     assert v.verify(cur, model_from_structure({3: "chair", 4: "table", 5: "mug", 6: "table"}, [(5, 6, "in")])).valid
+
+
+def test_an_update_made_by_an_eq_effect_verifies():
+    # (eq self x) compares symbols: settling 1 clears every other object's reach.
+    g = grammar("""
+settle : active(1)
+{
+	{ self:obj }
+	=>
+	{ self:obj self->self(done) }
+	effect
+	{
+		(forall x:obj (when (not (eq self x)) (not (reach x x))))
+	}
+}
+""")
+    cur = model_from_structure({1: "obj", 2: "obj", 3: "obj"}, [(1, 1, "reach"), (2, 2, "reach"), (3, 3, "reach")])
+    prop = model_from_structure({1: "obj", 2: "obj", 3: "obj"}, [(1, 1, "reach"), (1, 1, "done")])
+    out = Verifier(g).verify(cur, prop)
+    assert out.valid and [(s.rule, s.params) for s in out.steps] == [("settle", {"self": 1})], out.reason
+    wrong = model_from_structure({1: "obj", 2: "obj", 3: "obj"}, [(1, 1, "done"), (2, 2, "reach")])
+    assert not Verifier(g).verify(cur, wrong).valid
