@@ -55,13 +55,14 @@ def _split_header(text: str) -> tuple[dict[str, str], str]:
     lines = text.split("\n")
     for i, line in enumerate(lines):
         if line.strip() == "===":
-            header = lines[:i]
+            # The original drops '#' lines everywhere, the header's included.
+            header = [h for h in lines[:i] if not h.strip().startswith("#")]
             if all("=" in h or not h.strip() for h in header):
                 props = dict(h.split("=", 1) for h in header if h.strip())
                 return ({k.strip(): v.strip() for k, v in props.items()},
                         "\n" * (i + 1) + "\n".join(lines[i + 1:]))
             break
-        if line.strip() and "=" not in line:
+        if line.strip() and "=" not in line and not line.strip().startswith("#"):
             break
     # No header: the old ".agm" form starts with key=value lines and a blank line.
     props, body_start = {}, 0
@@ -175,6 +176,9 @@ class _Builder:
             parts.append(self.sexpr(item))
         if not parts:
             return None
+        if len(parts) > 1:
+            self.warnings.append(f"{self.loc(tree)}: {what} has {len(parts)} formulas: all apply (as one 'and'), "
+                                 f"but the original AGM reads only the first; wrap them in (and ...)")
         return parts[0] if len(parts) == 1 else F.And(tuple(parts))
 
     def sexpr(self, tree: Tree) -> F.Formula:
@@ -290,7 +294,7 @@ class _Builder:
             raise GrammarError(f"combo rule '{h['name']}' uses an alias twice", h["loc"])
         return ComboRule(name=h["name"], parts=parts, where=where, active=h["active"], cost=h["cost"],
                          success=h["success"], hierarchical=h["hierarchical"], dormant=h["dormant"],
-                         activates=h["activates"], location=h["loc"])
+                         activates=h["activates"], location=h["loc"], semantics=self.semantics)
 
 
 def parse_grammar(text: str, source: str = "<string>", search_path: list[str] | None = None,
@@ -392,6 +396,11 @@ def check_grammar(g: Grammar) -> None:
                 if not g.types.known(n.type):
                     raise GrammarError(f"rule '{r.name}': node '{n.name}' has undeclared type '{n.type}'",
                                        r.location)
+        if r.effect is not None:
+            bad = _not_an_effect(r.effect)
+            if bad is not None:
+                raise GrammarError(f"rule '{r.name}': effect {F.to_text(bad)} cannot be an effect (effects are "
+                                   f"links, (not link), and, forall, when, retype)", r.location)
         for f, what in ((r.precondition, "precondition"), (r.effect, "effect")):
             if f is None:
                 continue
@@ -414,6 +423,22 @@ def check_grammar(g: Grammar) -> None:
         for a in r.activates:
             if a not in g.rules:
                 raise GrammarError(f"rule '{r.name}' activates unknown rule '{a}'", r.location)
+
+
+def _not_an_effect(f: F.Formula) -> F.Formula | None:
+    """The first part of ``f`` that is no effect (the original's planner
+    mis-generates or rejects these: ``(not (and ...))``, ``or``, ``=``)."""
+    if isinstance(f, (F.LinkAtom, F.Retype)):
+        return None
+    if isinstance(f, F.Not):
+        return None if isinstance(f.arg, F.LinkAtom) else f
+    if isinstance(f, F.And):
+        return next((b for b in map(_not_an_effect, f.args) if b is not None), None)
+    if isinstance(f, F.Forall):
+        return _not_an_effect(f.body)
+    if isinstance(f, F.When):
+        return _not_an_effect(f.effect)
+    return f
 
 
 def load_grammar(path: str | os.PathLike, search_path: list[str] | None = None,

@@ -90,14 +90,19 @@ class Semantics:
     - ``effect_domain``: ``after`` (default) -- an effect's ``forall`` ranges
       over the symbols after the graph rewrite (created ones included, deleted
       ones not, with their new types); ``before`` -- over the symbols before.
+    - ``dormant``: ``ignored`` (default) -- the original's planner records
+      ``activates`` but never checks it (its check is commented out), so a
+      dormant rule plans like any other; ``enforced`` -- a dormant rule is
+      usable only once a rule naming it in ``activates`` has been applied.
     """
 
     rhs_negated: str = "create"
     effect_order: str = "sequence"
     effect_domain: str = "after"
+    dormant: str = "ignored"
 
     CHOICES = {"rhs_negated": ("create", "absent"), "effect_order": ("sequence", "deletes_first"),
-               "effect_domain": ("after", "before")}
+               "effect_domain": ("after", "before"), "dormant": ("ignored", "enforced")}
 
     @classmethod
     def from_properties(cls, props: dict[str, str]) -> "Semantics":
@@ -173,6 +178,11 @@ class Rule:
     def plan_cost(self) -> float:
         """Expected cost: an action that succeeds with probability p is retried 1/p times."""
         return self.cost / self.success
+
+    @property
+    def needs_activation(self) -> bool:
+        """Dormant, and the grammar enforces dormancy (``Semantics.dormant``)."""
+        return self.dormant and self.semantics.dormant == "enforced"
 
     # Derived facts, shared by every backend.
     @cached_property
@@ -266,10 +276,15 @@ class ComboRule:
     dormant: bool = False
     activates: tuple[str, ...] = ()
     location: Location | None = None
+    semantics: Semantics = ORIGINAL
 
     @property
     def plan_cost(self) -> float:
         return self.cost / self.success
+
+    @property
+    def needs_activation(self) -> bool:
+        return self.dormant and self.semantics.dormant == "enforced"
 
 
 @dataclass

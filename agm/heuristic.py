@@ -393,6 +393,7 @@ class RelaxedHeuristic:
                     self.actions.append((sorted({m, self.fact_id[f]}), [self.fact_id[derived]], 0.0))
 
     def _index(self) -> None:
+        self._keep_relevant()
         n = len(self.fact_id)
         self.pre_of: list[list[int]] = [[] for _ in range(n)]
         self.n_pre = []
@@ -403,6 +404,27 @@ class RelaxedHeuristic:
                 self.pre_of[f].append(ai)
             if not pre:
                 self.free.append(ai)
+
+    def _keep_relevant(self) -> None:
+        """Drop the relaxed actions that cannot contribute to the goal (none
+        of their effects is the goal or a precondition of a relevant action):
+        every estimate depends only on the others, and each evaluation of
+        hmax, hadd or LM-cut then walks the mission's part of the task only."""
+        adders: dict[int, list[int]] = defaultdict(list)
+        for ai, (_, add, _) in enumerate(self.actions):
+            for e in add:
+                adders[e].append(ai)
+        relevant, keep, todo = {self.goal}, set(), [self.goal]
+        while todo:
+            for ai in adders.get(todo.pop(), ()):
+                if ai not in keep:
+                    keep.add(ai)
+                    for p in self.actions[ai][0]:
+                        if p not in relevant:
+                            relevant.add(p)
+                            todo.append(p)
+        self.n_built = len(self.actions)
+        self.actions = [a for ai, a in enumerate(self.actions) if ai in keep]
 
     # -- evaluation ---------------------------------------------------------
     def abstract(self, state: State) -> frozenset[int]:

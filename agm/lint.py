@@ -11,7 +11,7 @@ author meant.  Each finding has a kind, the rule or type, and a message.
   or the mission tests (LHS links: ``never-fires``), but that no rule, effect or (given)
   world ever creates -- how ``(eq a b)`` misread as a link would have shown;
 - ``semantics``: a rule whose meaning depends on a reading the grammar header
-  may choose (``agm.grammar.Semantics``): a starred RHS link, an effect that
+  may choose (``agm.grammar.Semantics``): a starred RHS link, a dormant rule, an effect that
   adds a link and later deletes one with the same label, an effect ``forall``
   whose domain the rule's creations or retypes change.
 """
@@ -50,7 +50,7 @@ def check(grammar: Grammar, world: WorldModel | None = None, mission: Mission | 
                 out.append(Finding("unused-type", t, f"type '{t}' is declared but no rule uses it"))
     activated = {a for r in grammar.rules.values() for a in r.activates}
     for r in grammar.rules.values():
-        if r.dormant and r.name not in activated:
+        if r.needs_activation and r.name not in activated:
             out.append(Finding("never-fires", r.name, f"rule '{r.name}' is dormant and no rule activates it"))
     for r in grammar.plain_rules:
         same_nodes = {n: p.type for n, p in r.lhs.nodes.items()} == {n: p.type for n, p in r.rhs.nodes.items()}
@@ -142,6 +142,10 @@ def _semantic_choices(grammar: Grammar, r: Rule) -> list[Finding]:
         out.append(Finding("semantics", r.name, f"rule '{r.name}' stars RHS link "
                            f"{starred[0].src}->{starred[0].dst}({starred[0].label}): this grammar {now}; "
                            f"header 'rhs_negated = create|absent' chooses"))
+    if r.dormant:
+        now = "enforces it" if sem.dormant == "enforced" else "plans it like any rule (as the original)"
+        out.append(Finding("semantics", r.name, f"rule '{r.name}' is dormant: this grammar {now}; "
+                           f"header 'dormant = ignored|enforced' chooses"))
     if r.effect is None:
         return out
     qvars = set(F.quantified_types(r.effect))

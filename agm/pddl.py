@@ -416,7 +416,7 @@ class _Compiler:
         # Dormant rules plan only once some applied rule activates them.  Inside
         # a combo the parts' activates apply, and the combo's own after them
         # (as in agm.rewrite).
-        chosen = {r.name for r in active if not r.dormant}
+        chosen = {r.name for r in active if not r.needs_activation}
         while True:
             activated = set()
             for name in chosen:
@@ -427,13 +427,13 @@ class _Compiler:
                     activated |= set(r.activates)
                 else:
                     activated |= set(r.activates)
-            more = {r.name for r in active if r.dormant and r.name in activated} - chosen
+            more = {r.name for r in active if r.needs_activation and r.name in activated} - chosen
             if not more:
                 break
             chosen |= more
         self.rules: list[Rule] = [r for r in active if r.name in chosen and isinstance(r, Rule)]
         self.combos: list[ComboRule] = [r for r in active if r.name in chosen and isinstance(r, ComboRule)]
-        self.dormant = {n for n in chosen if g.rules[n].dormant}
+        self.dormant = {n for n in chosen if g.rules[n].needs_activation}
         for c in self.combos:
             for p in c.parts:
                 if not isinstance(g.rules.get(p.rule), Rule):
@@ -686,7 +686,7 @@ class _Compiler:
         for l in r.lhs.links:
             atom = (self.link_pred[l.label], P[l.src], P[l.dst])
             pre.append(("not", atom) if l.negated else atom)
-        if check_dormant and r.dormant:
+        if check_dormant and r.needs_activation:
             pre.append((self.activated_pred[r.name],))
         ctx = f"rule '{r.name}'"
         if r.precondition is not None:
@@ -1021,7 +1021,7 @@ class _Compiler:
         self._cpreds += [f"({p})" for p in bound.values()] + [f"({p} ?x)" for p in bind.values()]
         out = []
         begin_pre = [("idle",)]
-        if c.dormant:
+        if c.needs_activation:
             begin_pre.append((self.activated_pred[c.name],))
         out.append((self.act_names.get(("B", c.name), f"begin-{cname}", raw=True),
                     ActionInfo("combo-begin", c.name, []), [], begin_pre, [("not", ("idle",)), (at[0],)], cost))
@@ -1248,7 +1248,7 @@ def relaxed_analysis(comp: _Compiler) -> tuple[bool, dict[str, int]]:
                 pre_cost = max(pre_cost, cost[c[0]])
             if not ok:
                 continue
-            if r.dormant and r.name not in parts:
+            if r.needs_activation and r.name not in parts:
                 if ("A", r.name) not in cost:
                     continue
                 pre_cost = max(pre_cost, cost[("A", r.name)])
@@ -1329,7 +1329,7 @@ def relaxed_analysis(comp: _Compiler) -> tuple[bool, dict[str, int]]:
         r = comp.g.rules[name]
         todo.extend(type_goals(r.lhs.nodes.values()))
         todo.extend(("L", l.label, r.lhs.nodes[l.src].type, r.lhs.nodes[l.dst].type) for l in r.lhs.positive)
-        if r.dormant and name not in parts:
+        if r.needs_activation and name not in parts:
             todo.append(("A", name))
 
     # A mission variable no single world symbol can play (given its links to

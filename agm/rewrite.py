@@ -150,7 +150,7 @@ class CompiledRule:
 def grammar_fingerprint(grammar: Grammar) -> tuple:
     """What compiled structures depend on: the rules (by identity, with the
     fields read at compile time) and the type hierarchy."""
-    return (tuple((n, id(r), r.active, r.plan_cost, r.dormant, r.hierarchical) for n, r in grammar.rules.items()),
+    return (tuple((n, id(r), r.active, r.plan_cost, r.needs_activation, r.hierarchical) for n, r in grammar.rules.items()),
             id(grammar.types), tuple(grammar.types.parents.items()), grammar.types.declared)
 
 
@@ -189,7 +189,7 @@ class Engine:
 
     def usable(self, name: str, state: State) -> bool:
         r = self.grammar.rules[name]
-        return not r.dormant or name in state.activated
+        return not r.needs_activation or name in state.activated
 
     def successors(self, state: State, active_only: bool = True,
                    include_hierarchical: bool = True) -> Iterator[tuple[Step, State, float]]:
@@ -198,7 +198,7 @@ class Engine:
             r = cr.rule
             if (active_only and not r.active) or (r.hierarchical and not include_hierarchical):
                 continue
-            if r.dormant and name not in state.activated:
+            if r.needs_activation and name not in state.activated:
                 continue
             for m in cr.matches(state):
                 nxt, b = cr.apply(state, m)
@@ -206,7 +206,7 @@ class Engine:
         for name, combo in self.combos.items():
             if (active_only and not combo.active) or (combo.hierarchical and not include_hierarchical):
                 continue
-            if combo.dormant and name not in state.activated:
+            if combo.needs_activation and name not in state.activated:
                 continue
             for b, nxt in self.combo_applications(combo, state):
                 yield Step(name, b, combo.hierarchical), nxt, combo.plan_cost

@@ -148,7 +148,7 @@ class Verifier:
         free_ids = [i for i in new_ids if i not in st.types]
         touched = _touched(st, prop)
         for cr in self.rules:
-            if cr.rule.dormant and cr.name not in st.activated:
+            if cr.rule.needs_activation and cr.name not in st.activated:
                 continue
             for m in self._candidate_matches(cr, st, touched, direct):
                 for ids in _id_choices(cr, free_ids, prop, direct):

@@ -260,3 +260,18 @@ def test_an_include_that_redefines_a_rule_differently_names_both_places(tmp_path
     top.write_text("name=top\n===\n" + MOVE + "\ninclude(base.aggl)\n")
     g = load_grammar(top)  # the same rule word for word: a warning
     assert any("repeats its definition" in w and "included at" in w for w in g.warnings)
+
+
+def test_what_is_no_effect_is_a_load_error_and_extra_formulas_warn():
+    with pytest.raises(GrammarError, match=r"effect \(exists x:t \(l a x\)\) cannot be an effect"):
+        grammar("r : active(1)\n{\n{ a:t }\n=>\n{ a:t }\neffect { (exists x:t (l a x)) }\n}\n")
+    with pytest.raises(GrammarError, match=r"effect \(not \(and"):
+        grammar("r : active(1)\n{\n{ a:t }\n=>\n{ a:t }\neffect { (not (and (l a a) (m a a))) }\n}\n")
+    g = grammar("r : active(1)\n{\n{ a:t }\n=>\n{ a:t }\neffect { (l a a) (m a a) }\n}\n")
+    assert g.rules["r"].effect == F.And((F.LinkAtom("l", "a", "a"), F.LinkAtom("m", "a", "a")))
+    assert any("reads only the first" in w for w in g.warnings)
+
+
+def test_comment_lines_before_the_header():
+    g = parse_grammar("# a comment\nname=commented\n# another\n===\n" + MOVE)
+    assert g.name == "commented" and "move" in g.rules

@@ -598,7 +598,7 @@ never : active(0) dormant
 
 
 def test_dormant_and_activates():
-    g = parse_grammar(DORMANT)
+    g = parse_grammar("dormant = enforced\n===\n" + DORMANT)
     w = world("1:robot 2:room 3:room 4:room", "1->2(in)")
     native, fd = same_cost(g, w, parse_mission("{ 1:robot 2:room 4:room 1->4(in) 1->2(in)* }"), expect=2)
     assert [s.rule for s in fd.steps] == ["unlock", "run"]
@@ -742,7 +742,7 @@ wish : active(1)
 	}
 	effect
 	{
-		(exists x:robot (likes r x))
+		(retype r robot)
 	}
 }
 """
@@ -750,7 +750,7 @@ wish : active(1)
 
 def test_unsupported_feature():
     g, w, m = parse_grammar(UNSUPPORTED), world("1:robot"), parse_mission("{ 1:robot 1->1(likes) }")
-    with pytest.raises(UnsupportedFeature, match="wish"):
+    with pytest.raises(UnsupportedFeature, match="wish.*retype"):
         compile_pddl(g, w, m)
     fd = solve(g, w, m)
     assert fd.status is FDStatus.UNSUPPORTED and "wish" in fd.message

@@ -6,6 +6,7 @@ import pytest
 
 from agm import parse_mission
 from agm.model import model_from_structure
+from agm import parse_grammar
 from agm.planner import MissionError, Status, plan, replay
 from agm.rewrite import Engine
 from agm.state import State
@@ -166,8 +167,7 @@ def test_hierarchical_steps_decompose_into_executable_rules():
     assert (1, 4, "in") in final.links
 
 
-def test_dormant_rule_needs_activation():
-    g = grammar("""
+DORMANT = """
 unlock : active(1) activates(open)
 {
 	{ d:door }
@@ -180,10 +180,21 @@ dormant open : active(1)
 	=>
 	{ d:door d->d(open) }
 }
-""")
+"""
+
+
+def test_dormant_rule_needs_activation_when_the_grammar_enforces_it():
+    g = parse_grammar("name=t\ndormant = enforced\n===\n" + DORMANT)
     w = model_from_structure({1: "door"}, [(1, 1, "unlocked")])
     res = plan(g, w, parse_mission("{ 1:door 1->1(open) }"))
     assert [s.rule for s in res.steps] == ["unlock", "open"]
+
+
+def test_dormant_rule_plans_like_any_by_default_as_in_the_original():
+    # The original's planner records activations but its check is switched off.
+    w = model_from_structure({1: "door"}, [(1, 1, "unlocked")])
+    res = plan(grammar(DORMANT), w, parse_mission("{ 1:door 1->1(open) }"))
+    assert [s.rule for s in res.steps] == ["open"]
 
 
 def test_mission_with_negated_link_and_precondition():
