@@ -28,10 +28,12 @@ def lmcut(actions: list[tuple[list[int], list[int], float]], pre_of: list[list[i
           facts, goal: int, free: list[int]) -> float:
     """LM-cut value of the state whose true facts are ``facts``."""
     cost = [a[2] for a in actions]
+    adds = [a[1] for a in actions]
     total = 0.0
     n_facts = len(pre_of)
+    starters = list(free)
     for _ in range(len(actions) + 1):
-        hmax, pcf = _hmax(actions, pre_of, facts, goal, free, cost, n_facts)
+        hmax, pcf = _hmax(actions, pre_of, facts, free, cost, n_facts)
         hg = hmax[goal]
         if hg == inf:
             return inf
@@ -39,92 +41,94 @@ def lmcut(actions: list[tuple[list[int], list[int], float]], pre_of: list[list[i
             return total
         # Goal zone: facts from which the goal is reached through zero-cost
         # justification edges (an action's pcf -> each of its effects).
-        zone = {goal}
+        zone = bytearray(n_facts)
+        zone[goal] = 1
         todo = [goal]
         while todo:
-            f = todo.pop()
-            for ai in adders[f]:
+            for ai in adders[todo.pop()]:
                 if cost[ai] == 0:
                     p = pcf[ai]
-                    if p is not None and p >= 0 and p not in zone:
-                        zone.add(p)
+                    if p is not None and p >= 0 and not zone[p]:
+                        zone[p] = 1
                         todo.append(p)
         # Facts reachable from the start without entering the zone; the cut is
         # the actions from there into the zone.
-        reached = set()
-        todo = [f for f in facts if f not in zone]
-        reached.update(todo)
+        reached = bytearray(n_facts)
+        fired = bytearray(len(actions))
+        stack = []
+        for f in facts:
+            if not zone[f] and not reached[f]:
+                reached[f] = 1
+                stack.append(f)
         cut = []
-        fired = set()
-        starters = [ai for ai in free if pcf[ai] == -1]
+
+        def fire(ai):
+            fired[ai] = 1
+            into = False
+            for e in adds[ai]:
+                if zone[e]:
+                    into = True
+                elif not reached[e]:
+                    reached[e] = 1
+                    stack.append(e)
+            if into:
+                cut.append(ai)
+
         for ai in starters:
-            todo.append(("a", ai))
-        stack = list(todo)
+            if pcf[ai] == -1 and not fired[ai]:
+                fire(ai)
         while stack:
-            item = stack.pop()
-            if isinstance(item, tuple):
-                ai = item[1]
-                if ai in fired:
-                    continue
-                fired.add(ai)
-                if any(e in zone for e in actions[ai][1]):
-                    cut.append(ai)
-                for e in actions[ai][1]:
-                    if e not in zone and e not in reached:
-                        reached.add(e)
-                        stack.append(e)
-                continue
-            f = item
+            f = stack.pop()
             for ai in pre_of[f]:
-                if pcf[ai] == f and ai not in fired:
-                    stack.append(("a", ai))
+                if pcf[ai] == f and not fired[ai]:
+                    fire(ai)
         if not cut:
             return total  # cannot happen with hmax(goal) > 0; be safe
         m = min(cost[ai] for ai in cut)
         if m <= 0:
             return total
         total += m
-        for ai in set(cut):
+        for ai in cut:
             cost[ai] -= m
     return total
 
 
-def _hmax(actions, pre_of, facts, goal, free, cost, n_facts):
+def _hmax(actions, pre_of, facts, free, cost, n_facts):
     """hmax values of all facts and each action's precondition choice
     (-1: no precondition; None: unreachable)."""
     h = [inf] * n_facts
     pcf: list = [None] * len(actions)
     unsat = [len(a[0]) for a in actions]
     best = [-1.0] * len(actions)
-    heap = []
+    heap = [(0.0, f) for f in facts]
     for f in facts:
         h[f] = 0.0
-        heap.append((0.0, f))
     heapq.heapify(heap)
-
-    def fire(ai, base):
-        c = base + cost[ai]
+    push, pop = heapq.heappush, heapq.heappop
+    for ai in free:
+        pcf[ai] = -1
+        c = cost[ai]
         for e in actions[ai][1]:
             if c < h[e]:
                 h[e] = c
-                heapq.heappush(heap, (c, e))
-
-    for ai in free:
-        pcf[ai] = -1
-        fire(ai, 0.0)
-    done = [False] * n_facts
+                push(heap, (c, e))
+    done = bytearray(n_facts)
     while heap:
-        c, f = heapq.heappop(heap)
+        c, f = pop(heap)
         if done[f]:
             continue
-        done[f] = True
+        done[f] = 1
         for ai in pre_of[f]:
             unsat[ai] -= 1
             if c >= best[ai]:
                 best[ai] = c
                 pcf[ai] = f
             if unsat[ai] == 0:
-                fire(ai, c)
+                c2 = c + cost[ai]
+                for e in actions[ai][1]:
+                    if c2 < h[e]:
+                        h[e] = c2
+                        push(heap, (c2, e))
     for ai in range(len(actions)):
         if unsat[ai] > 0:
             pcf[ai] = None

@@ -177,16 +177,27 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
         return PlanResult(Status.UNSOLVABLE, message="the mission is unreachable even ignoring deletions"), None
     size_cap = None if max_growth is None else len(start.types) + max_growth
     cut_f: float | None = None
-    # Entries: (priority, -g tie-break, counter, g, state)
+    # Entries: (priority, -g tie-break, counter, g, state, parent, h).  The
+    # optimal search evaluates h lazily: a child waits in the open list with
+    # the bound h(parent) - cost (admissible: h*(parent) <= cost + h*(child))
+    # and gets its own h when it comes out, so states never expanded cost no
+    # LM-cut.  h is None until evaluated.
     parents: dict = {start.key(): (None, None, 0.0)}
     best_g = {start.key(): 0.0}
-    open_: list = [(_prio(optimal, 0.0, h0), 0.0, next(tie), 0.0, start)]
+    open_: list = [(_prio(optimal, 0.0, h0), 0.0, next(tie), 0.0, start, None, h0)]
     expanded = generated = 0
     while open_:
-        _, _, _, g, st = heapq.heappop(open_)
+        prio, _, _, g, st, parent, hst = heapq.heappop(open_)
         k = st.key()
         if g > best_g.get(k, inf):
             continue
+        if hst is None:
+            hst = hfun(st, parent)
+            if hst == inf:
+                continue
+            if g + hst > prio + 1e-9:
+                heapq.heappush(open_, (g + hst, -g, next(tie), g, st, None, hst))
+                continue
         if goal(st):
             return PlanResult(Status.SOLVED, _path(parents, k), g, expanded=expanded, generated=generated), cut_f
         expanded += 1
@@ -205,16 +216,19 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
             nk = nxt.key()
             if ng >= best_g.get(nk, inf):
                 continue
-            hv = hfun(nxt, st)
-            if hv == inf:
-                continue
+            if optimal:
+                hv, known = max(hst - cost, 0.0), None
+            else:
+                hv = known = hfun(nxt, st)
+                if hv == inf:
+                    continue
             if size_cap is not None and len(nxt.types) > size_cap:
                 f = ng + hv
                 cut_f = f if cut_f is None else min(cut_f, f)
                 continue
             best_g[nk] = ng
             parents[nk] = (k, step, ng)
-            heapq.heappush(open_, (_prio(optimal, ng, hv), -ng, next(tie), ng, nxt))
+            heapq.heappush(open_, (_prio(optimal, ng, hv), -ng, next(tie), ng, nxt, st, known))
     return PlanResult(Status.UNSOLVABLE, expanded=expanded, generated=generated,
                       message="no sequence of active rules reaches the mission (search space exhausted)"), cut_f
 
