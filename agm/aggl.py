@@ -32,8 +32,10 @@ class GrammarError(ValueError):
 
 @lru_cache(maxsize=1)
 def _parser() -> Lark:
+    # cache=True keeps the built LALR tables in the temp directory: a fresh
+    # process (every `agm plan`) then loads them instead of building them.
     return Lark.open(str(Path(__file__).with_name("aggl.lark")), parser="lalr", start=["start", "mission"],
-                     propagate_positions=True, maybe_placeholders=False)
+                     propagate_positions=True, maybe_placeholders=False, cache=True)
 
 
 _TERMINAL_NAMES = {

@@ -13,11 +13,20 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from xml.parsers import expat
-from xml.sax.saxutils import quoteattr
 
 import msgpack
 
 from .model import ModelError, WorldModel
+
+
+_XML_ESCAPES = str.maketrans({"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "\n": "&#10;",
+                              "\r": "&#13;", "\t": "&#9;"})
+
+
+def quoteattr(value: str) -> str:
+    """``value`` as a double-quoted XML attribute (xml.sax.saxutils pulls in
+    urllib and http at import: 40 ms of every ``agm`` command)."""
+    return '"' + value.translate(_XML_ESCAPES) + '"'
 
 # Editor coordinates of the original AGGLEditor; not part of the model.
 EDITOR_KEYS = ("x", "y")
