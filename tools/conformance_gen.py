@@ -1,27 +1,31 @@
 """Seeded random generator of small AGM cases for the conformance suite (the original AGM as oracle).
 
-    python tools/conformance_gen.py --seed 0 --count 600 --out DIR [--without F,...] [--with F,...]
+    python tools/conformance_gen.py --seed 0 --count 600 --out DIR [--without FEATURE,...]
 
 writes DIR/case-0000/{grammar.aggl,world.xml,mission.aggt}, ... Case i is drawn from its own
 generator, seeded by (seed, i): the same whatever --count is.
 
 A case is a typed grammar (2-4 types, some with parents, sometimes one with two; 2-5 rules of 1-3
-nodes a side that create, delete and retype symbols, add and remove links, with negated links, now
-and then a precondition or an effect), a world of 2-5 symbols, and a mission: a pattern over
-constants (existing ids) and variables, negated links sometimes, a precondition sometimes.
+nodes a side that create, delete and retype symbols, add and remove links, with negated links on
+either side, now and then a precondition or an effect), a world of 2-5 symbols in which one or two
+rules' left-hand sides are planted, and a mission: a pattern over constants (existing ids) and
+variables, negated links sometimes, a precondition sometimes.
 
-Cases are kept small for the original planner, which is slow (a few hundred states a second), lets
-the world grow by at most 5 symbols and tells states apart by their symbol ids: a rough model of its
-search here (rules without preconditions or effects, ids as the original gives them) must exhaust
-the state space within MAX_STATES, or the case is drawn again. Most missions are taken from a state
-of that space (so most are solvable); the rest are random patterns (mostly unsolvable).
+The original planner is slow (it expands a state again for every path that reaches it before its
+first expansion, a few dozen a second), lets the world grow by at most 5 symbols and tells states
+apart by their ids. A model of its search space here (its rewrite, effect and precondition semantics
+for the forms generated, ids as it gives them) must stay within MAX_STATES states and MAX_STEPS rule
+applications, or the case is drawn again; so the original solves or exhausts each in a few seconds.
+Most missions are a pattern of a state of that space (solvable, unless a precondition or an added
+link rules it out); the rest are random patterns (mostly unsolvable).
 
-Only what both parsers accept is written: the original needs the `name=` header, a `types` section,
-integer costs, a graph's nodes before its links, and one formula per precondition/effect block.
-Constructs on which the two are known to differ (tests/conformance/constructs/) are left out:
-RHS-only negated links and links the LHS requires but the RHS negates (--with rhs_negation puts them
-in), effects over deleted symbols, `exists`, `eq`, `success`, effect create/delete/retype, and mission
-constants a rule could delete (the original crashes on those).
+Only what both parsers accept, and both planners read alike, is written (see
+tests/conformance/constructs/ for the rest): the original needs the `name=` header, a `types`
+section, integer costs, a graph's nodes before its links and one formula per precondition/effect
+block; its code generator gets `and` and `when` wrong under a `not` or an `or` in a precondition,
+refuses `or` in an effect, and crashes on `exists`, on `eq` in preconditions, on effect create/delete and on a
+mission constant that a rule deletes; `success`, `dormant`, combo and hierarchical rules and effects
+on deleted symbols are left out too.
 """
 
 from __future__ import annotations
@@ -34,7 +38,8 @@ TYPE_NAMES = ["ta", "tb", "tc", "td"]
 LABELS = ["lk", "at", "in"]
 LHS_VARS = ["a", "b", "c"]
 MISSION_VARS = ["x", "y", "z"]
-MAX_STATES = 250   # the rough model's state-space bound
+MAX_STATES = 60    # bounds on the original's state space (see above)
+MAX_STEPS = 150
 MAX_GROWTH = 5     # the original's limit on world growth
 
 # Probabilities of the optional features (--without sets one to 0).
@@ -49,7 +54,7 @@ FEATURES = {
     "mission_negation": 0.2,        # per mission link
     "passive": 0.05,                # per rule
     "reachable_mission": 0.8,       # the mission is drawn from a reachable state
-    "rhs_negation": 0.0,            # known divergence; --with rhs_negation makes it 0.1
+    "rhs_negation": 0.08,           # per link: negated on the RHS (RHS only, or the LHS has it positive)
 }
 
 
@@ -158,7 +163,7 @@ class Case:
         rule = {"name": name, "cost": rng.randint(1, 5), "active": not self.chance("passive"),
                 "lhs": (lhs, lhs_links), "rhs": (rhs, rhs_links), "precondition": None, "effect": None}
         if self.chance("precondition"):
-            rule["precondition"] = self.condition(names, 2, top=True)
+            rule["precondition"] = self.condition(names, 2, top=True, when=True)
         if self.chance("effect"):
             rule["effect"] = self._effect(names, kept + created)
         return rule
@@ -169,7 +174,8 @@ class Case:
 
     def condition(self, vars_: list[str], depth: int, top: bool = False, when: bool = False) -> str:
         """A random condition over vars_ in the forms the original's code generator gets right:
-        links, =, not, or, forall (one variable) anywhere; and (and when, if `when`) only on top."""
+        links, =, not, or and forall (one variable) anywhere; and (when, if `when`) on top or as a
+        forall's body only."""
         rng = self.rng
         kinds = ["atom", "atom"] + (["eq"] if len(vars_) > 1 else [])
         kinds += (["not", "or", "forall"] if depth > 0 else []) + (["and"] if top else [])
@@ -192,16 +198,20 @@ class Case:
         return f"(forall q:{rng.choice(list(self.types))} {body})"
 
     def _effect(self, lhs_vars: list[str], rhs_vars: list[str]) -> str:
-        """Link additions and deletions over surviving symbols, conditional (when) or over a forall."""
+        """Link additions and deletions over surviving symbols, conditional (when) or over a forall, and
+        now and then a retype."""
         rng, parts = self.rng, []
         for _ in range(rng.randint(1, 2)):
-            k = rng.choice(["add", "del", "when", "forall"])
+            k = rng.choice(["add", "del", "when", "forall"] * 3 + ["retype"])
             lit = self.atom(rhs_vars)
             lit = lit if k != "del" and rng.random() < 0.5 else f"(not {lit})"
-            if k == "when":
+            if k == "retype":
+                lit = f"(retype {rng.choice(rhs_vars)} {rng.choice(list(self.types))})"
+            elif k == "when":
                 vs = [v for v in lhs_vars if v in rhs_vars]
                 cond = rng.choice([self.atom(vs), f"(not {self.atom(vs)})", f"(and {self.atom(vs)} {self.atom(vs)})"]
-                                  + ([f"(= {vs[0]} {vs[-1]})", f"(not (= {vs[0]} {vs[-1]}))"] if len(vs) > 1 else []))
+                                  + ([f"(= {vs[0]} {vs[-1]})", f"(eq {vs[0]} {vs[-1]})", f"(not (= {vs[0]} {vs[-1]}))"]
+                                     if len(vs) > 1 else []))
                 lit = f"(when {cond} {lit})"
             elif k == "forall":
                 lab, other = rng.choice(LABELS), rng.choice(rhs_vars)
@@ -233,12 +243,9 @@ class Case:
         return symbols, frozenset(links)
 
     def _mission(self) -> dict:
-        rng = self.rng
-        deletable = set()
-        for r in self.rules:
-            deletable |= {s for v, t in r["lhs"][0].items() if v not in r["rhs"][0] for s in self.subtypes(t)}
-        safe = {i for i, t in self.world[0].items() if t not in deletable}
-        reachable = self.states[1:] if self.states and len(self.states) > 1 else None
+        rng, states = self.rng, self.states or []
+        safe = set.intersection(*(set(s[0]) for s in states)) if states else set()  # constants: never deleted
+        reachable = states[1:]
         for _ in range(20):
             if reachable and self.chance("reachable_mission"):
                 nodes, links = self._pattern_in(rng.choice(reachable), safe)
@@ -324,7 +331,7 @@ class Case:
         return "\n".join(out) + "\n"
 
 
-# -- a rough model of the original's search space (no preconditions, no effects) ----------------
+# -- a model of the original's search space ---------------------------------------------------------
 
 def _positive(links) -> set:
     return {l[:3] for l in links if not l[3]}
@@ -352,44 +359,109 @@ def match(case: Case, nodes: dict[str, str], links: list[tuple], symbols: dict, 
     return out
 
 
-def apply(rule: dict, b: dict, symbols: dict, world_links) -> tuple[dict, frozenset]:
-    """The world after `rule` at match `b`, with ids as the original gives them (one past the largest)."""
+def apply(case: Case, rule: dict, b: dict, symbols: dict, world_links) -> tuple[dict, frozenset]:
+    """The world after `rule` at match `b`, with ids as the original gives them (one past the largest),
+    its effect applied in the order written, conditions read before the rule, forall after the rewrite."""
     (lhs, lhs_links), (rhs, rhs_links) = rule["lhs"], rule["rhs"]
-    symbols, b = dict(symbols), dict(b)
+    before, symbols, b = (symbols, world_links), dict(symbols), dict(b)
+    for v in rhs:  # created before the deletions, as the original does
+        if v not in lhs:
+            b[v] = str(max(int(i) for i in symbols) + 1 if symbols else 1)
+            symbols[b[v]] = rhs[v]
     for v in lhs:
         if v not in rhs:
             del symbols[b[v]]
         elif rhs[v] != lhs[v]:
             symbols[b[v]] = rhs[v]
-    for v in rhs:
-        if v not in lhs:
-            b[v] = str(max(int(i) for i in symbols) + 1 if symbols else 1)
-            symbols[b[v]] = rhs[v]
-    gone, new = _positive(lhs_links) - _positive(rhs_links), _positive(rhs_links) - _positive(lhs_links)
+    # as the original: links of one side missing from the other (negation included) are deleted, then
+    # those of the RHS are added, negated or not
+    gone, new = {l[:3] for l in lhs_links if l not in rhs_links}, {l[:3] for l in rhs_links if l not in lhs_links}
     links = {l for l in world_links if l[0] in symbols and l[1] in symbols}
     links -= {(b[s], b[d], l) for s, d, l in gone}
     links |= {(b[s], b[d], l) for s, d, l in new}
+    if rule["effect"]:
+        _effect(case, _sexpr(rule["effect"]), b, (before, dict(symbols)), symbols, links)
     return symbols, frozenset(links)
 
 
+def _sexpr(text: str):
+    tokens = text.replace("(", " ( ").replace(")", " ) ").split()
+
+    def read(i):
+        if tokens[i] != "(":
+            return tokens[i], i + 1
+        out, i = [], i + 1
+        while tokens[i] != ")":
+            x, i = read(i)
+            out.append(x)
+        return out, i + 1
+    return read(0)[0]
+
+
+def _domain(case: Case, decl: str, symbols: dict) -> tuple[str, list[str]]:
+    v, t = decl.split(":")
+    return v, [i for i in sorted(symbols) if symbols[i] in case.subtypes(t)]
+
+
+def holds(case: Case, f, b: dict, symbols: dict, links) -> bool:
+    """Does condition f hold at binding b in the world (symbols, links)?"""
+    op, args = f[0], f[1:]
+    sub = lambda g, b2=b: holds(case, g, b2, symbols, links)  # noqa: E731
+    if op == "not":
+        return not sub(args[0])
+    if op in ("and", "or"):
+        return (all if op == "and" else any)(map(sub, args))
+    if op == "when":
+        return not sub(args[0]) or sub(args[1])
+    if op == "forall":
+        v, dom = _domain(case, args[0], symbols)
+        return all(sub(args[1], {**b, v: i}) for i in dom)
+    x, y = (b.get(a, a) for a in args)
+    return x == y if op in ("=", "eq") else (x, y, op) in links
+
+
+def _effect(case: Case, f, b: dict, ctx, symbols: dict, links: set) -> None:
+    """Applies effect f to symbols and links; ctx: (the world before the rule, the symbols after the
+    rewrite), where conditions are read and foralls range."""
+    op, args = f[0], f[1:]
+    if op == "and":
+        for g in args:
+            _effect(case, g, b, ctx, symbols, links)
+    elif op == "when":
+        if holds(case, args[0], b, *ctx[0]):
+            _effect(case, args[1], b, ctx, symbols, links)
+    elif op == "forall":
+        v, dom = _domain(case, args[0], ctx[1])
+        for i in dom:
+            _effect(case, args[1], {**b, v: i}, ctx, symbols, links)
+    elif op == "retype":
+        symbols[b[args[0]]] = args[1]
+    elif op == "not":
+        links.discard((b[args[0][1]], b[args[0][2]], args[0][0]))
+    else:
+        links.add((b[args[0]], b[args[1]], op))
+
+
 def explore(case: Case, world) -> list | None:
-    """The states reachable with the active rules, breadth first; None past MAX_STATES."""
+    """The states reachable with the active rules, breadth first; None past MAX_STATES states or
+    MAX_STEPS rule applications."""
     limit = len(world[0]) + MAX_GROWTH
     key = lambda s: (tuple(sorted(s[0].items())), s[1])  # noqa: E731
-    states, seen, i = [world], {key(world)}, 0
-    while i < len(states):
-        symbols, links = states[i]
-        i += 1
+    states, seen, steps = [world], {key(world)}, 0
+    for symbols, links in states:
         for r in case.rules:
-            if not r["active"]:
-                continue
-            for b in match(case, *r["lhs"], symbols, links):
-                s = apply(r, b, symbols, links)
-                if len(s[0]) <= limit and key(s) not in seen:
-                    if len(states) == MAX_STATES:
-                        return None
+            for b in match(case, *r["lhs"], symbols, links) if r["active"] else ():
+                if r["precondition"] and not holds(case, _sexpr(r["precondition"]), b, symbols, links):
+                    continue
+                s = apply(case, r, b, symbols, links)
+                if len(s[0]) > limit:
+                    continue
+                steps += 1
+                if key(s) not in seen:
                     seen.add(key(s))
                     states.append(s)
+                if len(states) > MAX_STATES or steps > MAX_STEPS:
+                    return None
     return states
 
 
@@ -407,14 +479,12 @@ def main(argv=None) -> None:
     ap.add_argument("--count", type=int, default=600)
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--without", default="", help=f"features to leave out, comma-separated: {', '.join(FEATURES)}")
-    ap.add_argument("--with", dest="with_", default="", help="features to put in (rhs_negation)")
     args = ap.parse_args(argv)
     features = dict(FEATURES)
-    for names, value in ((args.without, 0.0), (args.with_, 0.1)):
-        for f in filter(None, names.split(",")):
-            if f not in features:
-                ap.error(f"unknown feature {f!r}")
-            features[f] = value if value == 0.0 else features[f] or value
+    for f in filter(None, args.without.split(",")):
+        if f not in features:
+            ap.error(f"unknown feature {f!r}")
+        features[f] = 0.0
     for i in range(args.count):
         d = args.out / f"case-{i:04d}"
         d.mkdir(parents=True, exist_ok=True)

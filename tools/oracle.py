@@ -1,18 +1,20 @@
 """Differential oracle: the ORIGINAL AGM planner (AGGLPlanner, Python 2.7) beside this project's.
 
-    python tools/oracle.py GRAMMAR WORLD MISSION [GRAMMAR WORLD MISSION ...] [options]
-    python tools/oracle.py --corpus-cases [--only TEXT]     # the cases of tools/corpus.py
-    python tools/oracle.py --corpus-cases --record FILE     # write the original's results as data
-    python tools/oracle.py --check FILE                     # re-run the original, compare with FILE
-    python tools/oracle.py --setup                          # fetch the two originals, smoke-test them
+    .venv/bin/python tools/oracle.py GRAMMAR WORLD MISSION [GRAMMAR WORLD MISSION ...] [options]
+    .venv/bin/python tools/oracle.py --corpus-cases [--only TEXT]   # the cases of tools/corpus.py
+    .venv/bin/python tools/oracle.py --corpus-cases --record FILE   # the original's results as data
+    .venv/bin/python tools/oracle.py --check FILE                   # re-run the original against FILE
+    .venv/bin/python tools/oracle.py --setup [--source URL]         # clone the originals, smoke-test
 
 Prints one JSON object per case: {"case", "original": {...}, "project": {...}, "agree", "why"}.
 "original" has outcome (solved | unsolvable | timeout | error), plan ([{rule, params, hierarchical,
-decomposed}]), length, cost (the original's own: its search node's cost, which honours `success`),
-rules_cost (the sum of the plan's rule costs), explored (nodes it generated), end (its stop
-reason), seconds, checkout.  "project" is `agm plan --json --mode optimal` run as a fresh process,
-with outcome and length added.  agree: the same solvability and, where the original solved, a
-project cost <= the original's; null when either side gave no verdict (timeout, error).
+decomposed}]; `decomposed` marks the original's `#!` line for a hierarchical action already expanded
+into the steps before it), length (steps without those), cost (the original's own: its search
+node's cost, which honours `success`), rules_cost (the sum of the plan's rule costs), explored
+(nodes it generated), end (its stop reason), bound (its world-growth limit), seconds, checkout.
+"project" is `agm plan --json --mode optimal` run as a fresh process, with outcome (solved |
+unsolvable | bound | timeout | error) and length added.  agree: the same solvability and, where the
+original solved, a project cost <= the original's; null when either side gave no verdict.
 
 Python API (tools/ is not a package: sys.path.insert(0, "tools"); import oracle):
 run_original(original_dir, grammar, world, mission, timeout=30), run_project(grammar, world,
@@ -38,8 +40,17 @@ worlds grown by at most 5 symbols (6 in 56126a2), it stops 5 s after its first p
 are not always optimal), or when the open list is empty ("unsolvable" is therefore bounded by that
 growth limit).  --timeout stops its search (its own stop flag), and kills it 15 s later.
 fbfc41a cannot plan XML targets (its generateTarget is gone; it says "use AGGT files"), nor
-decompose hierarchical actions (same function), hence 9df0163 for those; what fails is reported as an
-error, as it is.  --cross replays, on a disagreement, each side's plan with the other's engine.
+decompose hierarchical actions (same function): hence 9df0163 for typed grammars with XML targets.
+What fails is reported as an error, as it is.  Inputs are the original's, with two adaptations:
+an include(...) of an absolute path of its authors' machines is linked to the file of that name
+beside the grammar (as the project resolves it; listed under "staged"), and --align-types respells
+world and target types as the grammar does (the original compares them case-sensitively).
+--same-bound runs the project with the original's growth bound; --cross replays, on a
+disagreement, each side's plan with the other's engine.
+
+The original's results depend on time: it returns the best plan it has once 5 s have passed, and
+searches that do not finish are cut at --timeout.  Record and check on an idle machine (--jobs 1);
+--check reports every case whose outcome, plan length or cost moved, and the explored counts.
 """
 
 from __future__ import annotations
@@ -102,13 +113,68 @@ def _checkout(original_dir) -> str:
     return r.stdout.strip() if r.returncode == 0 else Path(original_dir).name
 
 
-def run_original(original_dir, grammar, world, mission, timeout=30.0, include=(), python=PY2, replay=None) -> dict:
+def original_bound(original_dir) -> int | None:
+    """The original's maxWorldIncrement: its search keeps worlds within start + this many symbols."""
+    m = re.search(r"^maxWorldIncrement\s*=\s*(\d+)", Path(original_dir, "AGGLPlanner", "agglplanner.py").read_text(), re.M)
+    return int(m.group(1)) if m else None
+
+
+def _rel(path) -> str:
+    """path relative to the corpus, if it is in it."""
+    p = Path(path).resolve()
+    return p.relative_to(CORPUS.resolve()).as_posix() if p.is_relative_to(CORPUS.resolve()) else str(p)
+
+
+def _stage_includes(grammar: Path, include, wd: Path, staged: dict, seen=None) -> None:
+    """The original looks for include(F) at '/'+F, './'+F and AGGLPATH/F.  An absolute F of its authors'
+    machines (/home/robocomp/...) that is not here is linked, under the run's directory ('.'), to the
+    file of that name beside the grammar or in an include directory, as the project resolves it."""
+    seen = seen if seen is not None else {grammar.resolve()}
+    for target in re.findall(r"^\s*include\s*\(\s*([^)]+?)\s*\)", grammar.read_text(errors="replace"), re.M):
+        found = next((d / Path(target).name for d in [grammar.parent, *map(Path, include)]
+                      if (d / Path(target).name).is_file()), None)
+        if os.path.isabs(target) and not Path(target).exists() and found and target not in staged:
+            link = wd / target.lstrip("/")
+            link.parent.mkdir(parents=True, exist_ok=True)
+            link.symlink_to(found)
+            staged[target] = _rel(found)
+        if found and found.resolve() not in seen:
+            seen.add(found.resolve())
+            _stage_includes(found, include, wd, staged, seen)
+
+
+def _align_types(grammar: Path, path: str, wd: Path, staged: dict) -> str:
+    """A copy of the XML file with each type="T" spelled as the grammar spells it (ignoring case)."""
+    if not path.lower().endswith(".xml"):
+        return path
+    text = grammar.read_text(errors="replace")
+    types = re.search(r"^\s*types\s*\{(.*?)\}", text, re.M | re.S)
+    spelled = {t.lower(): t for t in re.findall(r"\b\w+:(\w+)\(", text) + re.findall(r"\w+", types.group(1) if types else "")}
+    text = Path(path).read_text(errors="replace")
+    new = re.sub(r'\btype="([^"]*)"', lambda m: f'type="{spelled.get(m.group(1).lower(), m.group(1))}"', text)
+    if new == text:
+        return path
+    out = wd / ("aligned-" + Path(path).name)
+    out.write_text(new)
+    staged[_rel(path)] = "types respelled as in the grammar"
+    return str(out)
+
+
+def run_original(original_dir, grammar, world, mission, timeout=30.0, include=(), python=PY2, replay=None,
+                 align_types=False) -> dict:
     """Plan one case with the original AGGLPlanner (a fresh Python 2.7 process).  With replay (a list
-    of {"rule", "params"}) plan nothing: apply those steps with the original's rule code instead."""
+    of {"rule", "params"}) plan nothing: apply those steps with the original's rule code instead.
+    align_types: give it world and XML target with types spelled as the grammar spells them (the
+    original compares types case-sensitively; the project does not)."""
     grammar, world, mission = (str(Path(p).resolve()) for p in (grammar, world, mission))
-    env = dict(os.environ, AGGLPATH=";".join([str(Path(grammar).parent)] + [str(Path(i).resolve()) for i in include]))
+    include = [str(Path(i).resolve()) for i in include]
+    env = dict(os.environ, AGGLPATH=";".join([str(Path(grammar).parent)] + include))
     t0 = time.perf_counter()
+    staged: dict = {}
     with tempfile.TemporaryDirectory(prefix="agm-oracle-") as wd:
+        _stage_includes(Path(grammar), include, Path(wd), staged)
+        if align_types:
+            world, mission = (_align_types(Path(grammar), p, Path(wd), staged) for p in (world, mission))
         cmd = [python, str(DRIVER), str(original_dir), wd, grammar, world, mission, str(timeout)]
         if replay is not None:
             Path(wd, "replay.json").write_text(json.dumps(replay))
@@ -128,14 +194,20 @@ def run_original(original_dir, grammar, world, mission, timeout=30.0, include=()
         res["log_tail"] = log.strip()[-800:]
     res["length"] = None if res.get("plan") is None else sum(not s["decomposed"] for s in res["plan"])
     res["checkout"] = _checkout(original_dir)
+    res["bound"] = original_bound(original_dir)
+    if staged:
+        res["staged"] = staged
     return res
 
 
-def run_project(grammar, world, mission, timeout=30.0, include=(), mode="optimal", agm=None) -> dict:
+def run_project(grammar, world, mission, timeout=30.0, include=(), mode="optimal", agm=None,
+                max_new_symbols=None) -> dict:
     """Plan one case with this project's `agm plan --json` (a fresh process)."""
     agm = agm or str(ROOT / ".venv" / "bin" / "agm")
     cmd = [agm, "plan", str(grammar), str(world), str(mission), "--json", "--mode", mode,
            "--time-limit", str(timeout)] + [a for i in include for a in ("-I", str(i))]
+    if max_new_symbols is not None:
+        cmd += ["--max-new-symbols", str(max_new_symbols)]
     t0 = time.perf_counter()
     rc, out, err, killed = _run(cmd, timeout + GRACE)
     try:
@@ -145,8 +217,10 @@ def run_project(grammar, world, mission, timeout=30.0, include=(), mode="optimal
                "seconds": time.perf_counter() - t0, "message": err.strip()[-800:]}
     status = res.get("status")
     res["exit"] = rc
-    res["outcome"] = status if status in ("solved", "unsolvable", "timeout") else \
-        "timeout" if status in ("cancelled", "killed") else "error"
+    res["outcome"] = status if status in ("solved", "unsolvable", "timeout") else "bound" if status == "bound reached" \
+        else "timeout" if status in ("cancelled", "killed") else "error"
+    res["bound"] = max_new_symbols
+    res["commit"] = _checkout(ROOT)
     res["length"] = None if res.get("plan") is None or res["outcome"] != "solved" else len(res["plan"])
     for s in res.get("plan") or []:
         s["params"] = {k: str(v) for k, v in s["params"].items()}
@@ -172,11 +246,11 @@ def replay_in_project(grammar, world, mission, steps, include=()) -> str:
         return corpus.replay_reference(Path("/"), corpus.Case(str(grammar), str(world), str(mission), f.name), g, w, m)
 
 
-def cross_check(orig, grammar, world, mission, a, b, timeout=30.0, include=()) -> dict:
+def cross_check(orig, grammar, world, mission, a, b, timeout=30.0, include=(), align_types=False) -> dict:
     """Each side's plan replayed by the other side's engine."""
     out = {}
     if b.get("outcome") == "solved":
-        r = run_original(orig, grammar, world, mission, timeout, include, replay=b["plan"])
+        r = run_original(orig, grammar, world, mission, timeout, include, replay=b["plan"], align_types=align_types)
         out["project_plan_in_original"] = r.get("replay") or r.get("message")
     if a.get("outcome") == "solved":
         steps = [s for s in a["plan"] if not s["decomposed"]]
@@ -185,25 +259,34 @@ def cross_check(orig, grammar, world, mission, a, b, timeout=30.0, include=()) -
 
 
 def compare(a: dict, b: dict):
-    """(agree, why) for the original's result a and the project's b; agree is None without two verdicts."""
+    """(agree, why) for the original's result a and the project's b; agree is None without two verdicts.
+    The original's 'unsolvable' means no plan within its growth bound (a['bound'] symbols)."""
     oa, ob = a["outcome"], b["outcome"]
     for side, o, r in (("original", oa, a), ("project", ob, b)):
         if o in ("error", "timeout") and not (side == "project" and oa == "solved"):
             return None, f"no verdict: {side} {o}" + (f" ({r.get('message', '')[:200]})" if r.get("message") else "")
+    same = b.get("bound") is not None and b.get("bound") == a.get("bound")
     if oa == "solved" and ob != "solved":
         return False, f"the original solved it (length {a['length']}, cost {a['cost']:g}); the project: {ob}"
     if oa == "unsolvable" and ob == "solved":
-        return False, (f"the project solved it (length {b['length']}, cost {b['cost']:g}); the original "
-                       f"exhausted its bounded search ({a.get('explored')} nodes): {a.get('end')}")
+        return False, (f"the project solved it (length {b['length']}, cost {b['cost']:g}); the original exhausted "
+                       f"its search ({a.get('explored')} nodes), worlds within +{a.get('bound')} symbols"
+                       + (", the project's bound too" if same else " (--same-bound gives the project that bound)"))
+    if oa == "unsolvable" and ob == "bound":
+        if same:
+            return True, f"neither has a plan within +{a['bound']} symbols"
+        return None, f"no verdict: the project reached its bound, the original exhausted +{a.get('bound')} symbols"
     if oa == "unsolvable":
-        return True, "both unsolvable"
-    if any(s["hierarchical"] for s in a["plan"]):
-        # The original decomposes only the first hierarchical action: its plan is partly abstract.
-        return True, (f"both solved; costs not comparable: the original's plan is partly abstract (search cost "
-                      f"{a['cost']:g}, rule costs {a['rules_cost']:g}), the project's cost {b['cost']:g}")
-    if b["cost"] <= a["cost"] + EPS:
-        return True, f"both solved; cost {b['cost']:g} (project) <= {a['cost']:g} (original)"
-    return False, f"both solved, but the project's cost {b['cost']:g} > the original's {a['cost']:g}"
+        return True, "both unsolvable" + ("" if same else f" (the original within +{a.get('bound')} symbols)")
+    if any(s.get("hierarchical") for s in a["plan"] + b["plan"]):
+        # Only the first hierarchical action is decomposed (by the original; the project does the same):
+        # such plans are partly abstract, and which part is abstract may differ.
+        return True, (f"both solved; costs not compared, the plans are partly abstract (the original's: search cost "
+                      f"{a['cost']:g}, rule costs {a['rules_cost']:g}; the project's cost {b['cost']:g})")
+    ref = min(a["cost"], a["rules_cost"])  # the original may drop leading steps after its search
+    if b["cost"] <= ref + EPS:
+        return True, f"both solved; cost {b['cost']:g} (project) <= {ref:g} (original)"
+    return False, f"both solved, but the project's cost {b['cost']:g} > the original's {ref:g}"
 
 
 def case_name(grammar, world, mission) -> str:
@@ -217,14 +300,15 @@ def case_name(grammar, world, mission) -> str:
 
 def run_case(grammar, world, mission, args, include=()) -> dict:
     orig = choose_original(grammar, mission, args.original, args.original_untyped, args.original_xml)
-    a = run_original(orig, grammar, world, mission, args.timeout, include)
+    a = run_original(orig, grammar, world, mission, args.timeout, include, align_types=args.align_types)
     out = {"case": case_name(grammar, world, mission), "original": a}
     if not args.original_only:
-        b = run_project(grammar, world, mission, args.timeout, include)
+        b = run_project(grammar, world, mission, args.timeout, include,
+                        max_new_symbols=a["bound"] if args.same_bound else None)
         out["project"] = b
         out["agree"], out["why"] = compare(a, b)
         if args.cross and out["agree"] is False:
-            out["cross"] = cross_check(orig, grammar, world, mission, a, b, args.timeout, include)
+            out["cross"] = cross_check(orig, grammar, world, mission, a, b, args.timeout, include, args.align_types)
     return out
 
 
@@ -239,12 +323,14 @@ def corpus_cases(corpus: Path, only=None):
             yield t
 
 
-RECORDED = ("outcome", "length", "cost", "rules_cost", "explored", "end", "plan", "checkout", "message")
+RECORDED = ("outcome", "length", "cost", "rules_cost", "explored", "end", "bound", "plan", "checkout", "staged",
+            "message")
 
 
-def record(results, path, timeout):
-    data = {"tool": "tools/oracle.py", "timeout": timeout, "corpus_relative": True, "cases": [
-        {"grammar": g, "world": w, "mission": m, "include": list(i), "case": r["case"],
+def record(results, path, args):
+    data = {"tool": "tools/oracle.py", "timeout": args.timeout, "align_types": args.align_types,
+            "corpus_relative": True, "cases": [
+        {"grammar": g, "world": w, "mission": m, "include": list(i), "case": r["case"], "timeout": args.timeout,
          "original": {k: r["original"].get(k) for k in RECORDED} | {"seconds": round(r["original"]["seconds"], 3)}}
         for (g, w, m, i), r in results]}
     for c in data["cases"]:
@@ -257,18 +343,19 @@ def record(results, path, timeout):
 def check(path, args) -> int:
     """Re-run the original on every recorded case: same outcome, plan length and cost?"""
     data = json.loads(Path(path).read_text())
-    cases = [(str(CORPUS / c["grammar"]), str(CORPUS / c["world"]), str(CORPUS / c["mission"]),
-              tuple(str(CORPUS / i) for i in c["include"])) for c in data["cases"]]
-    args.original_only = True
+    args.original_only, args.align_types = True, data.get("align_types", False)
     bad = 0
-    for c, r in zip(data["cases"], run_all(cases, args)):
+    for c in data["cases"]:
+        args.timeout = c.get("timeout", data["timeout"])
+        r = run_case(*(str(CORPUS / c[k]) for k in ("grammar", "world", "mission")), args,
+                     tuple(str(CORPUS / i) for i in c["include"]))
         want, got = c["original"], r["original"]
         diff = [k for k in ("outcome", "length", "cost") if want[k] != got[k]]
         print(json.dumps({"case": c["case"], "reproduced": not diff, "differs": {k: [want[k], got[k]] for k in diff},
                           "explored": [want["explored"], got.get("explored")], "seconds": round(got["seconds"], 3)}),
               flush=True)
         bad += bool(diff)
-    print(f"{len(cases) - bad} of {len(cases)} recorded results reproduced", file=sys.stderr)
+    print(f"{len(data['cases']) - bad} of {len(data['cases'])} recorded results reproduced", file=sys.stderr)
     return 1 if bad else 0
 
 
@@ -289,7 +376,7 @@ def setup(args) -> int:
         print(f"{d}: {_checkout(d)}")
     subprocess.run([PY2, "--version"], check=True)
     b = CORPUS / "examples" / "basic"
-    r = run_original(args.original_untyped, b / "grammar.aggl", b / "initialModel.xml", b / "targetModel.aggt", 30)
+    r = run_original(args.original_untyped or args.original, b / "grammar.aggl", b / "initialModel.xml", b / "targetModel.aggt", 30)
     print(json.dumps({k: r.get(k) for k in ("outcome", "length", "cost", "explored", "message")}))
     return 0 if r["outcome"] == "solved" else 1
 
@@ -309,6 +396,10 @@ def main(argv=None) -> int:
     ap.add_argument("--corpus", default=str(CORPUS))
     ap.add_argument("--only", action="append", help="with --corpus-cases: paths containing this text")
     ap.add_argument("--jobs", type=int, default=1, help="cases run in parallel (times get noisier)")
+    ap.add_argument("--same-bound", action="store_true",
+                    help="run the project with the original's world-growth bound (--max-new-symbols)")
+    ap.add_argument("--align-types", action="store_true",
+                    help="give the original world and XML target with types spelled as in the grammar")
     ap.add_argument("--cross", action="store_true",
                     help="on disagreement, replay each side's plan with the other's engine")
     ap.add_argument("--original-only", action="store_true", help="do not run the project")
@@ -335,7 +426,7 @@ def main(argv=None) -> int:
         print(json.dumps(r), flush=True)
         results.append((case, r))
     if args.record:
-        record(results, args.record, args.timeout)
+        record(results, args.record, args)
     return 0
 
 

@@ -1,0 +1,6 @@
+<AGMModel>
+	<symbol id="1" type="ta" x="100" y="0" />
+	<symbol id="2" type="tb" x="200" y="0" />
+	<symbol id="3" type="tb" x="300" y="0" />
+	<link src="1" dst="2" label="lk" />
+</AGMModel>
