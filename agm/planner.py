@@ -201,13 +201,14 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
         if goal(st):
             return PlanResult(Status.SOLVED, _path(parents, k), g, expanded=expanded, generated=generated), cut_f
         expanded += 1
-        if expanded & 63 == 0:
-            if cancel is not None and cancel.is_set():
-                return PlanResult(Status.CANCELLED, expanded=expanded, generated=generated,
-                                  message="planning was cancelled"), cut_f
-            if deadline_passed(deadline):
-                return PlanResult(Status.TIMEOUT, expanded=expanded, generated=generated,
-                                  message="the time limit was reached"), cut_f
+        # Checked at every expansion: one expansion can cost many LM-cut
+        # evaluations, and a time limit must hold to a fraction of a second.
+        if cancel is not None and cancel.is_set():
+            return PlanResult(Status.CANCELLED, expanded=expanded, generated=generated,
+                              message="planning was cancelled"), cut_f
+        if deadline_passed(deadline):
+            return PlanResult(Status.TIMEOUT, expanded=expanded, generated=generated,
+                              message="the time limit was reached"), cut_f
         for step, nxt, cost in engine.successors(st, active_only, include_hierarchical):
             generated += 1
             if forbidden and step.hierarchical and _step_key(engine, step) in forbidden:

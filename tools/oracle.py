@@ -359,6 +359,84 @@ def check(path, args) -> int:
     return 1 if bad else 0
 
 
+# -- the conformance suite: tests/conformance/original.json --------------------------------------
+CONFORMANCE = ROOT / "tests" / "conformance"
+
+
+def conformance_cases(seed: int, count: int, workdir: Path, corpus: bool = True):
+    """(section, name, grammar, world, mission, include) of the suite: every construct case, the
+    generator's cases for (seed, count) written under workdir, and the corpus (tools/corpus.py)."""
+    for d in sorted(p for p in (CONFORMANCE / "constructs").iterdir() if (p / "grammar.aggl").exists()):
+        yield "constructs", f"constructs/{d.name}", d / "grammar.aggl", d / "world.xml", d / "mission.aggt", ()
+    subprocess.run([sys.executable, str(ROOT / "tools" / "conformance_gen.py"), "--seed", str(seed),
+                    "--count", str(count), "--out", str(workdir)], check=True, capture_output=True)
+    for d in sorted(workdir.glob("case-*")):
+        yield "random", d.name, d / "grammar.aggl", d / "world.xml", d / "mission.aggt", ()
+    if corpus:
+        for g, w, m, inc in corpus_cases(CORPUS):
+            yield "corpus", case_name(g, w, m), Path(g), Path(w), Path(m), inc
+
+
+def _entry(section, name, g, w, m, inc, original, timeout) -> dict:
+    e = {"case": name, "timeout": timeout, "original": {k: original.get(k) for k in RECORDED}
+         | {"seconds": round(original["seconds"], 3)}}
+    if section == "corpus":
+        e |= {k: os.path.relpath(p, CORPUS) for k, p in (("grammar", g), ("world", w), ("mission", m))}
+        e["include"] = [os.path.relpath(i, CORPUS) for i in inc]
+    return e
+
+
+def record_conformance(path, args, seed: int, count: int) -> None:
+    """Run the original on the whole suite and write tests/conformance/original.json."""
+    data = {"tool": "tools/oracle.py --conformance", "timeout": args.timeout, "align_types": args.align_types,
+            "checkouts": COMMITS, "constructs": [], "random": {"seed": seed, "count": count, "cases": []},
+            "corpus": []}
+    reuse = json.loads(Path(args.corpus_from).read_text())["cases"] if args.corpus_from else None
+    if reuse is not None:
+        data["corpus"] = [{"case": c["case"], "timeout": c.get("timeout"), "original": c["original"],
+                           **{k: c[k] for k in ("grammar", "world", "mission", "include")}} for c in reuse]
+    with tempfile.TemporaryDirectory(prefix="agm-conformance-") as wd:
+        cases = list(conformance_cases(seed, count, Path(wd), corpus=reuse is None))
+        args.original_only = True
+        with ThreadPoolExecutor(max(1, args.jobs)) as ex:
+            results = ex.map(lambda c: run_case(*c[2:5], args, c[5]), cases)
+            for c, r in zip(cases, results):
+                print(json.dumps({"section": c[0], "case": c[1], "outcome": r["original"]["outcome"],
+                                  "cost": r["original"]["cost"]}), flush=True)
+                entry = _entry(*c, r["original"], args.timeout)
+                (data["random"]["cases"] if c[0] == "random" else data[c[0]]).append(entry)
+    Path(path).write_text(json.dumps(data, indent=1) + "\n")
+
+
+def check_conformance(path, args) -> int:
+    """Re-run the original on every case of the suite's record: same outcome, length and cost?"""
+    data = json.loads(Path(path).read_text())
+    args.original_only, args.align_types = True, data.get("align_types", False)
+    args.timeout = data["timeout"]
+    bad = total = 0
+    with tempfile.TemporaryDirectory(prefix="agm-conformance-") as wd:
+        spec = data["random"]
+        recorded = {("constructs", e["case"]): e for e in data["constructs"]}
+        recorded |= {("random", e["case"]): e for e in spec["cases"]}
+        recorded |= {("corpus", e["case"]): e for e in data["corpus"]}
+        for c in conformance_cases(spec["seed"], spec["count"], Path(wd), corpus=not args.skip_corpus):
+            want = recorded.get(c[:2])
+            if want is None:
+                print(json.dumps({"case": c[1], "reproduced": False, "why": "not recorded"}), flush=True)
+                bad += 1
+                continue
+            args.timeout = want.get("timeout") or data["timeout"]
+            got = run_case(*c[2:5], args, c[5])["original"]
+            diff = {k: [want["original"][k], got.get(k)] for k in ("outcome", "length", "cost")
+                    if want["original"][k] != got.get(k)}
+            total += 1
+            bad += bool(diff)
+            print(json.dumps({"case": c[1], "reproduced": not diff, "differs": diff,
+                              "explored": [want["original"]["explored"], got.get("explored")]}), flush=True)
+    print(f"{total - bad} of {total} recorded results reproduced", file=sys.stderr)
+    return 1 if bad else 0
+
+
 def run_all(cases, args):
     with ThreadPoolExecutor(max(1, args.jobs)) as ex:
         yield from ex.map(lambda t: run_case(*t[:3], args, t[3]), cases)
@@ -405,6 +483,15 @@ def main(argv=None) -> int:
     ap.add_argument("--original-only", action="store_true", help="do not run the project")
     ap.add_argument("--record", metavar="FILE", help="write the original's results as JSON data")
     ap.add_argument("--check", metavar="FILE", help="re-run the original and compare with FILE")
+    ap.add_argument("--conformance", action="store_true",
+                    help="the whole suite (constructs, random cases, corpus): with --record FILE write "
+                         "tests/conformance/original.json, with --check FILE re-run it")
+    ap.add_argument("--corpus-from", metavar="FILE",
+                    help="--conformance --record: take the corpus' results from this earlier record")
+    ap.add_argument("--skip-corpus", action="store_true",
+                    help="--check of the suite: leave the corpus out (its cases run up to 150 s each)")
+    ap.add_argument("--seed", type=int, default=0, help="--conformance --record: the generator's seed")
+    ap.add_argument("--count", type=int, default=600, help="--conformance --record: random cases")
     ap.add_argument("--setup", action="store_true", help="clone the originals and smoke-test them")
     ap.add_argument("--source", default=SOURCE, help="git URL to clone the original from (--setup)")
     args = ap.parse_args(argv)
@@ -412,7 +499,12 @@ def main(argv=None) -> int:
     CORPUS = Path(args.corpus)
     if args.setup:
         return setup(args)
+    if args.conformance and args.record:
+        record_conformance(args.record, args, args.seed, args.count)
+        return 0
     if args.check:
+        if "constructs" in json.loads(Path(args.check).read_text()):
+            return check_conformance(args.check, args)
         return check(args.check, args)
     if len(args.files) % 3:
         ap.error("cases are given as GRAMMAR WORLD MISSION triples")
