@@ -294,3 +294,32 @@ def test_lmcut_and_hmax_searches_find_equal_costs():
         finally:
             P.OPTIMAL_HEURISTIC = old
     assert costs == [3, 3]
+
+
+def test_an_unsolvable_mission_with_hierarchical_rules_is_proven_once_the_space_runs_out():
+    # No time budget for a "hierarchical phase": the search with every rule
+    # exhausts the space, and that is the proof for the concrete rules too.
+    g = grammar(HIER)
+    w = model_from_structure({1: "robot", 2: "place", 3: "place", 4: "place"}, [(1, 2, "in"), (2, 3, "way")])
+    res = plan(g, w, parse_mission("{ 1:robot 4:place 1->4(in) 4->4(way) }"))
+    assert res.status is Status.UNSOLVABLE and res.expanded <= 10
+
+
+def test_only_a_first_hierarchical_step_is_decomposed():
+    # goThere twice: the first becomes concrete steps, the second stays abstract
+    # until the plan reaches it (the executive replans after every change).
+    g = grammar(HIER + """
+pick : active(1)
+{
+	{ r:robot a:place b:box r->a(in) b->a(at) }
+	=>
+	{ r:robot a:place b:box r->a(in) r->b(holds) }
+}
+""")
+    w = model_from_structure({1: "robot", 2: "place", 3: "place", 4: "place", 5: "box"},
+                             [(1, 2, "in"), (2, 3, "way"), (3, 4, "way"), (4, 2, "way"), (5, 4, "at")])
+    res = plan(g, w, parse_mission("{ 1:robot 2:place 5:box 1->2(in) 1->5(holds) }"))
+    assert res.solved
+    rules = [(s.rule, s.hierarchical) for s in res.steps]
+    assert rules == [("step", False), ("step", False), ("pick", False), ("goThere", True)], rules
+    assert res.cost == 3 + 3 + 1 + 1

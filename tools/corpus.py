@@ -11,7 +11,9 @@ REFUSED; the test suite checks these reasons stay true.
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -107,6 +109,51 @@ class Row:
     seconds: float | None = None
     reference: str = ""
     note: str = ""
+    fresh: str = ""      # `agm plan` in a fresh process: status and wall-clock seconds
+    original: str = ""   # what the original answered (tests/conformance/original.json)
+
+
+ORIGINAL = ROOT / "tests" / "conformance" / "original.json"
+
+
+def original_results() -> dict[str, dict]:
+    """The original AGGLPlanner's answers on the corpus, recorded by tools/oracle.py."""
+    if not ORIGINAL.exists():
+        return {}
+    return {c["case"]: c["original"] for c in json.loads(ORIGINAL.read_text())["corpus"]}
+
+
+def case_key(case: Case) -> str:
+    """The oracle's name of a case: the grammar, then world and mission relative to its folder."""
+    g = Path(case.grammar)
+    return " ".join([case.grammar] + [os.path.relpath(p, g.parent) for p in (case.world, case.mission)])
+
+
+def fresh_process(corpus: Path, case: Case, time_limit: float) -> tuple[str, float]:
+    """What a user's first `agm plan` costs: a new process, nothing cached (wall clock)."""
+    cmd = [sys.executable, "-m", "agm.cli", "plan", *(str(corpus / p) for p in (case.grammar, case.world, case.mission)),
+           "--json", "--time-limit", str(time_limit)]
+    if case.include:
+        cmd += ["-I", str(corpus / case.include)]
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    secs = time.perf_counter() - t0
+    try:
+        return json.loads(p.stdout)["status"], secs
+    except (ValueError, KeyError):
+        return f"exit {p.returncode}", secs
+
+
+def describe_original(o: dict | None, row: Row) -> str:
+    if o is None:
+        return ""
+    if o["outcome"] != "solved":
+        text = {"unsolvable": f"unsolvable (within +{o.get('bound')} symbols)",
+                "timeout": "no plan in 150 s", "error": "error: " + (o.get("message") or "")[:60]}
+        out = text.get(o["outcome"], o["outcome"])
+    else:
+        out = f"{o['length']} steps, cost {min(o['cost'], o['rules_cost']):g}"
+    return out + (f", {o['seconds']:.1f} s" if o.get("seconds") is not None else "")
 
 
 def run_case(corpus: Path, case: Case, time_limit: float, mode: str = "optimal", fallback: bool = True) -> Row:
@@ -180,8 +227,17 @@ Every grammar, world, mission and plan of the original AGM software
 - `clean_table_hard`: the reference plan uses `setTableClean`, a rule only the `_combo` variant of the
   grammar has, and without it the mission is unreachable.
 - Hierarchical grammars (`egg/grammar.aggl`, `hri/domain.aggl`, `makeMeCoffee/domain.aggl`) are planned
-  abstractly and then decomposed (or, when that fails, planned with the concrete rules alone), so their
-  plans are executable but not necessarily of least cost.
+  with their hierarchical rules; as in the original, a first hierarchical step is decomposed into
+  concrete rules and later ones stay abstract (the *plan length* counts both).
+- *time*: the planner in this process (the grammar's relaxed task may be cached from an earlier row);
+  *fresh `agm plan`*: what a user's first request costs, `agm plan --json` in a new process, start-up
+  included.
+- *original*: what the original AGGLPlanner answered (`tools/oracle.py`, recorded in
+  `tests/conformance/original.json`, 150 s a case; checkouts 56126a2 for untyped grammars, 9df0163 for
+  typed ones with XML targets): its plan's length and cost, or `unsolvable` within its world-growth bound,
+  or no plan within the 150 s. It returns its best plan 5 s after finding the first, so its plans are not
+  always optimal, and its seconds include that wait. `examples/basic` is the one case where the project's
+  plan costs more: the original never tests an LHS link from a symbol to itself (docs/semantics.md).
 
 Times are wall-clock seconds on the 2-core development machine.
 
@@ -189,13 +245,16 @@ Times are wall-clock seconds on the 2-core development machine.
 
 
 def markdown(rows: list[Row], limit: float) -> str:
-    out = [PREAMBLE.format(limit=limit),"| grammar | rules | world | mission | status | plan length | cost | time (s) | original .plan | note |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
+    out = [PREAMBLE.format(limit=limit),
+           "| grammar | rules | world | mission | status | plan length | cost | time (s) | fresh `agm plan` (s) "
+           "| original | original .plan | note |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         c = r.case
         out.append(f"| `{c.grammar}` | {r.rules} | `{Path(c.world).name}` | `{Path(c.mission).name}` | {r.status} | "
                    f"{'' if r.length is None else r.length} | {'' if r.cost is None else f'{r.cost:g}'} | "
-                   f"{'' if r.seconds is None else f'{r.seconds:.3f}'} | {r.reference} | {r.note} |")
+                   f"{'' if r.seconds is None else f'{r.seconds:.3f}'} | {r.fresh} | {r.original} | "
+                   f"{r.reference} | {r.note} |")
     return "\n".join(out) + "\n"
 
 
@@ -209,10 +268,15 @@ def main(argv=None) -> int:
     corpus = Path(args.corpus)
     rows = []
     grammars_seen = set()
+    originals = original_results()
     for case in CASES:
         grammars_seen.add(case.grammar)
         t0 = time.perf_counter()
         row = run_case(corpus, case, args.time_limit, args.mode)
+        if row.status not in ("refused", "bad input"):
+            status, secs = fresh_process(corpus, case, args.time_limit)
+            row.fresh = f"{status}, {secs:.2f}"
+        row.original = describe_original(originals.get(case_key(case)), row)
         rows.append(row)
         print(f"{row.status:10} {time.perf_counter() - t0:7.3f}s {case.grammar} {Path(case.mission).name} "
               f"{row.length} {row.cost} {row.reference} {row.note[:100]}", flush=True)
