@@ -139,3 +139,26 @@ def test_world_and_mission_types_that_cannot_match_are_bad_input_not_unsolvable(
     m.write_text("{ 2:box }")  # a rule retypes things into boxes: a fine mission
     p = agm("plan", str(g), str(w), str(m), "--json")
     assert p.returncode == 0 and [s["rule"] for s in json.loads(p.stdout)["plan"]] == ["pack"]
+
+
+def test_check_finds_labels_never_created_and_readings_that_depend_on_the_header(tmp_path):
+    g = tmp_path / "g.aggl"
+    body = ("types\n{\n(obj)\n}\n===\n"
+            "settle : active(1)\n{\n{ a:obj }\n=>\n{ a:obj a->a(done) a->a(busy)* }\n"
+            "effect { (forall x:obj (when (not (same a x)) (and (mark x x) (not (mark x x))))) }\n}\n")
+    g.write_text("name=g\n===\n" + body)
+    m = tmp_path / "m.aggt"
+    m.write_text("{ x:obj x->x(ready) }")
+    p = agm("check", str(g), "--mission", str(m), "--json")
+    findings = json.loads(p.stdout)["findings"]
+    found = {(f["kind"], f["subject"]): f["message"] for f in findings}
+    # A label only ever tested (as '(eq a b)' once was, read as a link) is named with where it is tested.
+    assert "effect condition of rule 'settle'" in found[("never-created", "same")]
+    assert "mission" in found[("never-created", "ready")]
+    msgs = [f["message"] for f in findings if f["kind"] == "semantics"]
+    assert any("stars RHS link a->a(busy)" in v and "rhs_negated" in v for v in msgs), msgs
+    assert any("adds a 'mark' link and later deletes one" in v for v in msgs), msgs
+    g.write_text("name=g\n===\n" + body.replace("a->a(busy)* ", ""))
+    p = agm("check", str(g), "--json")
+    msgs = [f["message"] for f in json.loads(p.stdout)["findings"] if f["kind"] == "semantics"]
+    assert len(msgs) == 1  # the effect's order is still the grammar's choice
