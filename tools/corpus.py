@@ -249,6 +249,13 @@ def markdown(rows: list[Row], limit: float) -> str:
            "| grammar | rules | world | mission | status | plan length | cost | time (s) | fresh `agm plan` (s) "
            "| original | original .plan | note |",
            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    solved = [r for r in rows if "steps, cost" in r.original]
+    if solved:
+        secs = sorted(float(r.fresh.rsplit(", ", 1)[1]) for r in solved if r.fresh)
+        under = sum(t < 1.0 for t in secs)
+        out.insert(1, f"The original solves {len(solved)} of these missions; the project solves all "
+                      f"{sum(r.status.startswith('solved') for r in solved)} of them, in a fresh process "
+                      f"{under} under 1 s (median {secs[len(secs) // 2]:.2f} s, slowest {secs[-1]:.2f} s).\n")
     for r in rows:
         c = r.case
         out.append(f"| `{c.grammar}` | {r.rules} | `{Path(c.world).name}` | `{Path(c.mission).name}` | {r.status} | "
