@@ -419,20 +419,26 @@ def check_conformance(path, args) -> int:
         recorded = {("constructs", e["case"]): e for e in data["constructs"]}
         recorded |= {("random", e["case"]): e for e in spec["cases"]}
         recorded |= {("corpus", e["case"]): e for e in data["corpus"]}
-        for c in conformance_cases(spec["seed"], spec["count"], Path(wd), corpus=not args.skip_corpus):
-            want = recorded.get(c[:2])
-            if want is None:
-                print(json.dumps({"case": c[1], "reproduced": False, "why": "not recorded"}), flush=True)
-                bad += 1
-                continue
-            args.timeout = want.get("timeout") or data["timeout"]
-            got = run_case(*c[2:5], args, c[5])["original"]
-            diff = {k: [want["original"][k], got.get(k)] for k in ("outcome", "length", "cost")
-                    if want["original"][k] != got.get(k)}
-            total += 1
-            bad += bool(diff)
-            print(json.dumps({"case": c[1], "reproduced": not diff, "differs": diff,
-                              "explored": [want["original"]["explored"], got.get("explored")]}), flush=True)
+        cases = list(conformance_cases(spec["seed"], spec["count"], Path(wd), corpus=not args.skip_corpus))
+        for c in [c for c in cases if c[:2] not in recorded]:
+            print(json.dumps({"case": c[1], "reproduced": False, "why": "not recorded"}), flush=True)
+            bad += 1
+        cases = [c for c in cases if c[:2] in recorded]
+
+        def rerun(c):
+            a = argparse.Namespace(**vars(args))
+            a.timeout = recorded[c[:2]].get("timeout") or data["timeout"]
+            return run_case(*c[2:5], a, c[5])["original"]
+
+        with ThreadPoolExecutor(max(1, args.jobs)) as ex:
+            for c, got in zip(cases, ex.map(rerun, cases)):
+                want = recorded[c[:2]]
+                diff = {k: [want["original"][k], got.get(k)] for k in ("outcome", "length", "cost")
+                        if want["original"][k] != got.get(k)}
+                total += 1
+                bad += bool(diff)
+                print(json.dumps({"case": c[1], "reproduced": not diff, "differs": diff,
+                                  "explored": [want["original"]["explored"], got.get("explored")]}), flush=True)
     print(f"{total - bad} of {total} recorded results reproduced", file=sys.stderr)
     return 1 if bad else 0
 
