@@ -3,7 +3,8 @@
 Each ``*_graph`` function builds a graphviz source (the ``graphviz`` package)
 and leaves the layout to ``dot``.  Colours say what a rule does: created
 green, deleted red, retyped orange (labelled ``old → new``), and a ``¬`` link
-is one that must be absent (LHS) or is absent afterwards (RHS).  Every
+is one that must be absent (LHS); on the RHS it is drawn as the grammar reads
+it (created, as the original does, or absent afterwards).  Every
 node and edge also carries an SVG ``class`` (``created``, ``deleted``, ...)
 so that a picture can be checked, or styled, without reading colours.
 
