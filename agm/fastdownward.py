@@ -315,7 +315,9 @@ def _replay_step(engine: Engine, state: State, step: Step) -> State:
     bindings include the step's, which replays a step that skipped an
     optional part as one that applies it."""
     if step.rule in engine.combos:
-        for b, nxt in engine.combo_applications(engine.combos[step.rule], state):
+        # dedupe=False: an application reaching a state already yielded under
+        # other bindings must still be found by its own bindings.
+        for b, nxt in engine.combo_applications(engine.combos[step.rule], state, dedupe=False):
             if b == step.params:
                 return nxt
         raise ValueError(f"combo step {step} does not apply")
