@@ -898,3 +898,38 @@ settle : active(1)
     w = world("1:obj 2:obj", "1->1(reach) 2->2(reach)")
     native, fd = same_cost(g, w, parse_mission("{ 1:obj 2:obj 1->1(done) 1->1(reach) 2->2(reach)* }"), expect=1)
     assert "link-eq" not in compile_pddl(g, w, parse_mission("{ 1:obj 1->1(done) }")).domain
+
+
+def test_a_combo_step_replays_by_its_own_bindings():
+    # "only the second part" reaches the same state as "only the first": a
+    # replay that skipped repeated states would not find the plan's own step.
+    from agm.fastdownward import _replay_step
+    from agm.rewrite import Engine, Step
+    from agm.state import State
+    g = parse_grammar("""
+types
+{
+	(room)
+	(thing)
+}
+===
+spawn : active(1)
+{
+	{ r:room }
+	=>
+	{ r:room n:thing r->n(has) }
+}
+twice : active(1)
+{
+	spawn as first optional
+	spawn as second optional
+	where:
+	first.r = second.r
+}
+""")
+    eng = Engine(g)
+    st = State.from_model(world("1:room"))
+    apps = [b for b, _ in eng.combo_applications(eng.combos["twice"], st, dedupe=False)]
+    second_only = next(b for b in apps if set(b) == {"second.r", "second.n"})
+    nxt = _replay_step(eng, st, Step("twice", second_only))
+    assert len(nxt.types) == 2 and (1, second_only["second.n"], "has") in nxt.links
