@@ -280,7 +280,8 @@ def _decompose_first(engine: Engine, start: State, result: PlanResult, goal, h, 
         step = current.steps[0]
         sub_mission = _outcome_pattern(grammar.rules[step.rule], step)
         sub_goal = Goal(grammar, sub_mission, start)
-        sub_h = RelaxedHeuristic.cached(grammar, sub_mission, start, distinct="auto")
+        # The decomposition uses the concrete rules only: so does its heuristic.
+        sub_h = RelaxedHeuristic.cached(grammar, sub_mission, start, distinct="auto", hierarchical=False)
         budget = time.perf_counter() + DECOMPOSITION_BUDGET
         sub_deadline = budget if deadline is None else min(deadline, budget)
         sub = bounded(engine, start, sub_goal, sub_h, mode, sub_deadline, cancel, max_new_symbols,
