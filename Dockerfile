@@ -16,7 +16,6 @@ COPY pyproject.toml README.md ./
 COPY agm ./agm
 COPY services ./services
 COPY sim ./sim
-COPY perception ./perception
 COPY grammars ./grammars
 COPY configs ./configs
 RUN pip install . \

@@ -352,12 +352,12 @@ def cmd_mission(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from .runtime import demo
+    from services.demo import run as demo
     return demo.main(args)
 
 
 def _add_runtime_commands(sub) -> None:
-    from .runtime.demo import add_arguments as demo_arguments
+    from services.demo.run import add_arguments as demo_arguments
     sp = sub.add_parser("demo", help="the paper's experiment in the SAPIEN room, start to mission, with a report")
     demo_arguments(sp)
     sp.set_defaults(func=cmd_demo)

@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from agm.aggl import load_grammar  # noqa: E402
-from agm.protocol import (AttributeUpdate, Keys, Proposal, decode_attributes, decode_model, decode_plan,  # noqa: E402
+from agm.runtime.protocol import (AttributeUpdate, Keys, Proposal, decode_attributes, decode_model, decode_plan,  # noqa: E402
                           decode_proposal_reply, encode_attributes, encode_proposal)
 from agm.rewrite import Engine  # noqa: E402
 from agm.runtime.agent import apply_step_to_model  # noqa: E402

@@ -10,7 +10,7 @@ import pytest
 from agm.aggl import load_grammar
 from agm.model import WorldModel
 from agm.rewrite import Engine
-from perception.percept import Obstacle, Wall
+from agm.runtime.messages.percept import Obstacle, Wall
 from services.agents.distance import facing_wall, room_extent, wall_attributes
 from services.agents.paper import make_agent
 from services.agents.unknown import UnknownAgent, could_be_table, known, merge_obstacles

@@ -1,4 +1,4 @@
-"""perceive() on ray-cast depth frames of the sim's rooms (perception.synthetic: the same geometry
+"""perceive() on ray-cast depth frames of the sim's rooms (services.perception.synthetic: the same geometry
 and camera as sim/, 2 mm depth noise), the wire format, and the service over real Zenoh with the
 real SAPIEN simulation as its cloud source."""
 from __future__ import annotations
@@ -19,11 +19,11 @@ import pytest
 pytest.importorskip("open3d")
 pytest.importorskip("scipy")
 
-from agm.protocol import MALFORMED, ProtocolError, pack, unpack  # noqa: E402
-from perception.scene import Percept, perceive  # noqa: E402
-from perception.synthetic import render, truth  # noqa: E402
-from perception.wire import (decode_cloud, decode_percept, decode_scan, encode_cloud,  # noqa: E402
-                             encode_percept, encode_scan)
+from agm.runtime.protocol import MALFORMED, ProtocolError, pack, unpack  # noqa: E402
+from services.perception.scene import Percept, perceive  # noqa: E402
+from services.perception.synthetic import render, truth  # noqa: E402
+from agm.runtime.messages.body import decode_cloud, encode_cloud  # noqa: E402
+from agm.runtime.messages.percept import decode_percept, decode_scan, encode_percept, encode_scan  # noqa: E402
 from sim.layout import make_layout  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -262,14 +262,14 @@ def _free_port() -> int:
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
     """``agm up`` with a router and the perception service; the real SAPIEN simulation
-    (sim.service.SimService) serves ``sim/cloud`` from this process, on its own thread."""
+    (services.sim.service.SimService) serves ``sim/cloud`` from this process, on its own thread."""
     pytest.importorskip("zenoh")
     pytest.importorskip("sapien")
-    from agm.protocol import Keys
+    from agm.runtime.protocol import Keys
     from agm.runtime.launcher import die_with_parent
     from agm.runtime.node import Node
     from sim.scene import Simulation
-    from sim.service import SimService
+    from services.sim.service import SimService
 
     tmp = tmp_path_factory.mktemp("perception")
     robot, endpoint = "percbot", f"tcp/127.0.0.1:{_free_port()}"
@@ -327,7 +327,7 @@ def _scan(client, keys, payload=None):
 
 
 def test_service_scans_the_simulated_room(stack):
-    from sim.wire import decode_state, encode_command
+    from agm.runtime.messages.body import decode_state, encode_command
 
     client, keys, layout, _ = stack
     tr = truth(layout)
@@ -380,9 +380,9 @@ def test_service_rejects_bad_clouds_and_stays_up(stack):
 
 def test_an_unanswered_cloud_get_is_retried_once_then_an_error():
     """The sim's first render can outlast one get: the service asks twice, then says why not."""
-    from agm.protocol import Keys
+    from agm.runtime.protocol import Keys
     from agm.runtime.node import Answer
-    from perception.service import PerceptionService
+    from services.perception.service import PerceptionService
 
     pts, cam, _ = _frame(make_layout(0), head=(-2.2, -0.3))
     cloud = encode_cloud(pts, (0, 0, 0), (-2.2, -0.3), cam, 320, 240, 3.0)

@@ -27,7 +27,7 @@ import pytest
 from agm.aggl import load_grammar, load_mission
 from agm.model import WorldModel
 from agm.planner import plan
-from agm.protocol import (PlanMsg, PlanStep, Proposal, decode_event, decode_model, decode_plan,
+from agm.runtime.protocol import (PlanMsg, PlanStep, Proposal, decode_event, decode_model, decode_plan,
                           decode_proposal_reply, encode_proposal, encode_verify_request)
 from agm.rewrite import Engine
 from agm.runtime.agent import Agent

@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 from agm.model import WorldModel
-from agm.protocol import (AttributeUpdate, Keys, PlanMsg, Proposal, ProtocolError, decode_attributes,
+from agm.runtime.protocol import (AttributeUpdate, Keys, PlanMsg, Proposal, ProtocolError, decode_attributes,
                           decode_event, decode_mission_reply, decode_model, decode_plan, decode_proposal,
                           decode_proposal_reply, encode_attributes, encode_mission, encode_plan_request,
                           encode_proposal, pack)
@@ -414,7 +414,7 @@ def test_kill9_executive_resumes_at_the_same_version(tmp_path):
 # -- robustness: bad payloads on every key, kill -9 of planner and agent ------------------------
 
 def _err_code(answer) -> str:
-    from agm.protocol import unpack
+    from agm.runtime.protocol import unpack
     assert not answer.ok, answer.payload[:200]
     return unpack(answer.payload, "error")["code"]
 
@@ -423,7 +423,7 @@ def test_garbage_on_every_key_keeps_every_service_up(mug_stack):
     """Planner queryables answer garbage with an error reply; garbage put on the keys the
     services subscribe to (model, model/attributes, plan, attributes) is dropped with a log
     line; every process keeps its pid and still answers."""
-    from agm.protocol import encode_plan_request, encode_verify_request, decode_plan, decode_agent_info
+    from agm.runtime.protocol import encode_plan_request, encode_verify_request, decode_plan, decode_agent_info
     st = mug_stack
     st.achieved()
     pids = st.pids()
@@ -642,7 +642,7 @@ def test_secure_profile_denies_unlisted_proposals_and_forged_models(tmp_path):
 
 
 def encode_model_bytes(model: WorldModel) -> bytes:
-    from agm.protocol import encode_model
+    from agm.runtime.protocol import encode_model
     return encode_model(model)
 
 

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agm.protocol import Keys, ProtocolError, pack, unpack
+from agm.runtime.protocol import Keys, ProtocolError, pack, unpack
 from sim.layout import WALL_HEIGHT, make_layout, mug_table
-from sim.wire import decode_cloud, decode_command, decode_state, decode_truth, encode_cloud, encode_command
+from agm.runtime.messages.body import decode_cloud, decode_command, decode_state, decode_truth, encode_cloud, encode_command
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -18,7 +18,7 @@ import pytest
 from test_runtime import GRAMMARS, ROOT, Stack, free_port, wait_for  # noqa: E402  (skips without zenoh)
 
 from agm.aggl import load_grammar
-from agm.protocol import Proposal, decode_proposal_reply, encode_proposal
+from agm.runtime.protocol import Proposal, decode_proposal_reply, encode_proposal
 from agm.rewrite import Engine, Step, apply_to_model
 
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"

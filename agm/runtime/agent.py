@@ -23,7 +23,7 @@ import threading
 import time
 
 from ..model import WorldModel
-from ..protocol import (STALE, AttributeUpdate, PlanMsg, PlanStep, Proposal, ProposalReply, ProtocolError,
+from .protocol import (STALE, AttributeUpdate, PlanMsg, PlanStep, Proposal, ProposalReply, ProtocolError,
                         decode_attributes, decode_model, decode_plan, decode_proposal_reply, encode_agent_info,
                         encode_attributes, encode_proposal)
 from ..rewrite import Engine, Step, apply_to_model

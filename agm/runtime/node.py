@@ -13,7 +13,7 @@ from typing import Callable
 
 import zenoh
 
-from ..protocol import ENCODING, MALFORMED, Keys, ProtocolError, encode_error
+from .protocol import ENCODING, MALFORMED, Keys, ProtocolError, encode_error
 from .config import zenoh_config
 
 log = logging.getLogger("agm.node")

@@ -11,7 +11,7 @@ from ..grammar import Grammar, Mission
 from ..model import WorldModel
 from ..planner import Goal, plan
 from ..problem import align_types, check_mission
-from ..protocol import PlanMsg, PlanStep
+from .protocol import PlanMsg, PlanStep
 from ..state import State
 from ..verify import Verifier
 

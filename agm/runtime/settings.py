@@ -34,7 +34,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..protocol import ROLES, ProtocolError, check_name
+from .protocol import ROLES, ProtocolError, check_name
 
 PATH_KEYS = ("grammar", "world", "mission")
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"

@@ -12,10 +12,10 @@ import math
 import time
 
 from agm.model import WorldModel
-from agm.protocol import ProtocolError
+from agm.runtime.protocol import ProtocolError
 from agm.runtime.node import Node
-from perception.wire import decode_scan
-from sim.wire import decode_state, encode_command
+from agm.runtime.messages.percept import decode_scan
+from agm.runtime.messages.body import decode_state, encode_command
 
 log = logging.getLogger("agm.body")
 

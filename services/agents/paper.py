@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 
 from agm.model import WorldModel
-from agm.protocol import PlanStep
+from agm.runtime.protocol import PlanStep
 from agm.rewrite import Engine
 from agm.runtime.agent import Agent, apply_step_to_model
 

@@ -11,7 +11,7 @@ import threading
 
 from agm.aggl import GrammarError, load_grammar
 from agm.planner import MissionError
-from agm.protocol import (MALFORMED, PlanMsg, ProtocolError, decode_model, decode_plan_request,
+from agm.runtime.protocol import (MALFORMED, PlanMsg, ProtocolError, decode_model, decode_plan_request,
                           decode_verify_request, encode_error, encode_plan, encode_verify_reply)
 from agm.runtime.node import Node, query_payload
 from agm.runtime.planning import load_mission_text, make_plan, verify_proposal

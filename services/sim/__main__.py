@@ -5,7 +5,7 @@ import sys
 
 from agm.runtime.node import Node
 from agm.runtime.service import service_main, spec_for
-from sim.service import from_settings
+from services.sim.service import from_settings
 
 log = logging.getLogger("agm.sim")
 

@@ -19,7 +19,9 @@ import numpy as np
 
 from .fitting import fit_cylinder, fit_plane, fit_sphere
 from .geometry import convex_hull, fit_circle, grid_labels, min_circle, refine_plane, vec
-from .percept import Floor, Object, Obstacle, Params, Percept, Table, Wall  # noqa: F401  (re-exported)
+from agm.runtime.messages.percept import Floor, Object, Obstacle, Percept, Table, Wall  # noqa: F401  (re-exported)
+
+from .params import Params
 
 
 # --------------------------------------------------------------------------- stages

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import msgpack
 
-from .model import ModelError, WorldModel
+from ..model import ModelError, WorldModel
 
 ENCODING = "application/msgpack"
 PROTOCOL_VERSION = 1

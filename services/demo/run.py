@@ -23,9 +23,9 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..protocol import decode_event, decode_mission_reply, decode_model, encode_mission, unpack
-from .demo_report import render_report, report
-from .settings import PATH_KEYS, load_settings
+from agm.runtime.protocol import decode_event, decode_mission_reply, decode_model, encode_mission, unpack
+from .report import render_report, report
+from agm.runtime.settings import PATH_KEYS, load_settings
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_CONFIG = ROOT / "configs" / "mug-sim.toml"
@@ -110,9 +110,9 @@ def derive_settings(opt: Options, work: Path) -> Path:
 
 
 def run(opt: Options) -> dict:
-    from .config import component_spec   # zenoh: only when a demo runs, not for `agm --help`
-    from .launcher import Launcher
-    from .node import Node
+    from agm.runtime.config import component_spec   # zenoh: only when a demo runs, not for `agm --help`
+    from agm.runtime.launcher import Launcher
+    from agm.runtime.node import Node
     if opt.workdir is not None:
         work = Path(opt.workdir).resolve()
         work.mkdir(parents=True, exist_ok=True)

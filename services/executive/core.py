@@ -12,14 +12,14 @@ from __future__ import annotations
 import logging
 from typing import Callable
 
-from ..aggl import GrammarError
-from ..grammar import Grammar, Mission
-from ..model import WorldModel
-from ..planner import MissionError
-from ..protocol import (ACCEPTED, INVALID, MALFORMED, STALE, AttributeUpdate, ProposalReply, ProtocolError,
+from agm.aggl import GrammarError
+from agm.grammar import Grammar, Mission
+from agm.model import WorldModel
+from agm.planner import MissionError
+from agm.runtime.protocol import (ACCEPTED, INVALID, MALFORMED, STALE, AttributeUpdate, ProposalReply, ProtocolError,
                         decode_attributes, decode_proposal)
-from .journal import Journal
-from .planning import load_mission_text
+from agm.runtime.journal import Journal
+from agm.runtime.planning import load_mission_text
 
 log = logging.getLogger("agm.executive")
 

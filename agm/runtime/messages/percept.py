@@ -1,21 +1,104 @@
-"""Perception on the wire (keys ``agm/<robot>/perception/*``): a Percept as msgpack, the scan
-reply (the Percept plus where the cloud was taken), and the sim's cloud (``sim.wire``).
+"""What perception reports of one depth frame, and how it travels (keys
+``agm/<robot>/perception/*``): the floor, walls, round table tops, objects on them and
+obstacles, in the robot's odometry frame (metres); a Percept as msgpack, and the scan reply
+(the Percept plus where the cloud was taken).  Perception produces these, the body agent
+consumes them: the one definition both sides import.
 
-Decoding validates every field, in agm.protocol's style: a bad payload raises ProtocolError
-naming the field (``scan.percept.walls[1].normal: expected 3 numbers, got [0.0, 1.0]``).
-Field types come from the dataclasses in perception.percept, so there is one definition.
+Decoding validates every field, in agm.runtime.protocol's style: a bad payload raises
+ProtocolError naming the field (``scan.percept.walls[1].normal: expected 3 numbers, got [0.0, 1.0]``).
+Field types come from the dataclasses below.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-from agm.protocol import ProtocolError, pack, unpack
-from sim.wire import Cloud, decode_cloud, encode_cloud  # noqa: F401  (the cloud's one definition)
+from ..protocol import ProtocolError, pack, unpack
+from .body import Cloud
 
-from .percept import ELEMENTS, Percept
+
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
+
+
+@dataclass
+class Floor:
+    normal: Vec3          # unit, up
+    d: float              # normal . x + d = 0
+    points: int
+    rms: float
+
+
+@dataclass
+class Wall:
+    normal: Vec3          # unit, horizontal, pointing toward the sensor
+    d: float              # normal . x + d = 0
+    start: Vec2           # the visible extent's ends, on the floor (x, y)
+    end: Vec2
+    height: float         # visible vertical extent (m)
+    points: int
+    rms: float
+
+
+@dataclass
+class Table:
+    center: Vec2
+    z: float              # top surface height
+    radius: float         # circle fitted to the top's outline
+    points: int
+    rms: float            # of the outline's circle fit
+
+
+@dataclass
+class Object:
+    kind: str             # "cylinder" | "sphere" | "unknown"
+    table: int            # index into Percept.tables
+    center: Vec3          # cylinder: middle of its axis; sphere: centre
+    radius: float
+    bottom: Vec3 | None   # cylinder end centres (None for spheres)
+    top: Vec3 | None
+    points: int
+    rms: float            # distance of the points to the fitted surface
+
+
+@dataclass
+class Obstacle:
+    center: Vec2          # smallest circle holding the cluster's footprint
+    radius: float
+    zmin: float
+    zmax: float
+    points: int
+    table: int            # index of the table top in this cluster, -1 if none
+    wall_gap: float | None  # distance to the nearest detected wall (None: no wall seen)
+
+
+@dataclass
+class Percept:
+    floor: list[Floor] = field(default_factory=list)
+    walls: list[Wall] = field(default_factory=list)
+    tables: list[Table] = field(default_factory=list)
+    objects: list[Object] = field(default_factory=list)
+    obstacles: list[Obstacle] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)   # stage -> ms
+    points: int = 0                                          # finite input points
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Percept":
+        """Inverse of to_dict (trusts its input: percept_from_dict validates first)."""
+        def build(kind, x):
+            return kind(**{f.name: tuple(float(c) for c in x[f.name]) if isinstance(x[f.name], (list, tuple))
+                           else x[f.name] for f in fields(kind)})
+        return cls(*[[build(kind, x) for x in d[name]] for name, kind in ELEMENTS.items()],
+                   {str(k): float(v) for k, v in d["timings"].items()}, int(d["points"]))
+
+
+ELEMENTS = {"floor": Floor, "walls": Wall, "tables": Table, "objects": Object, "obstacles": Obstacle}
+
 
 KINDS = ("cylinder", "sphere", "unknown")
 
@@ -33,7 +116,7 @@ def _vector(v, n: int, where: str) -> tuple:
 
 
 def _value(v, kind: str, where: str):
-    """Check one field against its annotation in perception.percept (a string, e.g. 'Vec3 | None')."""
+    """Check one field against its annotation in agm.runtime.messages.percept (a string, e.g. 'Vec3 | None')."""
     if kind.endswith(" | None"):
         return None if v is None else _value(v, kind[:-7], where)
     if v is None:
@@ -50,7 +133,7 @@ def _value(v, kind: str, where: str):
         if not isinstance(v, str):
             raise ProtocolError(where, f"expected a string, got {v!r:.60}")
         return v
-    raise TypeError(f"perception.wire: no check for field type {kind!r}")  # a scene.py change
+    raise TypeError(f"agm.runtime.messages.percept: no check for field type {kind!r}")  # a scene.py change
 
 
 def percept_from_dict(d, what: str = "percept") -> Percept:
@@ -121,6 +204,3 @@ def decode_scan(payload: bytes, what: str = "scan") -> Scan:
                 _vector(d.get("odometry"), 3, f"{what}.odometry"), _vector(d.get("head"), 2, f"{what}.head"),
                 np.array(_vector(d.get("camera"), 16, f"{what}.camera")).reshape(4, 4))
 
-
-__all__ = ["Cloud", "Scan", "decode_cloud", "decode_percept", "decode_scan", "encode_cloud",
-           "encode_percept", "encode_scan", "percept_from_dict"]

@@ -1,7 +1,7 @@
 """Payloads of the robot's body on the wire (keys ``agm/<robot>/sim/*``):
 point clouds, motion commands and their replies, ground truth.
 
-msgpack maps, validated field by field like agm.protocol's; points travel as
+msgpack maps, validated field by field like agm.runtime.protocol's; points travel as
 raw little-endian float32 bytes (a 320x240 frame is 0.9 MB, decoded with no
 copy).  docs/protocol.md describes them.
 """
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agm.protocol import ProtocolError, pack, unpack
+from agm.runtime.protocol import ProtocolError, pack, unpack
 
 
 @dataclass

@@ -1,7 +1,7 @@
 """Perception as a service: queryable ``perception/scan``.
 
 A query without a body fetches a cloud from ``sim/cloud`` (any body: the sim or a real robot),
-runs ``perceive`` and replies the scan (perception.wire: the Percept plus the cloud's stamp,
+runs ``perceive`` and replies the scan (agm.runtime.messages.percept: the Percept plus the cloud's stamp,
 odometry, head and camera pose); the scan is also put on ``perception/primitives`` for whoever
 listens.  A query whose body is a cloud message perceives that cloud instead (replayed or
 recorded frames).  A bad cloud, a body that does not answer, or a failed perception is an
@@ -18,11 +18,12 @@ import logging
 import threading
 import time
 
-from agm.protocol import encode_error
+from agm.runtime.protocol import encode_error
 from agm.runtime.node import InOrder, Node
 
 from .scene import Params, perceive
-from .wire import decode_cloud, encode_scan
+from agm.runtime.messages.body import decode_cloud
+from agm.runtime.messages.percept import encode_scan
 
 log = logging.getLogger("agm.perception")
 UNAVAILABLE = "unavailable"

@@ -22,9 +22,9 @@ import time
 
 from agm.runtime.node import InOrder, Node
 
-from .layout import make_layout
-from .scene import Simulation
-from .wire import decode_command, encode_cloud, encode_state, encode_truth
+from sim.layout import make_layout
+from sim.scene import Simulation
+from agm.runtime.messages.body import decode_command, encode_cloud, encode_state, encode_truth
 
 log = logging.getLogger("agm.sim")
 

@@ -5,7 +5,7 @@
 and mission at start and whenever it is behind, so it can join late.
 ``serve`` answers HTTP with the standard library:
 
-  /            the page (agm.runtime.webview_page: inline JS and CSS)
+  /            the page (services.webview.page: inline JS and CSS)
   /state.json  {robot, seq, version, model, plan, mission, events, alive}
   /model.svg   the current model drawn by agm.render (needs graphviz's dot)
   /events      Server-Sent Events: the state again after every change
@@ -22,10 +22,10 @@ import time
 from collections import deque
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
-from ..model import WorldModel
-from ..protocol import (ProtocolError, decode_attributes, decode_event, decode_mission, decode_model,
+from agm.model import WorldModel
+from agm.runtime.protocol import (ProtocolError, decode_attributes, decode_event, decode_mission, decode_model,
                         decode_plan)
-from .node import Node
+from agm.runtime.node import Node
 
 log = logging.getLogger("agm.webview")
 
@@ -152,7 +152,7 @@ class LiveView:
 
     def model_svg(self) -> bytes:
         """The current model drawn by dot, cached until the model changes."""
-        from .. import render
+        from agm import render
 
         with self.cv:
             seq, model = self.model_seq, self.model.copy() if self.model else None
@@ -190,7 +190,7 @@ class _Handler(BaseHTTPRequestHandler):
         self.wfile.write(body)
 
     def do_GET(self):  # noqa: N802 - http.server's name
-        from .webview_page import PAGE
+        from .page import PAGE
 
         path = self.path.split("?", 1)[0]
         if path in ("/", "/index.html"):

@@ -1,0 +1,284 @@
+"""The executive: wire <-> services.executive.core.ExecutiveCore.
+
+Threads: zenoh callbacks only enqueue (proposals, attribute updates, mission
+changes) or answer from the latest published bytes (model, plan, mission get);
+one command worker mutates the core; one plan worker asks the planner service
+(or plans in-process when none answers in time) and publishes plans.
+"""
+
+import dataclasses
+import logging
+import queue
+import threading
+import time
+from pathlib import Path
+
+from agm.aggl import load_grammar
+from agm.problem import align_types
+from agm.runtime.protocol import (ACCEPTED, Event, PlanMsg, ProtocolError, decode_agent_info,
+                          decode_mission, decode_plan, decode_verify_reply, encode_attributes, encode_event,
+                          encode_mission, encode_mission_reply, encode_model, encode_plan,
+                          encode_plan_request, encode_proposal_reply, encode_verify_request)
+from services.executive.core import ExecutiveCore
+from agm.runtime.journal import Journal
+from agm.runtime.node import Node, query_payload
+from agm.runtime.planning import make_plan, verify_proposal
+from agm.runtime.service import spec_for
+from agm.verify import Verifier
+from agm.worldio import load_world
+
+log = logging.getLogger("agm.executive")
+
+
+class ExecutiveService:
+    def __init__(self, node: Node, comp: dict, state_dir: Path):
+        self.node, self.name, k = node, comp["name"], node.keys
+        self.planner_timeout = float(comp.get("planner_timeout", 5.0))
+        self.mode = comp.get("mode_planning", "optimal")
+        grammar = load_grammar(comp["grammar"])
+        world = load_world(comp["world"])
+        for w in align_types(grammar, world, None, comp["world"]):
+            log.warning("%s", w)
+        self.verifier = Verifier(grammar)
+        self.core = ExecutiveCore(grammar, world, Path(comp["mission"]).read_text(encoding="utf-8"),
+                                  Journal(state_dir, int(comp.get("snapshot_every", 20))), self._verify,
+                                  int(comp.get("checkpoint_every", 500)))
+        # Attribute updates are applied in batches: one fsync, then the batch is republished
+        # (durable before anyone sees it).  A batch ends when the queue is empty, after
+        # attributes_batch updates, or attributes_delay seconds after its first update.
+        self.attributes_batch = int(comp.get("attributes_batch", 256))
+        self.attributes_delay = float(comp.get("attributes_delay", 0.005))
+        self.pending_attributes: list[bytes] = []
+        self.pending_since = 0.0
+        self.commands: queue.Queue = queue.Queue()
+        self.last_rules: list[str] = []     # the rules the last verification found (for the event log)
+        self.replan = threading.Event()
+        self.cancel = threading.Event()
+        self.plan: PlanMsg | None = None
+        self.model_bytes = encode_model(self.core.model)
+        self.plan_bytes = None
+        node.queryable(k.model, lambda q: node.reply(q, k.model, self.model_bytes))
+        node.queryable(k.plan, self._get_plan)
+        node.queryable(k.proposal, lambda q: self.commands.put(("proposal", q, query_payload(q))))
+        node.queryable(k.mission, self._mission_query)
+        node.subscribe(k.attributes, lambda s: self.commands.put(("attributes", None, s.payload.to_bytes())))
+        self.live_agents: set[str] = set()
+        self.agent_rules: dict[str, set[str]] = {}
+        self.agents_lock = threading.Lock()
+        node.watch_alive(self._on_agent_token, k.alive_role("agent"))
+
+    # -- helpers ------------------------------------------------------------------
+    def event(self, name: str, **detail) -> None:
+        log.info("event %s v%d %s", name, self.core.version, detail or "")
+        self.node.put(self.node.keys.events, encode_event(Event(self.name, name, self.core.version, detail)))
+
+    def _verify(self, current, proposed):
+        a = self.node.get_one(self.node.keys.planner_verify, encode_verify_request(current, proposed),
+                              timeout=self.planner_timeout)
+        if a is not None and a.ok:
+            try:
+                r = decode_verify_reply(a.payload)
+                self.last_rules = [str(st.get("rule")) for st in r["steps"] if isinstance(st, dict)]
+                return r["valid"], r["reason"], "planner service"
+            except ProtocolError as e:
+                log.warning("planner service sent a bad verify reply (%s); verifying in-process", e)
+        valid, reason, steps = verify_proposal(self.verifier, current, proposed)
+        self.last_rules = [st["rule"] for st in steps]
+        return valid, reason, "in-process verifier"
+
+    def _on_agent_token(self, key: str, alive: bool) -> None:
+        role_name = self.node.keys.parse_alive(key)
+        if role_name is None:
+            return
+        name = role_name[1]
+        log.info("agent %s %s", name, "is up" if alive else "is gone")
+        with self.agents_lock:
+            if alive:
+                self.live_agents.add(name)
+            else:
+                self.live_agents.discard(name)
+            self.agent_rules.pop(name, None)
+        self.commands.put(("agents", None, b""))
+
+    def _get_plan(self, query):
+        if self.plan_bytes is not None:
+            self.node.reply(query, self.node.keys.plan, self.plan_bytes)
+
+    def _mission_query(self, query):
+        payload = query_payload(query)
+        if payload:
+            self.commands.put(("mission", query, payload))
+        else:
+            self.node.reply(query, self.node.keys.mission,
+                            encode_mission(self.core.mission_text, version=self.core.version))
+
+    def publish_model(self) -> None:
+        self.model_bytes = encode_model(self.core.model)
+        self.node.put(self.node.keys.model, self.model_bytes)
+
+    # -- command worker ---------------------------------------------------------------
+    def command_loop(self, stop: threading.Event) -> None:
+        while not stop.is_set():
+            timeout = 0.5
+            if self.pending_attributes:
+                timeout = max(0.0, self.pending_since + self.attributes_delay - time.monotonic())
+            try:
+                kind, query, payload = self.commands.get(timeout=timeout) if timeout > 0 else \
+                    self.commands.get_nowait()
+            except queue.Empty:
+                self.flush_attributes()
+                continue
+            try:
+                getattr(self, f"do_{kind}")(query, payload)
+            except Exception:  # noqa: BLE001 - one bad message must not stop the executive
+                log.exception("handling %s failed", kind)
+            finally:
+                if query is not None:
+                    query.drop()
+            if self.pending_attributes and (len(self.pending_attributes) >= self.attributes_batch
+                                            or self.commands.empty()
+                                            and time.monotonic() >= self.pending_since + self.attributes_delay):
+                self.flush_attributes()
+        self.flush_attributes()
+
+    def flush_attributes(self) -> None:
+        """Make the batch of attribute updates durable (one fsync), then republish it."""
+        if not self.pending_attributes:
+            return
+        self.core.journal.sync()
+        self.model_bytes = encode_model(self.core.model)
+        batch, self.pending_attributes = self.pending_attributes, []
+        for b in batch:
+            self.node.put(self.node.keys.model_attributes, b)
+
+    def do_proposal(self, query, payload) -> None:
+        self.flush_attributes()                         # earlier updates first
+        reply, agent = self.core.propose(payload)       # journaled before we answer
+        self.node.reply(query, self.node.keys.proposal, encode_proposal_reply(reply))
+        if reply.code == ACCEPTED:
+            self.event("proposal_accepted", agent=agent, rules=self.last_rules)
+            self.publish_model()
+            self.cancel.set()
+            self.replan.set()
+        else:
+            self.event("proposal_rejected", agent=agent, code=reply.code, reason=reply.reason)
+
+    def do_attributes(self, _query, payload) -> None:
+        try:
+            u = self.core.update_attributes(payload)
+        except ProtocolError as e:
+            log.warning("attribute update rejected: %s", e)
+            self.event("attributes_rejected", reason=str(e))
+            return
+        if not self.pending_attributes:
+            self.pending_since = time.monotonic()
+        self.pending_attributes.append(encode_attributes(u))
+
+    def do_mission(self, query, payload) -> None:
+        self.flush_attributes()
+        try:
+            text = decode_mission(payload)
+        except ProtocolError as e:
+            ok, reason, text = False, str(e), ""
+        else:
+            ok, reason = self.core.set_mission(text)
+        self.node.reply(query, self.node.keys.mission, encode_mission_reply(ok, self.core.mission_text, reason,
+                                                                            self.core.version))
+        if ok:
+            self.event("mission_changed", text=text)
+            self.cancel.set()
+            self.replan.set()
+        else:
+            self.event("mission_rejected", reason=reason)
+
+    def do_agents(self, _query, _payload) -> None:
+        if self.plan is None:
+            return
+        missing = self.missing_agents(self.plan)
+        if missing != self.plan.missing_agents:
+            self.publish_plan(dataclasses.replace(self.plan, missing_agents=missing))
+
+    # -- planning ---------------------------------------------------------------------
+    def missing_agents(self, plan: PlanMsg) -> list[str]:
+        """Rules of the plan that no live agent implements (liveliness tokens,
+        and each agent's declaration, fetched once per appearance)."""
+        k = self.node.keys
+        rules = set()
+        with self.agents_lock:
+            live, known = sorted(self.live_agents), dict(self.agent_rules)
+        for name in live:
+            if name not in known:
+                a = self.node.get_one(k.agent_info(name), timeout=1.0)
+                try:
+                    if a is None or not a.ok:
+                        raise ProtocolError(k.agent_info(name), "no declaration answered")
+                    known[name] = set(decode_agent_info(a.payload)["rules"])
+                except ProtocolError as e:
+                    log.warning("agent %s: %s", name, e)
+                    continue
+                with self.agents_lock:
+                    if name in self.live_agents:
+                        self.agent_rules[name] = known[name]
+            rules |= known[name]
+        return sorted({s.rule for s in plan.steps} - rules)
+
+    def publish_plan(self, plan: PlanMsg) -> None:
+        self.plan, self.plan_bytes = plan, encode_plan(plan)
+        self.node.put(self.node.keys.plan, self.plan_bytes)
+
+    def plan_loop(self, stop: threading.Event) -> None:
+        while not stop.is_set():
+            if not self.replan.wait(timeout=0.5):
+                continue
+            self.replan.clear()
+            self.cancel.clear()
+            model, mission, text = self.core.snapshot()
+            plan = self._ask_planner(model, text)
+            if plan is not None and plan.status == "cancelled" and not self.replan.is_set():
+                plan = None  # cancelled for a version we never published: plan here instead
+            if plan is None:
+                plan = make_plan(self.core.grammar, model, mission, self.mode, None, self.cancel)
+            if plan.status == "cancelled" or model.version != self.core.version or self.replan.is_set():
+                continue  # a newer model or mission is waiting
+            plan.missing_agents = self.missing_agents(plan)
+            self.publish_plan(plan)
+            self.event("plan", status=plan.status, steps=len(plan.steps), cost=plan.cost, planner=plan.planner,
+                       seconds=plan.seconds, rules=[s.rule for s in plan.steps],
+                       missing_agents=plan.missing_agents)
+            if plan.missing_agents:
+                self.event("agents_missing", rules=plan.missing_agents)
+            if plan.mission_achieved:
+                self.event("mission_achieved")
+
+    def _ask_planner(self, model, text) -> PlanMsg | None:
+        a = self.node.get_one(self.node.keys.planner_plan, encode_plan_request(model, text, self.mode),
+                              timeout=self.planner_timeout)
+        if a is not None and a.ok:
+            try:
+                p = decode_plan(a.payload)
+                if p.model_version == model.version and p.status != "error":
+                    return p
+                if p.status == "error":
+                    log.warning("planner service: %s", p.message)
+            except ProtocolError as e:
+                log.warning("planner service sent a bad plan (%s)", e)
+        why = "no planner service answered" if a is None else "the planner service's answer was unusable"
+        self.event("planner_fallback", reason=f"{why} within {self.planner_timeout:g} s; planning in-process")
+        return None
+
+
+def run(settings, comp, stop):
+    with Node(settings.robot, spec_for(settings, comp), "executive", comp["name"]) as node:
+        svc = ExecutiveService(node, comp, settings.state_dir / comp["name"])
+        threads = [threading.Thread(target=f, args=(stop,), daemon=True, name=f.__name__)
+                   for f in (svc.command_loop, svc.plan_loop)]
+        for t in threads:
+            t.start()
+        svc.publish_model()
+        svc.event("resumed" if svc.core.resumed else "started", version=svc.core.version)
+        svc.replan.set()
+        stop.wait()
+        threads[0].join(timeout=5)  # the command loop: finishes the change it is journaling
+        threads[1].join(timeout=1)  # the plan loop: at most a plan left unpublished
+        svc.core.journal.close()
+
