@@ -460,7 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from .aggl import GrammarError
     from .model import ModelError
-    from .planner import MissionError
+    from .mission import MissionError
     from .plans import PlanFileError
 
     args = build_parser().parse_args(argv)

@@ -3,7 +3,7 @@
 ``solve(grammar, world, mission, mode)`` compiles the task, runs Fast Downward
 (from the ``up-fast-downward`` package, with this interpreter) in a temporary
 directory, parses ``sas_plan`` and returns a ``FDResult`` whose steps are
-``agm.rewrite.Step``s with the symbol ids the native planner would give: the
+``agm.plans.Step``s with the symbol ids the native planner would give: the
 k-th symbol a plan creates gets the world's largest id + k.  The mapped plan
 is then replayed with ``agm.rewrite.Engine`` from the world and the mission
 checked on the result; a failure raises ``PlanMappingError`` (a compiler bug).
@@ -48,23 +48,16 @@ import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
-from enum import Enum
 
 from .grammar import Grammar, Mission
 from .model import WorldModel
 from .pddl import PddlTask, UnsupportedFeature, compile_pddl
-from .planner import Goal
-from .rewrite import Engine, Step
+from .mission import Goal, pose
+from .plans import PlanResult, Status, Step
+from .rewrite import Engine
 from .state import State
 
-__all__ = ["FDStatus", "FDResult", "PlanMappingError", "FastDownwardError", "solve", "find_fast_downward"]
-
-
-class FDStatus(str, Enum):
-    SOLVED = "solved"
-    UNSOLVABLE = "unsolvable"
-    TIMEOUT = "timeout"
-    UNSUPPORTED = "unsupported"
+__all__ = ["FDResult", "PlanMappingError", "FastDownwardError", "solve", "find_fast_downward"]
 
 
 class PlanMappingError(RuntimeError):
@@ -76,26 +69,18 @@ class FastDownwardError(RuntimeError):
 
 
 @dataclass
-class FDResult:
-    status: FDStatus
-    steps: list[Step] = field(default_factory=list)
-    cost: float = 0.0          # sum of the steps' rule.plan_cost (exact, unscaled)
-    seconds: float = 0.0       # whole wall time, all attempts included
+class FDResult(PlanResult):
+    """A PlanResult with what Fast Downward adds: the pool of the final attempt,
+    its search configuration, the PDDL cost and every attempt."""
+
     pool: int = 0              # pool size of the final attempt
     search: str = ""           # Fast Downward search configuration of the final attempt
-    message: str = ""
     pddl_cost: int | None = None  # the plan cost Fast Downward reports (scaled)
     attempts: list[dict] = field(default_factory=list)
     task: PddlTask | None = field(default=None, repr=False)
 
-    @property
-    def solved(self) -> bool:
-        return self.status is FDStatus.SOLVED
-
     def to_dict(self) -> dict:
-        return {"status": self.status.value, "plan": [s.to_dict() for s in self.steps], "cost": self.cost,
-                "seconds": self.seconds, "pool": self.pool, "search": self.search, "message": self.message,
-                "attempts": list(self.attempts)}
+        return {**super().to_dict(), "pool": self.pool, "search": self.search, "attempts": list(self.attempts)}
 
 
 def find_fast_downward() -> str:
@@ -206,18 +191,18 @@ def _attempt(task: PddlTask, mode: str, deadline: float | None, keep_dir: str | 
             return None if deadline is None else max(0.1, deadline - time.perf_counter())
 
         if deadline is not None and time.perf_counter() >= deadline:
-            return FDStatus.TIMEOUT, [], None, "", "the time limit was reached", 0.0
+            return Status.TIMEOUT, [], None, "", "the time limit was reached", 0.0
         t1 = time.perf_counter()
         rc, log = _run([sys.executable, fd, "--translate", dp, pp, "--translate-options",
                         "--invariant-generation-max-time", str(INVARIANT_TIME)], wd, left())
         phases["translate_s"] = time.perf_counter() - t1
         if rc is None:
-            return FDStatus.TIMEOUT, [], None, "", "time limit reached in the translator", time.perf_counter() - t0
+            return Status.TIMEOUT, [], None, "", "time limit reached in the translator", time.perf_counter() - t0
         if rc in _UNSOLVABLE:
-            return (FDStatus.UNSOLVABLE, [], None, "", "the translator proved the task unsolvable",
+            return (Status.UNSOLVABLE, [], None, "", "the translator proved the task unsolvable",
                     time.perf_counter() - t0)
         if rc in _TIMEOUT:
-            return FDStatus.TIMEOUT, [], None, "", "time limit reached in the translator", time.perf_counter() - t0
+            return Status.TIMEOUT, [], None, "", "time limit reached in the translator", time.perf_counter() - t0
         if rc != 0 or not os.path.exists(os.path.join(wd, "output.sas")):
             raise FastDownwardError(f"Fast Downward translator failed (exit {rc}):\n{log[-3000:]}")
         cond, axioms = sas_features(os.path.join(wd, "output.sas"))
@@ -237,31 +222,31 @@ def _attempt(task: PddlTask, mode: str, deadline: float | None, keep_dir: str | 
             cmd = [sys.executable, fd, "output.sas", *config]
         label = " ".join(config)
         if deadline is not None and time.perf_counter() >= deadline:
-            return FDStatus.TIMEOUT, [], None, label, "the time limit was reached", time.perf_counter() - t0
+            return Status.TIMEOUT, [], None, label, "the time limit was reached", time.perf_counter() - t0
         t1 = time.perf_counter()
         rc, log = _run(cmd, wd, left())
         phases["search_s"] = time.perf_counter() - t1
         secs = time.perf_counter() - t0
         if rc is None or rc in _TIMEOUT:
-            return FDStatus.TIMEOUT, [], None, label, "the time limit was reached in the search", secs
+            return Status.TIMEOUT, [], None, label, "the time limit was reached in the search", secs
         if rc in _UNSOLVABLE:
             msg = "search space exhausted" if rc == 11 else "search ended without a plan (incomplete search)"
-            return FDStatus.UNSOLVABLE, [], None, label, msg, secs
+            return Status.UNSOLVABLE, [], None, label, msg, secs
         if rc == 34:
-            return FDStatus.UNSUPPORTED, [], None, label, "search configuration unsupported:\n" + log[-1500:], secs
+            return Status.UNSUPPORTED, [], None, label, "search configuration unsupported:\n" + log[-1500:], secs
         if rc in _MEMORY:
             raise FastDownwardError(f"Fast Downward ran out of memory (exit {rc})")
         plan_path = os.path.join(wd, "sas_plan")
         if rc not in (0, 1, 2, 3) or not os.path.exists(plan_path):
             raise FastDownwardError(f"Fast Downward search failed (exit {rc}):\n{log[-3000:]}")
         acts, cost = _parse_plan(plan_path)
-        return FDStatus.SOLVED, acts, cost, label, "", secs
+        return Status.SOLVED, acts, cost, label, "", secs
     finally:
         if tmp is not None:
             tmp.cleanup()
 
 
-def solve(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: str = "optimal",
+def solve(grammar: Grammar, world: WorldModel | State, mission: Mission | Goal, mode: str = "optimal",
           time_limit: float | None = None, pool: int | dict[str, int] | None = None, max_instances: int = 32,
           search: str | None = None, keep_dir: str | None = None) -> FDResult:
     """Plan with Fast Downward.  ``mode``: ``optimal`` or ``fast`` (see the
@@ -270,41 +255,42 @@ def solve(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: s
     (default: the relaxed estimate); ``max_instances``: cap of the doubling;
     ``search``: a Fast Downward search string overriding the mode's;
     ``keep_dir``: keep the PDDL, SAS and log files there.  A bad mission raises
-    ``agm.planner.MissionError`` like the native planner; a grammar the
+    ``agm.mission.MissionError`` like the native planner; a grammar the
     compiler cannot express gives status ``unsupported``."""
     if mode not in ("optimal", "fast"):
         raise ValueError(f"unknown planning mode '{mode}' (use 'optimal' or 'fast')")
     t0 = time.perf_counter()
     deadline = None if time_limit is None else t0 + time_limit
     start = world if isinstance(world, State) else State.from_model(world)
+    goal = pose(grammar, mission, start)
     try:
-        task = compile_pddl(grammar, start, mission, pool)
+        task = compile_pddl(grammar, start, goal.mission, pool)
     except UnsupportedFeature as e:
-        return FDResult(FDStatus.UNSUPPORTED, seconds=time.perf_counter() - t0, message=str(e))
+        return FDResult(Status.UNSUPPORTED, seconds=time.perf_counter() - t0, message=str(e))
     attempts = []
     while True:
         phases: dict = {}
         status, acts, pcost, label, msg, secs = _attempt(task, mode, deadline, keep_dir, search, phases)
         attempts.append({"pool": task.pool, "instances": dict(task.instances), "status": status.value,
                          "seconds": secs, **phases, "search": label})
-        if (status is FDStatus.UNSOLVABLE and task.pool_limited
+        if (status is Status.UNSOLVABLE and task.pool_limited
                 and (deadline is None or time.perf_counter() < deadline)):
             bigger = {r: min(max_instances, max(1, 2 * n)) for r, n in task.instances.items()}
             if bigger != task.instances:
-                task = compile_pddl(grammar, start, mission, bigger)
+                task = compile_pddl(grammar, start, goal.mission, bigger)
                 continue
         break
     result = FDResult(status, pool=task.pool, search=label, message=msg, pddl_cost=pcost, attempts=attempts,
                       task=task)
-    if status is FDStatus.UNSOLVABLE and task.pool_limited:
+    if status is Status.UNSOLVABLE and task.pool_limited:
         result.message = (f"{msg}; no plan in which each creating rule fires at most as often as its pool "
                           f"allows ({task.instances})")
-    if status is FDStatus.SOLVED:
+    if status is Status.SOLVED:
         try:
             result.steps = task.map_plan(acts)
         except (KeyError, ValueError, AssertionError) as e:
             raise PlanMappingError(f"the Fast Downward plan cannot be mapped back: {e}") from e
-        result.cost = _check(grammar, start, mission, task, acts, result.steps, pcost)
+        result.cost = _check(grammar, start, goal, task, acts, result.steps, pcost)
     result.seconds = time.perf_counter() - t0
     return result
 
@@ -324,7 +310,7 @@ def _replay_step(engine: Engine, state: State, step: Step) -> State:
     return engine.apply_step(state, step)
 
 
-def _check(grammar: Grammar, start: State, mission: Mission, task: PddlTask, acts, steps: list[Step],
+def _check(grammar: Grammar, start: State, goal: Goal, task: PddlTask, acts, steps: list[Step],
            pcost: int | None) -> float:
     """Replay the mapped plan natively; return its cost."""
     engine = Engine(grammar)
@@ -334,7 +320,7 @@ def _check(grammar: Grammar, start: State, mission: Mission, task: PddlTask, act
             state = _replay_step(engine, state, step)
         except ValueError as e:
             raise PlanMappingError(f"step {i + 1} ({step}) of the Fast Downward plan does not replay: {e}") from e
-    if not Goal(grammar, mission, start)(state):
+    if not goal(state):
         raise PlanMappingError("the Fast Downward plan replays but does not achieve the mission")
     cost = sum(grammar.rules[s.rule].plan_cost for s in steps)
     if task.action_costs and pcost is not None:

@@ -68,7 +68,7 @@ Encoding
   ``dormant`` flags are not checked inside a combo, the parts' ``activates``
   apply, and the combo's own ``activates`` applies at ``end-C``.
 * **Missions**: numeric ids are constants (world objects; a missing one raises
-  ``agm.planner.MissionError``).  A mission with variables (or with a
+  ``agm.mission.MissionError``).  A mission with variables (or with a
   precondition that is not a conjunction of literals) becomes the zero-cost
   action ``achieve-mission`` whose parameters are the variables and whose
   precondition is the mission pattern (types, injectivity, links, negated
@@ -134,8 +134,8 @@ from fractions import Fraction
 from . import formula as F
 from .grammar import ComboRule, Grammar, Mission, Rule, is_int
 from .model import WorldModel
-from .planner import Goal  # raises agm.planner.MissionError for a bad mission
-from .rewrite import Step
+from .mission import Goal  # raises agm.mission.MissionError for a bad mission
+from .plans import Step
 from .state import State
 
 __all__ = ["UnsupportedFeature", "PddlTask", "compile_pddl", "estimate_pool"]

@@ -21,111 +21,34 @@ import heapq
 import itertools
 import threading
 import time
-from dataclasses import dataclass, field
-from enum import Enum
 from math import inf
 
-from . import formula as F
 from .grammar import Grammar, Mission, Pattern, PatternLink, PatternNode
 from .heuristic import RelaxedHeuristic
-from .matching import Matcher
+from .mission import Goal, pose
 from .model import WorldModel
-from .rewrite import Engine, Step
+from .plans import PlanResult, Status, Step
+from .rewrite import Engine
 from .state import State
 
 
-class Status(str, Enum):
-    SOLVED = "solved"
-    UNSOLVABLE = "unsolvable"
-    TIMEOUT = "timeout"
-    BOUND = "bound reached"  # no plan within the growth bound (max_new_symbols); not a proof
-    CANCELLED = "cancelled"
-
-
-class MissionError(ValueError):
-    """The mission cannot be posed on this world (e.g. a missing constant)."""
-
-
-@dataclass
-class PlanResult:
-    status: Status
-    steps: list[Step] = field(default_factory=list)
-    cost: float = 0.0
-    seconds: float = 0.0
-    expanded: int = 0
-    generated: int = 0
-    message: str = ""
-
-    @property
-    def solved(self) -> bool:
-        return self.status is Status.SOLVED
-
-    def to_dict(self) -> dict:
-        return {"status": self.status.value, "plan": [s.to_dict() for s in self.steps], "cost": self.cost,
-                "seconds": self.seconds, "expanded": self.expanded, "message": self.message}
-
-
-class Goal:
-    """A mission compiled for a given world: test a state for achievement."""
-
-    def __init__(self, grammar: Grammar, mission: Mission, initial: State):
-        consts = mission.constants
-        for name, sid in consts.items():
-            if sid not in initial.types:
-                raise MissionError(f"{mission.source}: mission constant {sid} is not a symbol of the world")
-            want = mission.pattern.nodes[name].type
-            if not grammar.types.known(want):
-                raise MissionError(f"{mission.source}: mission node {name} has unknown type '{want}'")
-            have = initial.types[sid]
-            if not any(grammar.types.is_a(t, want) for t in retype_closure(grammar, have)):
-                raise MissionError(f"{mission.source}: mission constant {sid} is a '{want}', but symbol {sid} "
-                                   f"of the world is a '{have}' and no rule can make it one")
-        for n in mission.pattern.nodes.values():
-            if not grammar.types.known(n.type):
-                raise MissionError(f"{mission.source}: mission node '{n.name}' has unknown type '{n.type}'")
-        self.fixed = consts
-        self.matcher = Matcher(mission.pattern, grammar.types, frozenset(consts), mission.precondition)
-
-    def match(self, state: State):
-        return self.matcher.first(state, self.fixed)
-
-    def __call__(self, state: State) -> bool:
-        return self.match(state) is not None
-
-
 MAX_NEW_SYMBOLS = 64  # default bound on world growth; the original AGM's was 5
-def retype_closure(grammar: Grammar, start: str) -> set[str]:
-    """Every type a symbol of type ``start`` may get by rules' retyping (RHS
-    retypes and effect ``retype``), ``start`` included."""
-    th = grammar.types
-    edges = []  # (LHS type matched, new type); None matches anything (effects)
-    for r in grammar.plain_rules:
-        edges += [(r.lhs.nodes[n].type, t) for n, t in r.retyped.items()]
-        if r.effect is not None:
-            edges += [(None, rt.type) for rt in F.retypes(r.effect)]
-    out, todo = {start}, [start]
-    while todo:
-        t = todo.pop()
-        for old, new in edges:
-            if new not in out and (old is None or th.is_a(t, old)):
-                out.add(new)
-                todo.append(new)
-    return out
 
 
-def plan(grammar: Grammar, world: WorldModel | State, mission: Mission, mode: str = "optimal",
+def plan(grammar: Grammar, world: WorldModel | State, mission: Mission | Goal, mode: str = "optimal",
          time_limit: float | None = None, cancel: threading.Event | None = None,
          decompose: bool = True, engine: Engine | None = None,
          max_new_symbols: int = MAX_NEW_SYMBOLS) -> PlanResult:
     """Plan ``mission`` from ``world``.  Plans never grow the world by more
     than ``max_new_symbols`` symbols above its size at the start, so that a
     mission with no plan within that bound answers BOUND, and UNSOLVABLE only
-    when the space was exhausted with no bound in the way."""
+    when the space was exhausted with no bound in the way.  ``mission`` may be
+    a Goal already posed on ``world`` (the runtime poses it once per request)."""
     t0 = time.perf_counter()
     start = world if isinstance(world, State) else State.from_model(world)
     engine = engine or Engine.for_grammar(grammar)
-    goal = Goal(grammar, mission, start)
-    h = RelaxedHeuristic.cached(grammar, mission, start, distinct="auto")
+    goal = pose(grammar, mission, start)
+    h = RelaxedHeuristic.cached(grammar, goal.mission, start, distinct="auto")
     deadline = None if time_limit is None else t0 + time_limit
     result = bounded(engine, start, goal, h, mode, deadline, cancel, max_new_symbols)
     if decompose and result.solved and result.steps and result.steps[0].hierarchical:

@@ -1,4 +1,6 @@
-"""Plans as text: the original AGM ``.plan`` format, one step a line.
+"""Plans: a step (``Step``), the outcome of a planning request (``PlanResult``, whoever
+planned: the native search, Fast Downward, or a planner service over the wire), and plans
+as text, the original AGM ``.plan`` format, one step a line:
 
     rule@{'var': 'id', ...}
     *hierarchicalRule@{...}
@@ -11,9 +13,66 @@ from __future__ import annotations
 
 import ast
 import os
+from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 
-from .rewrite import Step
+
+@dataclass(frozen=True)
+class Step:
+    """One rule application: the rule and the symbol of each of its variables
+    (created variables included, with the ids they get)."""
+
+    rule: str
+    params: dict[str, int] = field(hash=False, compare=True)
+    hierarchical: bool = False
+    parent: str | None = None  # the hierarchical rule this step decomposes, if any
+
+    def to_dict(self) -> dict:
+        d = {"rule": self.rule, "params": dict(self.params)}
+        if self.hierarchical:
+            d["hierarchical"] = True
+        if self.parent:
+            d["parent"] = self.parent
+        return d
+
+    def __str__(self) -> str:
+        inner = ", ".join(f"'{k}': '{v}'" for k, v in sorted(self.params.items()))
+        return f"{'*' if self.hierarchical else ''}{self.rule}@{{{inner}}}"
+
+
+class Status(StrEnum):
+    """How a planning request ended (the value is what the wire carries)."""
+    SOLVED = "solved"
+    UNSOLVABLE = "unsolvable"          # the search space was exhausted: a proof
+    TIMEOUT = "timeout"
+    BOUND = "bound reached"            # no plan within the growth bound (max_new_symbols); not a proof
+    CANCELLED = "cancelled"
+    UNSUPPORTED = "unsupported"        # the backend cannot express the grammar (Fast Downward)
+    ERROR = "error"                    # the request was bad (a planner service's reply)
+
+
+@dataclass
+class PlanResult:
+    """The outcome of one planning request.  Backends and the wire add fields
+    (``agm.fastdownward.FDResult``, ``agm.runtime.protocol.PlanMsg``)."""
+
+    status: Status
+    steps: list[Step] = field(default_factory=list)
+    cost: float = 0.0
+    seconds: float = 0.0
+    expanded: int = 0
+    generated: int = 0
+    message: str = ""
+
+    @property
+    def solved(self) -> bool:
+        return self.status is Status.SOLVED
+
+    def to_dict(self) -> dict:
+        return {"status": self.status.value, "plan": [s.to_dict() for s in self.steps], "cost": self.cost,
+                "seconds": self.seconds, "expanded": self.expanded, "message": self.message}
+
 
 
 class PlanFileError(ValueError):

@@ -6,7 +6,7 @@ reported as a warning, never silent:
 - a world or mission type that differs from a grammar type only in letter
   case (``LCTN`` vs ``lctn``) takes the grammar's spelling;
 - a mission constant (numeric id) missing from the world, or whose type no
-  sequence of rules can make the mission's, is an error (``agm.planner.Goal``);
+  sequence of rules can make the mission's, is an error (``agm.mission.Goal``);
 - in a typed grammar, a world symbol of a type the grammar does not declare is
   an error naming the symbol (it could never match, and would make a mission
   look unsolvable).
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from .aggl import load_grammar, load_mission
 from .grammar import Grammar, Mission, PatternNode
 from .model import ModelError, WorldModel
-from .planner import MissionError
+from .mission import MissionError, check_constants
 from .worldio import load_world
 
 
@@ -71,12 +71,6 @@ def check_world_types(g: Grammar, world: WorldModel, where: str = "world") -> No
         raise ModelError(f"{where}: {listed}: type not declared in the grammar {g.source}")
 
 
-def check_mission(world: WorldModel, mission: Mission) -> None:
-    for name, sid in mission.constants.items():
-        if sid not in world.symbols:
-            raise MissionError(f"{mission.source}: mission constant {sid} is not a symbol of the world")
-
-
 def load_problem(grammar_path, world_path, mission_path=None, search_path=None) -> Problem:
     g = load_grammar(grammar_path, search_path)
     w = load_world(world_path)
@@ -85,5 +79,5 @@ def load_problem(grammar_path, world_path, mission_path=None, search_path=None) 
     warnings += align_types(g, w, m, where=str(world_path))
     check_world_types(g, w, str(world_path))
     if m is not None:
-        check_mission(w, m)
+        check_constants(w, m)
     return Problem(g, w, m, warnings)

@@ -21,30 +21,8 @@ from . import formula as F
 from .grammar import ComboRule, Grammar, Rule
 from .matching import Binding, Matcher, compile_effect
 from .model import GEOMETRIC_LABELS, WorldModel
+from .plans import Step
 from .state import State
-
-
-@dataclass(frozen=True)
-class Step:
-    """One rule application: the rule and the symbol of each of its variables
-    (created variables included, with the ids they get)."""
-
-    rule: str
-    params: dict[str, int] = field(hash=False, compare=True)
-    hierarchical: bool = False
-    parent: str | None = None  # the hierarchical rule this step decomposes, if any
-
-    def to_dict(self) -> dict:
-        d = {"rule": self.rule, "params": dict(self.params)}
-        if self.hierarchical:
-            d["hierarchical"] = True
-        if self.parent:
-            d["parent"] = self.parent
-        return d
-
-    def __str__(self) -> str:
-        inner = ", ".join(f"'{k}': '{v}'" for k, v in sorted(self.params.items()))
-        return f"{'*' if self.hierarchical else ''}{self.rule}@{{{inner}}}"
 
 
 class CompiledRule:

@@ -27,7 +27,8 @@ import pytest
 
 from agm.aggl import GrammarError
 from agm.model import ModelError
-from agm.planner import MissionError, plan
+from agm.mission import MissionError
+from agm.planner import plan
 from agm.problem import load_problem
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -120,7 +121,8 @@ def fd_cases():
 
 @pytest.mark.parametrize("name, where", fd_cases(), ids=lambda v: v if isinstance(v, str) else "")
 def test_fast_downward_agrees_with_native(name, where, random_cases):
-    from agm.fastdownward import FDStatus, solve
+    from agm.fastdownward import solve
+    from agm.plans import Status
     d = where or random_cases / name
     try:
         pb = load_problem(d / "grammar.aggl", d / "world.xml", d / "mission.aggt")
@@ -130,7 +132,7 @@ def test_fast_downward_agrees_with_native(name, where, random_cases):
         pytest.skip("the PDDL export has no hierarchical rules")
     native = plan(pb.grammar, pb.world, pb.mission, time_limit=TIME_LIMIT)
     fd = solve(pb.grammar, pb.world, pb.mission, time_limit=TIME_LIMIT)
-    if fd.status is FDStatus.UNSUPPORTED:
+    if fd.status is Status.UNSUPPORTED:
         pytest.skip(f"not expressible in PDDL: {fd.message[:120]}")
     assert fd.solved == native.solved, (name, native.status, fd.status, fd.message)
     if fd.solved:

@@ -67,7 +67,7 @@ def test_dockerfile_installs_the_project_as_a_non_root_user():
     user = [l for l in lines if l.startswith("USER ")]
     assert user and user[-1] != "USER root"
     # what compose runs must be in the image
-    for d in ("agm", "services", "sim", "perception", "grammars", "configs"):
+    for d in ("agm", "services", "sim", "grammars", "configs"):
         assert f"COPY {d} ./{d}" in text
 
 

@@ -17,9 +17,11 @@ import pytest
 
 import agm
 from agm.aggl import parse_grammar, parse_mission
-from agm.fastdownward import FDStatus, find_fast_downward, solve
+from agm.fastdownward import find_fast_downward, solve
+from agm.plans import Status
 from agm.pddl import UnsupportedFeature, compile_pddl, estimate_pool
-from agm.planner import MissionError, plan
+from agm.mission import MissionError
+from agm.planner import plan
 from agm.worldio import world_from_xml
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -211,7 +213,7 @@ def test_unsolvable_without_retry():
     g, w = parse_grammar(CREATE), world("1:robot")
     m = parse_mission("{ 1:robot a:cup a->1(owns) }")  # nothing makes a cup own something
     fd = solve(g, w, m)
-    assert fd.status is FDStatus.UNSOLVABLE and len(fd.attempts) == 1
+    assert fd.status is Status.UNSOLVABLE and len(fd.attempts) == 1
     assert not plan(g, w, m).solved
 
 
@@ -753,12 +755,12 @@ def test_unsupported_feature():
     with pytest.raises(UnsupportedFeature, match="wish.*retype"):
         compile_pddl(g, w, m)
     fd = solve(g, w, m)
-    assert fd.status is FDStatus.UNSUPPORTED and "wish" in fd.message
+    assert fd.status is Status.UNSUPPORTED and "wish" in fd.message
 
 
 def test_timeout(mug):
     fd = solve(*mug, time_limit=0.01)
-    assert fd.status is FDStatus.TIMEOUT
+    assert fd.status is Status.TIMEOUT
 
 
 ALIVE = """
@@ -804,7 +806,7 @@ def test_effect_on_a_deleted_constant_is_dropped():
     m = parse_mission("{ 1:thing } precondition { (flag 1 2) }")
     assert plan(g, w, m).status.value == "unsolvable"
     fd = solve(g, w, m)
-    assert fd.status is FDStatus.UNSOLVABLE
+    assert fd.status is Status.UNSOLVABLE
     assert "(alive s2)" in fd.task.problem
     # With 2 alive the link is made.
     same_cost(g, world("2:thing"), parse_mission("{ 2:thing } precondition { (flag 2 2) }"), expect=1)

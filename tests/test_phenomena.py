@@ -27,7 +27,8 @@ import pytest
 from agm.aggl import load_grammar, load_mission
 from agm.model import WorldModel
 from agm.planner import plan
-from agm.runtime.protocol import (PlanMsg, PlanStep, Proposal, decode_event, decode_model, decode_plan,
+from agm.plans import Step
+from agm.runtime.protocol import (PlanMsg, Proposal, decode_event, decode_model, decode_plan,
                           decode_proposal_reply, encode_proposal, encode_verify_request)
 from agm.rewrite import Engine
 from agm.runtime.agent import Agent
@@ -127,13 +128,13 @@ def test_the_rule_name_chooses_what_the_agent_looks_for():
     which detector runs and so what is proposed (no processes: act() alone)."""
     _, w, _ = load("context", "context-table")
     agent = FurnitureAgent("ctx", {})
-    as_table = agent.act(w, PlanStep("examineAsTable", {"r": 1, "f": 2, "o": 3}))
-    as_chair = agent.act(w, PlanStep("examineAsChair", {"r": 1, "f": 2, "o": 3}))
+    as_table = agent.act(w, Step("examineAsTable", {"r": 1, "f": 2, "o": 3}))
+    as_chair = agent.act(w, Step("examineAsChair", {"r": 1, "f": 2, "o": 3}))
     assert as_table.symbols[3].type == "table" and as_table.symbols[3].attributes == {"top_height": "0.74"}
     assert as_chair is None                      # no seat and backrest on a table: nothing to propose
     assert agent.looked == [("examineAsTable", 3, "table top", True),
                             ("examineAsChair", 3, "seat and backrest", False)]
-    chair = agent.act(w, PlanStep("examineAsChair", {"r": 1, "f": 2, "o": 4}))
+    chair = agent.act(w, Step("examineAsChair", {"r": 1, "f": 2, "o": 4}))
     assert chair.symbols[4].type == "chair" and chair.symbols[4].attributes == {"seat_height": "0.45"}
 
 

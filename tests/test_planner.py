@@ -7,7 +7,9 @@ import pytest
 from agm import parse_mission
 from agm.model import model_from_structure
 from agm import parse_grammar
-from agm.planner import MissionError, Status, plan, replay
+from agm.mission import MissionError
+from agm.planner import plan, replay
+from agm.plans import Status
 from agm.rewrite import Engine
 from agm.state import State
 

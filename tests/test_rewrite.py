@@ -268,7 +268,7 @@ upto2 : active(1) activates(move)
     eng = Engine(g)
     st = State.from_model(model_from_structure({1: "robot", 2: "place", 3: "place", 4: "place"},
                                                [(1, 2, "in"), (2, 3, "way"), (3, 4, "way")]))
-    from agm.rewrite import Step
+    from agm.plans import Step
     one = eng.apply_step(st, Step("upto2", {"s1.r": 1, "s1.a": 2, "s1.b": 3}))
     assert (1, 3, "in") in one.links  # the optional second move was skipped
     assert "move" in one.activated    # the combo's own activates applies
@@ -278,7 +278,8 @@ upto2 : active(1) activates(move)
 
 def test_apply_to_model_keeps_attributes_and_geometry(mug):
     from agm.model import WorldModel
-    from agm.rewrite import Step, apply_to_model
+    from agm.plans import Step
+    from agm.rewrite import apply_to_model
 
     g, w, _ = mug
     model = w.copy()

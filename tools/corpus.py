@@ -23,10 +23,11 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from agm.aggl import GrammarError, load_grammar, load_mission  # noqa: E402
-from agm.planner import Goal, plan
-from agm.rewrite import Engine  # noqa: E402
+from agm.mission import Goal, check_constants  # noqa: E402
+from agm.planner import plan  # noqa: E402
 from agm.plans import load_plan  # noqa: E402
-from agm.problem import align_types, check_mission  # noqa: E402
+from agm.problem import align_types  # noqa: E402
+from agm.rewrite import Engine  # noqa: E402
 from agm.state import State  # noqa: E402
 from agm.worldio import load_world  # noqa: E402
 
@@ -166,7 +167,7 @@ def run_case(corpus: Path, case: Case, time_limit: float, mode: str = "optimal",
         w = load_world(corpus / case.world)
         m = load_mission(corpus / case.mission)
         align_types(g, w, m)
-        check_mission(w, m)
+        check_constants(w, m)
     except Exception as e:  # noqa: BLE001 - the table reports any input error
         return Row(case, len(g.rules), "bad input", note=str(e))
     res = plan(g, w, m, mode=mode, time_limit=time_limit)

@@ -23,7 +23,8 @@ import threading
 import time
 
 from ..model import WorldModel
-from .protocol import (STALE, AttributeUpdate, PlanMsg, PlanStep, Proposal, ProposalReply, ProtocolError,
+from ..plans import Step
+from .protocol import (STALE, AttributeUpdate, PlanMsg, Proposal, ProposalReply, ProtocolError,
                         decode_attributes, decode_model, decode_plan, decode_proposal_reply, encode_agent_info,
                         encode_attributes, encode_proposal)
 from ..rewrite import Engine, Step, apply_to_model
@@ -48,7 +49,7 @@ class Agent:
         self._thread: threading.Thread | None = None
 
     # -- the hook -----------------------------------------------------------------
-    def act(self, model: WorldModel, step: PlanStep) -> WorldModel | None:
+    def act(self, model: WorldModel, step: Step) -> WorldModel | None:
         raise NotImplementedError
 
     # -- life cycle ---------------------------------------------------------------
@@ -119,7 +120,7 @@ class Agent:
                 self.plan = p
                 self._cv.notify_all()
 
-    def _my_step(self) -> tuple[WorldModel, PlanStep] | None:
+    def _my_step(self) -> tuple[WorldModel, Step] | None:
         m, p = self.model, self.plan
         if m is None or p is None or p.model_version != m.version or not p.steps:
             return None
@@ -153,7 +154,7 @@ class Agent:
                 log.exception("agent %s: acting failed", self.name)
                 time.sleep(0.5)
 
-    def _do(self, model: WorldModel, step: PlanStep) -> None:
+    def _do(self, model: WorldModel, step: Step) -> None:
         for attempt in range(self.retries + 1):
             log.info("agent %s: acting on %s %s at v%d", self.name, step.rule, step.params, model.version)
             key = (model.version, step.rule, tuple(sorted(step.params.items())))
@@ -196,6 +197,6 @@ class Agent:
         self.node.put(self.node.keys.attributes, encode_attributes(u))
 
 
-def apply_step_to_model(engine: Engine, model: WorldModel, step: PlanStep) -> WorldModel:
+def apply_step_to_model(engine: Engine, model: WorldModel, step: Step) -> WorldModel:
     """The model after one plan step (see ``agm.rewrite.apply_to_model``)."""
     return apply_to_model(engine, model, Step(step.rule, dict(step.params)))

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import msgpack
 
 from ..model import ModelError, WorldModel
+from ..plans import PlanResult, Status, Step
 
 ENCODING = "application/msgpack"
 PROTOCOL_VERSION = 1
@@ -170,33 +171,26 @@ def decode_model(payload: bytes, what: str = "model") -> WorldModel:
 # -- plan -----------------------------------------------------------------------
 
 @dataclass
-class PlanStep:
-    rule: str
-    params: dict[str, int]
-    hierarchical: bool = False  # an abstract step, decomposed when it comes first
+class PlanMsg(PlanResult):
+    """A plan on the wire: the planner's outcome for one model version, plus what the
+    executive adds before broadcasting it.  Steps are agm.plans.Step (a hierarchical
+    step is abstract, decomposed when it comes first)."""
+
+    model_version: int = field(default=-1, kw_only=True)
+    mission_achieved: bool = field(default=False, kw_only=True)
+    missing_agents: list[str] = field(default_factory=list, kw_only=True)  # plan rules no live agent implements
+    planner: str = field(default="", kw_only=True)  # who planned it: a planner service's name, or "in-process"
+
+    @classmethod
+    def of(cls, result: PlanResult, model_version: int, planner: str, **kw) -> "PlanMsg":
+        return cls(result.status, list(result.steps) if result.solved else [], result.cost if result.solved else 0.0,
+                   result.seconds, result.expanded, result.generated, result.message,
+                   model_version=model_version, planner=planner, **kw)
 
     def to_dict(self) -> dict:
-        d = {"rule": self.rule, "params": dict(self.params)}
-        if self.hierarchical:
-            d["hierarchical"] = True
-        return d
-
-
-@dataclass
-class PlanMsg:
-    model_version: int
-    status: str                      # solved | unsolvable | bound reached | timeout | cancelled | unsupported | error
-    steps: list[PlanStep] = field(default_factory=list)
-    cost: float = 0.0
-    mission_achieved: bool = False
-    missing_agents: list[str] = field(default_factory=list)  # plan rules no live agent implements
-    message: str = ""
-    planner: str = ""                # who planned it: a planner service's name, or "in-process"
-    seconds: float = 0.0
-
-    def to_dict(self) -> dict:
-        return {"model_version": self.model_version, "status": self.status,
-                "steps": [s.to_dict() for s in self.steps], "cost": float(self.cost),
+        return {"model_version": self.model_version, "status": self.status.value,
+                "steps": [{"rule": s.rule, "params": dict(s.params), **({"hierarchical": True} if s.hierarchical else {})}
+                          for s in self.steps], "cost": float(self.cost),
                 "mission_achieved": self.mission_achieved, "missing_agents": list(self.missing_agents),
                 "message": self.message, "planner": self.planner, "seconds": float(self.seconds)}
 
@@ -212,11 +206,16 @@ def plan_from_dict(d: dict, what: str = "plan") -> PlanMsg:
         for k, v in params.items():
             if not isinstance(k, str) or not isinstance(v, int) or isinstance(v, bool):
                 raise ProtocolError(f"{at}.params", f"expected variable -> integer id, got {k!r}: {v!r}")
-        steps.append(PlanStep(rule, dict(params), _get(s, at, "hierarchical", bool, False, False)))
+        steps.append(Step(rule, dict(params), _get(s, at, "hierarchical", bool, False, False)))
     missing = _get(d, what, "missing_agents", list, required=False, default=[])
     if not all(isinstance(x, str) for x in missing):
         raise ProtocolError(f"{what}.missing_agents", "expected a list of rule names")
-    return PlanMsg(model_version=_get(d, what, "model_version", int), status=_get(d, what, "status", str),
+    status = _get(d, what, "status", str)
+    try:
+        known = Status(status)
+    except ValueError:
+        raise ProtocolError(f"{what}.status", f"unknown status {status!r:.40}") from None
+    return PlanMsg(known, model_version=_get(d, what, "model_version", int),
                    steps=steps, cost=float(_get(d, what, "cost", (int, float), False, 0.0)),
                    mission_achieved=_get(d, what, "mission_achieved", bool, False, False),
                    missing_agents=list(missing), message=_get(d, what, "message", str, False, ""),

@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 
 from agm.model import WorldModel
-from agm.runtime.protocol import PlanStep
+from agm.plans import Step
 from agm.rewrite import Engine
 from agm.runtime.agent import Agent, apply_step_to_model
 
@@ -38,7 +38,7 @@ class PaperAgent(Agent):
         self.body = Body(self.node, stop=self._stop)
         return self
 
-    def act(self, model: WorldModel, step: PlanStep) -> WorldModel | None:
+    def act(self, model: WorldModel, step: Step) -> WorldModel | None:
         try:
             self.body.wait_ready()
             return getattr(self, f"on_{step.rule}")(model, step)
@@ -48,10 +48,10 @@ class PaperAgent(Agent):
             raise
 
     # -- helpers for the rules --------------------------------------------------------------
-    def apply(self, model: WorldModel, step: PlanStep, rule: str | None = None,
+    def apply(self, model: WorldModel, step: Step, rule: str | None = None,
               params: dict[str, str] | None = None) -> WorldModel:
         """The model after ``rule`` (default: the step's) with ``params``."""
-        s = step if rule is None else PlanStep(rule, dict(params if params is not None else step.params))
+        s = step if rule is None else Step(rule, dict(params if params is not None else step.params))
         return apply_step_to_model(self.engine, model, s)
 
     def report_pose(self, model: WorldModel, state: dict) -> None:

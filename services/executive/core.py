@@ -15,7 +15,7 @@ from typing import Callable
 from agm.aggl import GrammarError
 from agm.grammar import Grammar, Mission
 from agm.model import WorldModel
-from agm.planner import MissionError
+from agm.mission import MissionError
 from agm.runtime.protocol import (ACCEPTED, INVALID, MALFORMED, STALE, AttributeUpdate, ProposalReply, ProtocolError,
                         decode_attributes, decode_proposal)
 from agm.runtime.journal import Journal

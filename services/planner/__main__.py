@@ -10,11 +10,12 @@ import sys
 import threading
 
 from agm.aggl import GrammarError, load_grammar
-from agm.planner import MissionError
+from agm.mission import MissionError
 from agm.runtime.protocol import (MALFORMED, PlanMsg, ProtocolError, decode_model, decode_plan_request,
                           decode_verify_request, encode_error, encode_plan, encode_verify_reply)
 from agm.runtime.node import Node, query_payload
-from agm.runtime.planning import load_mission_text, make_plan, verify_proposal
+from agm.plans import Status
+from agm.runtime.planning import make_plan, pose_mission, verify_proposal
 from agm.runtime.service import service_main, spec_for
 from agm.verify import Verifier
 
@@ -66,12 +67,13 @@ class PlannerService:
             self.jobs.setdefault(model.version, []).append(cancel)
         try:
             if cancel.is_set():
-                msg = PlanMsg(model.version, "cancelled", message=f"model is at v{self.latest}", planner=self.name)
+                msg = PlanMsg(Status.CANCELLED, message=f"model is at v{self.latest}", model_version=model.version,
+                              planner=self.name)
             else:
-                mission = load_mission_text(self.grammar, model, req["mission"])
-                msg = make_plan(self.grammar, model, mission, req["mode"], req["time_limit"], cancel, self.name)
+                start, goal = pose_mission(self.grammar, model, req["mission"])
+                msg = make_plan(self.grammar, model, goal, req["mode"], req["time_limit"], cancel, self.name, start)
         except (GrammarError, MissionError) as e:
-            msg = PlanMsg(model.version, "error", message=str(e), planner=self.name)
+            msg = PlanMsg(Status.ERROR, message=str(e), model_version=model.version, planner=self.name)
         finally:
             with self.lock:
                 evs = self.jobs.get(model.version, [])
