@@ -9,7 +9,7 @@ long as their labels differ, so a link is identified by (src, dst, label).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable, Iterator
+from typing import Iterable, Iterator, Mapping
 
 LinkKey = tuple[int, int, str]  # (src, dst, label)
 
@@ -73,6 +73,23 @@ class WorldModel:
         link = Link(src, dst, label, dict(attributes or {}))
         self.links[key] = link
         return link
+
+    def merge_attributes(self, symbols: Mapping[int, Mapping[str, str]],
+                         links: Mapping[LinkKey, Mapping[str, str]]) -> None:
+        """Merge attributes into existing symbols and links, in place; all or
+        nothing: a symbol or link the model lacks raises ModelError naming it
+        before anything changes.  The one attribute merge (attribute updates
+        on the wire, deltas in the executive's journal)."""
+        for sid in symbols:
+            if sid not in self.symbols:
+                raise ModelError(f"no symbol {sid} in model v{self.version}")
+        for key in links:
+            if key not in self.links:
+                raise ModelError(f"no link {key[0]}->{key[1]}({key[2]}) in model v{self.version}")
+        for sid, attrs in symbols.items():
+            self.symbols[sid].attributes.update(attrs)
+        for key, attrs in links.items():
+            self.links[key].attributes.update(attrs)
 
     def remove_symbol(self, id: int) -> None:
         del self.symbols[id]

@@ -31,6 +31,8 @@ import os
 import time
 from pathlib import Path
 
+from ..model import ModelError, WorldModel
+
 log = logging.getLogger("agm.journal")
 
 
@@ -54,7 +56,7 @@ class Journal:
     # -- recovery ----------------------------------------------------------------
     def recover(self) -> dict | None:
         """The last durable record, or None for a fresh state directory."""
-        last = None
+        last, model = None, None   # model: the last record's, while deltas are merged into it
         if self.snapshot_path.exists():
             try:
                 last = json.loads(self.snapshot_path.read_text(encoding="utf-8"))
@@ -80,12 +82,17 @@ class Journal:
                     if "delta" in rec:
                         if last is None:
                             raise JournalError(f"{self.journal_path}:{n}: a delta with no state before it")
+                        if model is None:       # deltas in a row merge into one WorldModel
+                            model = WorldModel.from_dict(last["model"], where=f"{self.journal_path}:{n}")
+                        _merge(model, rec["delta"], f"{self.journal_path}:{n}")
                         last = {**last, "seq": rec["seq"], "time": rec["time"], "kind": rec["kind"],
-                                "model": apply_delta(last["model"], rec["delta"]), "detail": rec["detail"]}
+                                "detail": rec["detail"]}
                     else:
-                        last = rec
+                        last, model = rec, None
         if last is not None:
             self.seq = last["seq"]
+            if model is not None:
+                last["model"] = model.to_dict()
         return last
 
     def _rewrite_without_tail(self, size: int) -> None:
@@ -169,23 +176,17 @@ class Journal:
 
 def apply_delta(model: dict, delta: dict) -> dict:
     """A model dict with an attribute delta merged in (a new dict; the input is untouched)."""
-    out = dict(model)
-    syms = {s["id"]: i for i, s in enumerate(model.get("symbols", []))}
-    links = {(l["src"], l["dst"], l["label"]): i for i, l in enumerate(model.get("links", []))}
-    out["symbols"], out["links"] = list(model.get("symbols", [])), list(model.get("links", []))
-    for d in delta.get("symbols", []):
-        i = syms.get(d["id"])
-        if i is None:
-            raise JournalError(f"delta names symbol {d['id']}, which the model lacks")
-        s = out["symbols"][i]
-        out["symbols"][i] = {**s, "attributes": {**s.get("attributes", {}), **d["attributes"]}}
-    for d in delta.get("links", []):
-        i = links.get((d["src"], d["dst"], d["label"]))
-        if i is None:
-            raise JournalError(f"delta names link {d['src']}->{d['dst']}({d['label']}), which the model lacks")
-        l = out["links"][i]
-        out["links"][i] = {**l, "attributes": {**l.get("attributes", {}), **d["attributes"]}}
-    return out
+    m = WorldModel.from_dict(model, where="journal")
+    _merge(m, delta, "delta")
+    return m.to_dict()
+
+
+def _merge(model: WorldModel, delta: dict, where: str) -> None:
+    try:
+        model.merge_attributes({d["id"]: d["attributes"] for d in delta.get("symbols", [])},
+                               {(d["src"], d["dst"], d["label"]): d["attributes"] for d in delta.get("links", [])})
+    except ModelError as e:
+        raise JournalError(f"{where}: the delta names what the model lacks: {e}") from None
 
 
 def _fsync_dir(path: Path) -> None:

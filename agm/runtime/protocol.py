@@ -303,17 +303,10 @@ class AttributeUpdate:
     def apply_to(self, model: WorldModel) -> None:
         """Merge the attributes into ``model`` (in place); a missing symbol or
         link is a ProtocolError naming the entry."""
-        for i, (sid, _) in enumerate(sorted(self.symbols.items())):
-            if sid not in model.symbols:
-                raise ProtocolError(f"attributes.symbols[{i}].id", f"no symbol {sid} in model v{model.version}")
-        for i, (key, _) in enumerate(sorted(self.links.items())):
-            if key not in model.links:
-                raise ProtocolError(f"attributes.links[{i}]", f"no link {key[0]}->{key[1]}({key[2]}) "
-                                                             f"in model v{model.version}")
-        for sid, attrs in self.symbols.items():
-            model.symbols[sid].attributes.update(attrs)
-        for key, attrs in self.links.items():
-            model.links[key].attributes.update(attrs)
+        try:
+            model.merge_attributes(self.symbols, self.links)
+        except ModelError as e:
+            raise ProtocolError("attributes", str(e)) from None
 
 
 def encode_attributes(u: AttributeUpdate) -> bytes:

@@ -1,7 +1,13 @@
 """The executive's state machine, without transport: the current model and
 mission, what a proposal, an attribute update or a mission change does to
 them, and the journal that makes each change durable before it is
-acknowledged.  services/executive wires it to Zenoh.
+acknowledged.  services/executive/service.py wires it to Zenoh.
+
+Typed in, typed out: ``propose(Proposal) -> Decision``, with verification
+passed in as a function returning a ``Verdict`` (its rules included), so the
+core is tested without Zenoh (tests/test_executive_core.py).  ``commit``
+takes a verdict reached earlier, so the service can verify (a network query
+to the planner service) off the thread that mutates the core.
 
 All mutations are meant to be called from one thread (the service's command
 worker); readers take ``snapshot()``, a consistent (model, mission) pair.
@@ -10,26 +16,47 @@ worker); readers take ``snapshot()``, a consistent (model, mission) pair.
 from __future__ import annotations
 
 import logging
+import time
+from dataclasses import dataclass
 from typing import Callable
 
 from agm.aggl import GrammarError
 from agm.grammar import Grammar, Mission
-from agm.model import WorldModel
 from agm.mission import MissionError
-from agm.runtime.protocol import (ACCEPTED, INVALID, MALFORMED, STALE, AttributeUpdate, ProposalReply, ProtocolError,
-                        decode_attributes, decode_proposal)
+from agm.model import WorldModel
 from agm.runtime.journal import Journal
 from agm.runtime.planning import load_mission_text
+from agm.runtime.protocol import (ACCEPTED, INVALID, STALE, AttributeUpdate, Proposal, ProposalReply,
+                                  ProtocolError)
 
 log = logging.getLogger("agm.executive")
 
-# verify(current, proposed) -> (valid, reason, via): via names who verified it.
-VerifyFn = Callable[[WorldModel, WorldModel], tuple[bool, str, str]]
+
+@dataclass(frozen=True)
+class Verdict:
+    """What verifying a proposed model against the current one found."""
+    valid: bool
+    reason: str
+    via: str                       # who verified: "planner service", "in-process verifier"
+    rules: tuple[str, ...] = ()    # the rules of the step sequence that explains the change
+
+
+# verify(current, proposed) -> Verdict
+Verification = Callable[[WorldModel, WorldModel], Verdict]
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The executive's answer to one proposal."""
+    reply: ProposalReply
+    agent: str
+    rules: tuple[str, ...] = ()    # on acceptance: the rules the change was verified as
+    seconds: float = 0.0           # time spent verifying
 
 
 class ExecutiveCore:
     def __init__(self, grammar: Grammar, world: WorldModel, mission_text: str, journal: Journal,
-                 verify: VerifyFn, checkpoint_every: int = 500):
+                 verify: Verification, checkpoint_every: int = 500):
         self.grammar = grammar
         self.checkpoint_every = max(1, checkpoint_every)
         self.journal = journal
@@ -58,20 +85,28 @@ class ExecutiveCore:
         self.journal.append(kind, {"model": self.model.to_dict(), "mission": self.mission_text}, **detail)
 
     # -- proposals --------------------------------------------------------------
-    def propose(self, payload: bytes) -> tuple[ProposalReply, str]:
-        """Decide on a proposal; on acceptance the new model is journaled
-        before this returns.  Returns the reply and the proposing agent."""
-        try:
-            p = decode_proposal(payload)
-        except ProtocolError as e:
-            return ProposalReply(False, self.version, str(e), MALFORMED), "?"
+    def propose(self, p: Proposal) -> Decision:
+        """Verify and decide on a proposal; on acceptance the new model is
+        journaled before this returns."""
         if p.base_version != self.version:
-            return ProposalReply(False, self.version, f"stale: proposal is based on v{p.base_version}, "
-                                                      f"the model is at v{self.version}", STALE), p.agent
-        valid, reason, via = self.verify(self.model, p.model)
-        if not valid:
-            return ProposalReply(False, self.version, f"rejected by the grammar ({via}): {reason}",
-                                 INVALID), p.agent
+            return self.commit(p, None)
+        t0 = time.perf_counter()
+        verdict = self.verify(self.model, p.model)
+        return self.commit(p, verdict, time.perf_counter() - t0)
+
+    def commit(self, p: Proposal, verdict: Verdict | None, seconds: float = 0.0) -> Decision:
+        """Decide on ``p`` with a verdict reached earlier against the model at
+        ``p.base_version`` (None: not verified).  A proposal whose base is no
+        longer current is stale whatever the verdict; an accepted one is
+        journaled before this returns."""
+        if p.base_version != self.version or verdict is None:
+            return Decision(ProposalReply(False, self.version, f"stale: proposal is based on v{p.base_version}, "
+                                                               f"the model is at v{self.version}", STALE),
+                            p.agent, seconds=seconds)
+        if not verdict.valid:
+            return Decision(ProposalReply(False, self.version, f"rejected by the grammar ({verdict.via}): "
+                                                               f"{verdict.reason}", INVALID), p.agent,
+                            seconds=seconds)
         new = p.model.copy()
         new.version = self.version + 1
         previous, self.model = self.model, new
@@ -80,15 +115,15 @@ class ExecutiveCore:
         except OSError:
             self.model = previous
             raise
-        return ProposalReply(True, self.version, f"verified ({via})", ACCEPTED), p.agent
+        return Decision(ProposalReply(True, self.version, f"verified ({verdict.via})", ACCEPTED), p.agent,
+                        verdict.rules, seconds)
 
     # -- attribute updates ------------------------------------------------------
-    def update_attributes(self, payload: bytes) -> AttributeUpdate:
+    def update_attributes(self, u: AttributeUpdate) -> AttributeUpdate:
         """Apply an attribute-only update (no verification, no replanning);
         raises ProtocolError naming the bad field.  The version is unchanged.
         The update is journaled as a delta that is durable only after
         ``journal.sync()``: the caller syncs before it republishes."""
-        u = decode_attributes(payload)
         if u.base_version is not None and u.base_version != self.version:
             raise ProtocolError("attributes.base_version",
                                 f"stale: update is based on v{u.base_version}, the model is at v{self.version}")

@@ -2,8 +2,12 @@
 
 Threads: zenoh callbacks only enqueue (proposals, attribute updates, mission
 changes) or answer from the latest published bytes (model, plan, mission get);
-one command worker mutates the core; one plan worker asks the planner service
-(or plans in-process when none answers in time) and publishes plans.
+one verify worker decodes proposals and verifies them (asking the planner
+service, or in-process when none answers in time) against the current model;
+one command worker mutates the core (commits verdicts, applies attribute
+updates and missions), so a slow verification never holds up attribute
+updates; one plan worker asks the planner service (or plans in-process) and
+publishes plans.
 """
 
 import dataclasses
@@ -15,11 +19,12 @@ from pathlib import Path
 
 from agm.aggl import load_grammar
 from agm.problem import align_types
-from agm.runtime.protocol import (ACCEPTED, Event, PlanMsg, ProtocolError, decode_agent_info,
-                          decode_mission, decode_plan, decode_verify_reply, encode_attributes, encode_event,
-                          encode_mission, encode_mission_reply, encode_model, encode_plan,
-                          encode_plan_request, encode_proposal_reply, encode_verify_request)
-from services.executive.core import ExecutiveCore
+from agm.runtime.protocol import (ACCEPTED, MALFORMED, Event, PlanMsg, ProposalReply, ProtocolError,
+                                  decode_agent_info, decode_attributes, decode_mission, decode_plan,
+                                  decode_proposal, decode_verify_reply, encode_attributes, encode_event,
+                                  encode_mission, encode_mission_reply, encode_model, encode_plan,
+                                  encode_plan_request, encode_proposal_reply, encode_verify_request)
+from services.executive.core import ExecutiveCore, Verdict
 from agm.runtime.journal import Journal
 from agm.runtime.node import Node, query_payload
 from agm.runtime.planning import make_plan, verify_proposal
@@ -51,7 +56,7 @@ class ExecutiveService:
         self.pending_attributes: list[bytes] = []
         self.pending_since = 0.0
         self.commands: queue.Queue = queue.Queue()
-        self.last_rules: list[str] = []     # the rules the last verification found (for the event log)
+        self.proposals: queue.Queue = queue.Queue()   # (query, payload) for the verify worker
         self.replan = threading.Event()
         self.cancel = threading.Event()
         self.plan: PlanMsg | None = None
@@ -59,7 +64,7 @@ class ExecutiveService:
         self.plan_bytes = None
         node.queryable(k.model, lambda q: node.reply(q, k.model, self.model_bytes))
         node.queryable(k.plan, self._get_plan)
-        node.queryable(k.proposal, lambda q: self.commands.put(("proposal", q, query_payload(q))))
+        node.queryable(k.proposal, lambda q: self.proposals.put((q, query_payload(q))))
         node.queryable(k.mission, self._mission_query)
         node.subscribe(k.attributes, lambda s: self.commands.put(("attributes", None, s.payload.to_bytes())))
         self.live_agents: set[str] = set()
@@ -72,19 +77,18 @@ class ExecutiveService:
         log.info("event %s v%d %s", name, self.core.version, detail or "")
         self.node.put(self.node.keys.events, encode_event(Event(self.name, name, self.core.version, detail)))
 
-    def _verify(self, current, proposed):
+    def _verify(self, current, proposed) -> Verdict:
         a = self.node.get_one(self.node.keys.planner_verify, encode_verify_request(current, proposed),
                               timeout=self.planner_timeout)
         if a is not None and a.ok:
             try:
                 r = decode_verify_reply(a.payload)
-                self.last_rules = [str(st.get("rule")) for st in r["steps"] if isinstance(st, dict)]
-                return r["valid"], r["reason"], "planner service"
+                return Verdict(r["valid"], r["reason"], "planner service",
+                               tuple(str(st.get("rule")) for st in r["steps"] if isinstance(st, dict)))
             except ProtocolError as e:
                 log.warning("planner service sent a bad verify reply (%s); verifying in-process", e)
         valid, reason, steps = verify_proposal(self.verifier, current, proposed)
-        self.last_rules = [st["rule"] for st in steps]
-        return valid, reason, "in-process verifier"
+        return Verdict(valid, reason, "in-process verifier", tuple(st["rule"] for st in steps))
 
     def _on_agent_token(self, key: str, alive: bool) -> None:
         role_name = self.node.keys.parse_alive(key)
@@ -115,6 +119,37 @@ class ExecutiveService:
     def publish_model(self) -> None:
         self.model_bytes = encode_model(self.core.model)
         self.node.put(self.node.keys.model, self.model_bytes)
+
+    # -- verify worker ----------------------------------------------------------------
+    def verify_loop(self, stop: threading.Event) -> None:
+        """Decode and verify proposals in arrival order, against the model
+        current when each is taken; the command worker commits the verdicts."""
+        while not stop.is_set():
+            try:
+                query, payload = self.proposals.get(timeout=0.5)
+            except queue.Empty:
+                continue
+            try:
+                self.verify_one(query, payload)
+            except Exception:  # noqa: BLE001 - one bad proposal must not stop verification
+                log.exception("verifying a proposal failed")
+                query.drop()
+
+    def verify_one(self, query, payload: bytes) -> None:
+        try:
+            p = decode_proposal(payload)
+        except ProtocolError as e:
+            self.node.reply(query, self.node.keys.proposal,
+                            encode_proposal_reply(ProposalReply(False, self.core.version, str(e), MALFORMED)))
+            query.drop()
+            self.event("proposal_rejected", agent="?", code=MALFORMED, reason=str(e))
+            return
+        model, verdict, seconds = self.core.model, None, 0.0
+        if p.base_version == model.version:
+            t0 = time.perf_counter()
+            verdict = self._verify(model, p.model)
+            seconds = time.perf_counter() - t0
+        self.commands.put(("proposal", query, (p, verdict, seconds)))
 
     # -- command worker ---------------------------------------------------------------
     def command_loop(self, stop: threading.Event) -> None:
@@ -151,21 +186,21 @@ class ExecutiveService:
         for b in batch:
             self.node.put(self.node.keys.model_attributes, b)
 
-    def do_proposal(self, query, payload) -> None:
-        self.flush_attributes()                         # earlier updates first
-        reply, agent = self.core.propose(payload)       # journaled before we answer
-        self.node.reply(query, self.node.keys.proposal, encode_proposal_reply(reply))
-        if reply.code == ACCEPTED:
-            self.event("proposal_accepted", agent=agent, rules=self.last_rules)
+    def do_proposal(self, query, verified) -> None:
+        self.flush_attributes()                          # earlier updates first
+        d = self.core.commit(*verified)                  # journaled before we answer
+        self.node.reply(query, self.node.keys.proposal, encode_proposal_reply(d.reply))
+        if d.reply.code == ACCEPTED:
+            self.event("proposal_accepted", agent=d.agent, rules=list(d.rules), verify_seconds=round(d.seconds, 4))
             self.publish_model()
             self.cancel.set()
             self.replan.set()
         else:
-            self.event("proposal_rejected", agent=agent, code=reply.code, reason=reply.reason)
+            self.event("proposal_rejected", agent=d.agent, code=d.reply.code, reason=d.reply.reason)
 
     def do_attributes(self, _query, payload) -> None:
         try:
-            u = self.core.update_attributes(payload)
+            u = self.core.update_attributes(decode_attributes(payload))
         except ProtocolError as e:
             log.warning("attribute update rejected: %s", e)
             self.event("attributes_rejected", reason=str(e))
@@ -271,7 +306,7 @@ def run(settings, comp, stop):
     with Node(settings.robot, spec_for(settings, comp), "executive", comp["name"]) as node:
         svc = ExecutiveService(node, comp, settings.state_dir / comp["name"])
         threads = [threading.Thread(target=f, args=(stop,), daemon=True, name=f.__name__)
-                   for f in (svc.command_loop, svc.plan_loop)]
+                   for f in (svc.command_loop, svc.plan_loop, svc.verify_loop)]
         for t in threads:
             t.start()
         svc.publish_model()
@@ -280,5 +315,6 @@ def run(settings, comp, stop):
         stop.wait()
         threads[0].join(timeout=5)  # the command loop: finishes the change it is journaling
         threads[1].join(timeout=1)  # the plan loop: at most a plan left unpublished
+        threads[2].join(timeout=1)  # the verify loop: an unanswered proposal is the agent's to resend
         svc.core.journal.close()
 

@@ -1,0 +1,104 @@
+"""The executive's core without Zenoh: proposals, attribute updates, missions and the journal,
+with the real verifier and a real journal in a temporary directory."""
+
+from pathlib import Path
+
+import pytest
+
+from agm.planner import plan
+from agm.problem import load_problem
+from agm.rewrite import Engine, apply_to_model
+from agm.runtime.journal import Journal
+from agm.runtime.planning import verify_proposal
+from agm.runtime.protocol import ACCEPTED, INVALID, STALE, AttributeUpdate, Proposal, ProtocolError
+from agm.verify import Verifier
+from services.executive.core import Decision, ExecutiveCore, Verdict
+
+ROOT = Path(__file__).resolve().parent.parent
+GRAMMAR, WORLD, MISSION = (ROOT / "grammars" / n for n in ("mug.aggl", "mug-world.xml", "mug-mission.aggt"))
+
+
+class InProcess:
+    """The executive's in-process verification, counting its calls."""
+
+    def __init__(self, grammar):
+        self.verifier, self.calls = Verifier(grammar), 0
+
+    def __call__(self, current, proposed) -> Verdict:
+        self.calls += 1
+        valid, reason, steps = verify_proposal(self.verifier, current, proposed)
+        return Verdict(valid, reason, "in-process verifier", tuple(s["rule"] for s in steps))
+
+
+@pytest.fixture
+def setup(tmp_path):
+    p = load_problem(GRAMMAR, WORLD, MISSION)
+    verify = InProcess(p.grammar)
+    core = ExecutiveCore(p.grammar, p.world, MISSION.read_text(), Journal(tmp_path), verify)
+    first = plan(p.grammar, p.world, p.mission).steps[0]
+    proposed = apply_to_model(Engine(p.grammar), core.model, first)
+    return p, core, verify, first, proposed, tmp_path
+
+
+def test_an_accepted_proposal_is_journaled_before_the_decision_and_names_its_rules(setup):
+    p, core, verify, first, proposed, tmp = setup
+    d = core.propose(Proposal("yaw", core.version, proposed))
+    assert isinstance(d, Decision) and d.reply.code == ACCEPTED and d.agent == "yaw"
+    assert d.rules == (first.rule,) and d.seconds > 0 and verify.calls == 1
+    assert core.version == 1 and core.model.same_structure(proposed)
+    again = ExecutiveCore(p.grammar, p.world, "", Journal(tmp), verify)   # a restart resumes it
+    assert again.resumed and again.version == 1 and again.model.same_structure(proposed)
+    assert again.mission_text == MISSION.read_text()
+
+
+def test_a_stale_proposal_is_not_verified_and_changes_nothing(setup):
+    _, core, verify, _, proposed, _ = setup
+    d = core.propose(Proposal("yaw", core.version + 3, proposed))
+    assert d.reply.code == STALE and "based on v3" in d.reply.reason and not d.reply.accepted
+    assert verify.calls == 0 and core.version == 0
+
+
+def test_a_proposal_the_grammar_cannot_explain_is_rejected_with_the_verifiers_reason(setup):
+    _, core, verify, _, _, _ = setup
+    bad = core.model.copy()
+    bad.add_symbol(bad.next_id(), "mug")          # no rule creates a mug out of nothing
+    d = core.propose(Proposal("unknown", core.version, bad))
+    assert d.reply.code == INVALID and "in-process verifier" in d.reply.reason and d.rules == ()
+    assert core.version == 0 and not core.model.same_structure(bad)
+
+
+def test_a_verdict_reached_on_an_older_model_commits_as_stale(setup):
+    """The service verifies off the command worker; if another change landed in between,
+    the earlier verdict must not be committed."""
+    _, core, verify, _, proposed, _ = setup
+    early = Proposal("a", 0, proposed)
+    verdict = verify(core.model, proposed)
+    assert core.propose(Proposal("b", 0, proposed)).reply.code == ACCEPTED
+    d = core.commit(early, verdict)
+    assert d.reply.code == STALE and core.version == 1
+
+
+def test_attribute_updates_merge_without_a_new_version_and_survive_a_restart(setup):
+    p, core, verify, _, _, tmp = setup
+    sid = next(iter(core.model.symbols))
+    u = core.update_attributes(AttributeUpdate("body", {sid: {"pose": "1 2 3"}}))
+    assert u.version == 0 and core.model.symbols[sid].attributes["pose"] == "1 2 3"
+    core.journal.sync()
+    again = ExecutiveCore(p.grammar, p.world, "", Journal(tmp), verify)
+    assert again.model.symbols[sid].attributes["pose"] == "1 2 3"
+    with pytest.raises(ProtocolError, match="stale"):
+        core.update_attributes(AttributeUpdate("body", {sid: {"pose": "0"}}, base_version=7))
+    with pytest.raises(ProtocolError, match="no symbol 999"):
+        core.update_attributes(AttributeUpdate("body", {999: {"pose": "0"}}))
+    assert core.model.symbols[sid].attributes["pose"] == "1 2 3"
+
+
+def test_a_bad_mission_is_refused_with_the_reason_and_the_old_one_kept(setup):
+    _, core, _, _, _, _ = setup
+    old = core.mission_text
+    ok, reason = core.set_mission("{\n\t999:robot(0,0)\n}\n")
+    assert not ok and "999 is not a symbol of the world" in reason and core.mission_text == old
+    ok, reason = core.set_mission("{ this is not AGGL")
+    assert not ok and reason and core.mission_text == old
+    ok, reason = core.set_mission("{\n\t1:robot(0,0)\n}\n")
+    assert ok and core.mission_text.startswith("{")
