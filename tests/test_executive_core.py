@@ -102,3 +102,27 @@ def test_a_bad_mission_is_refused_with_the_reason_and_the_old_one_kept(setup):
     assert not ok and reason and core.mission_text == old
     ok, reason = core.set_mission("{\n\t1:robot(0,0)\n}\n")
     assert ok and core.mission_text.startswith("{")
+
+
+def test_an_agent_acts_once_on_its_first_step_of_the_plan_for_the_model_it_holds(setup):
+    """The agent SDK's view, without transport (agm.runtime.agent.AgentView)."""
+    from agm.plans import Status
+    from agm.runtime.agent import AgentView
+    from agm.runtime.protocol import PlanMsg
+    _, core, _, first, _, _ = setup
+    view = AgentView({first.rule})
+    assert view.behind and view.my_step() is None
+    model = core.model.copy()
+    view.see_model(model)
+    stale_plan = PlanMsg(Status.SOLVED, [first], 1.0, model_version=model.version - 1)
+    view.see_plan(stale_plan)
+    assert view.behind and view.my_step() is None          # a plan for another version: wait
+    view.see_plan(PlanMsg(Status.SOLVED, [first], 1.0, model_version=model.version))
+    got = view.my_step()
+    assert got is not None and got[1] == first and got[0] is not view.model and got[0] == model
+    view.done = view.key(model.version, first)
+    assert view.my_step() is None                           # handled: not twice
+    assert AgentView({"someoneElsesRule"}).my_step() is None
+    older = model.copy()
+    older.version = model.version - 1
+    assert not view.see_model(older) and view.model.version == model.version

@@ -27,10 +27,63 @@ from ..plans import Step
 from .protocol import (STALE, AttributeUpdate, PlanMsg, Proposal, ProposalReply, ProtocolError,
                         decode_attributes, decode_model, decode_plan, decode_proposal_reply, encode_agent_info,
                         encode_attributes, encode_proposal)
-from ..rewrite import Engine, Step, apply_to_model
+from ..rewrite import Engine, apply_to_model
 from .node import Node
 
 log = logging.getLogger("agm.agent")
+
+
+class AgentView:
+    """What an agent knows, without transport: the newest model and plan it
+    has seen, and the step it last handled; ``my_step`` says what to do now.
+    The Agent holds it under its condition variable."""
+
+    def __init__(self, rules: set[str]):
+        self.rules = rules
+        self.model: WorldModel | None = None
+        self.plan: PlanMsg | None = None
+        self.done: tuple | None = None   # (version, rule, params) last handled: not acted on twice
+
+    def see_model(self, m: WorldModel) -> bool:
+        if self.model is None or m.version >= self.model.version:
+            self.model = m
+            return True
+        return False
+
+    def see_attributes(self, u: AttributeUpdate) -> None:
+        """Merge an update made on the model we hold; one for another version
+        is dropped (the next model brings it)."""
+        if self.model is not None and u.version == self.model.version:
+            try:
+                u.apply_to(self.model)
+            except ProtocolError:
+                pass
+
+    def see_plan(self, p: PlanMsg) -> bool:
+        if self.plan is None or p.model_version >= self.plan.model_version:
+            self.plan = p
+            return True
+        return False
+
+    @staticmethod
+    def key(version: int, step: Step) -> tuple:
+        return version, step.rule, tuple(sorted(step.params.items()))
+
+    def my_step(self) -> tuple[WorldModel, Step] | None:
+        """(a copy of the model, the step) when the plan is for the model held
+        and its first step is one of our rules not handled yet."""
+        m, p = self.model, self.plan
+        if m is None or p is None or p.model_version != m.version or not p.steps:
+            return None
+        step = p.steps[0]
+        if step.rule not in self.rules or self.done == self.key(m.version, step):
+            return None
+        return m.copy(), step
+
+    @property
+    def behind(self) -> bool:
+        """No model or plan yet, or a plan for another model version."""
+        return self.model is None or self.plan is None or self.plan.model_version != self.model.version
 
 
 class Agent:
@@ -40,12 +93,10 @@ class Agent:
         self.spec = spec
         self.retries = retries
         self.proposal_timeout = proposal_timeout
-        self.model: WorldModel | None = None
-        self.plan: PlanMsg | None = None
+        self.view = AgentView(self.rules)
         self.node: Node | None = None
         self._cv = threading.Condition()
         self._stop = threading.Event()
-        self._done: tuple | None = None  # (version, step) last handled, not to act on twice
         self._thread: threading.Thread | None = None
 
     # -- the hook -----------------------------------------------------------------
@@ -100,49 +151,40 @@ class Agent:
     def _on_model(self, payload: bytes) -> None:
         m = decode_model(payload)
         with self._cv:
-            if self.model is None or m.version >= self.model.version:
-                self.model = m
+            if self.view.see_model(m):
                 self._cv.notify_all()
 
     def _on_attributes(self, payload: bytes) -> None:
         u = decode_attributes(payload)
         with self._cv:
-            if self.model is not None and u.version == self.model.version:
-                try:
-                    u.apply_to(self.model)
-                except ProtocolError:
-                    pass  # our copy is behind; the next model brings it
+            self.view.see_attributes(u)
 
     def _on_plan(self, payload: bytes) -> None:
         p = decode_plan(payload)
         with self._cv:
-            if self.plan is None or p.model_version >= self.plan.model_version:
-                self.plan = p
+            if self.view.see_plan(p):
                 self._cv.notify_all()
 
-    def _my_step(self) -> tuple[WorldModel, Step] | None:
-        m, p = self.model, self.plan
-        if m is None or p is None or p.model_version != m.version or not p.steps:
-            return None
-        step = p.steps[0]
-        if step.rule not in self.rules or self._done == (m.version, step.rule, tuple(sorted(step.params.items()))):
-            return None
-        return m.copy(), step
+    @property
+    def model(self) -> WorldModel | None:
+        return self.view.model
+
+    @property
+    def plan(self) -> PlanMsg | None:
+        return self.view.plan
 
     # -- acting ---------------------------------------------------------------------------
     def _loop(self) -> None:
         while not self._stop.is_set():
             with self._cv:
-                work = self._my_step()
+                work = self.view.my_step()
                 if work is None:
                     if self._cv.wait(timeout=1.0):
                         continue  # something arrived: look again
-                    m, p = self.model, self.plan
                     # A second of silence while behind: the start was missed (a
                     # broadcast before we subscribed, or a fetch before the peers
                     # met), so ask again rather than wait forever.
-                    behind = m is None or p is None or p.model_version != m.version
-                    if not behind:
+                    if not self.view.behind:
                         continue
             if work is None:
                 if not self._stop.is_set():
@@ -157,10 +199,10 @@ class Agent:
     def _do(self, model: WorldModel, step: Step) -> None:
         for attempt in range(self.retries + 1):
             log.info("agent %s: acting on %s %s at v%d", self.name, step.rule, step.params, model.version)
-            key = (model.version, step.rule, tuple(sorted(step.params.items())))
+            key = self.view.key(model.version, step)
             proposed = self.act(model, step)
             if proposed is None:
-                self._done = key
+                self.view.done = key
                 return
             reply = self.propose(proposed, model.version)
             if reply is None:
@@ -170,11 +212,11 @@ class Agent:
                 return
             log.info("agent %s: proposal %s (%s) -> v%d", self.name, reply.code, reply.reason, reply.version)
             if reply.code != STALE:
-                self._done = key
+                self.view.done = key
                 return
             self.refresh()
             with self._cv:
-                work = self._my_step()
+                work = self.view.my_step()
             if work is None:
                 return
             model, step = work

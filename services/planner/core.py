@@ -1,0 +1,73 @@
+"""The planner service's core, without transport: plan and verify requests in,
+protocol messages out, and the rule that a request for a model version older
+than the newest one seen is cancelled (its search gets a threading.Event that
+is set as soon as a newer version is seen, by a model broadcast or a newer
+request).  services/planner/service.py wires it to Zenoh.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+from agm.aggl import GrammarError
+from agm.grammar import Grammar
+from agm.mission import MissionError
+from agm.model import WorldModel
+from agm.plans import Status
+from agm.runtime.planning import make_plan, pose_mission, verify_proposal
+from agm.runtime.protocol import PlanMsg
+from agm.verify import Verifier
+
+log = logging.getLogger("agm.planner")
+
+
+class PlannerCore:
+    def __init__(self, grammar: Grammar, name: str):
+        self.grammar, self.name = grammar, name
+        self.verifier = Verifier(grammar)
+        self.verify_lock = threading.Lock()       # the verifier keeps per-call caches
+        self.lock = threading.Lock()
+        self.latest = -1                          # newest model version seen
+        self.jobs: dict[int, list[threading.Event]] = {}
+
+    def model_seen(self, version: int) -> None:
+        """A model version exists: cancel every search for an older one."""
+        with self.lock:
+            self.latest = max(self.latest, version)
+            for v in [v for v in self.jobs if v < self.latest]:
+                for ev in self.jobs.pop(v):
+                    log.info("cancelling planning for v%d: the model is at v%d", v, self.latest)
+                    ev.set()
+
+    def plan(self, model: WorldModel, mission_text: str, mode: str = "optimal",
+             time_limit: float | None = None) -> PlanMsg:
+        """Plan ``mission_text`` from ``model``; cancelled when a newer model
+        version is seen before or during the search; a bad mission is an
+        ``error`` reply naming why."""
+        self.model_seen(model.version)
+        cancel = threading.Event()
+        with self.lock:
+            if model.version < self.latest:
+                cancel.set()
+            self.jobs.setdefault(model.version, []).append(cancel)
+        try:
+            if cancel.is_set():
+                return PlanMsg(Status.CANCELLED, message=f"model is at v{self.latest}",
+                               model_version=model.version, planner=self.name)
+            start, goal = pose_mission(self.grammar, model, mission_text)
+            return make_plan(self.grammar, model, goal, mode, time_limit, cancel, self.name, start)
+        except (GrammarError, MissionError) as e:
+            return PlanMsg(Status.ERROR, message=str(e), model_version=model.version, planner=self.name)
+        finally:
+            with self.lock:
+                evs = self.jobs.get(model.version, [])
+                if cancel in evs:
+                    evs.remove(cancel)
+                if not evs:
+                    self.jobs.pop(model.version, None)
+
+    def verify(self, current: WorldModel, proposed: WorldModel,
+               time_limit: float = 1.0) -> tuple[bool, str, list[dict]]:
+        with self.verify_lock:
+            return verify_proposal(self.verifier, current, proposed, time_limit)

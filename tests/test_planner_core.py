@@ -1,0 +1,70 @@
+"""The planner service's core without Zenoh: plans, errors, and cancellation by newer model
+versions (a real search on the rooms grammar, cancelled from another thread)."""
+
+import threading
+import time
+from pathlib import Path
+
+from agm.aggl import load_grammar
+from agm.model import WorldModel
+from agm.plans import Status
+from agm.problem import load_problem
+from services.planner.core import PlannerCore
+
+ROOT = Path(__file__).resolve().parent.parent
+GRAMMARS = ROOT / "grammars"
+
+
+def rooms(k: int) -> tuple[WorldModel, str]:
+    """k unmodelled rooms in a row; the mission: model them all, a mug in the last."""
+    w = WorldModel()
+    w.add_symbol(1, "robot")
+    for i in range(k):
+        w.add_symbol(2 + i, "floor")
+    w.add_link(1, 2, "in")
+    for i in range(k - 1):
+        w.add_link(2 + i, 3 + i, "door")
+    body = " ".join(f"{2 + i}:room" for i in range(k))
+    return w, f"{{ 1:robot {body} t:table m:mug m->t(in) t->{k + 1}(in) }}"
+
+
+def test_a_plan_request_is_answered_with_the_model_version_and_the_planner():
+    p = load_problem(GRAMMARS / "mug.aggl", GRAMMARS / "mug-world.xml")
+    p.world.version = 7
+    msg = PlannerCore(p.grammar, "planner-a").plan(p.world, (GRAMMARS / "mug-mission.aggt").read_text())
+    assert msg.status is Status.SOLVED and len(msg.steps) == 14 and msg.cost > 0
+    assert msg.model_version == 7 and msg.planner == "planner-a" and not msg.mission_achieved
+
+
+def test_a_bad_mission_is_an_error_reply_naming_why():
+    p = load_problem(GRAMMARS / "mug.aggl", GRAMMARS / "mug-world.xml")
+    core = PlannerCore(p.grammar, "planner")
+    assert core.plan(p.world, "{ 999:robot }").status is Status.ERROR
+    msg = core.plan(p.world, "{ r:robot x:nosuchtype }")
+    assert msg.status is Status.ERROR and "nosuchtype" in msg.message
+
+
+def test_a_request_for_an_older_version_is_cancelled_without_searching():
+    core = PlannerCore(load_grammar(GRAMMARS / "mug-rooms.aggl"), "planner")
+    w, mission = rooms(2)
+    core.model_seen(5)
+    w.version = 4
+    msg = core.plan(w, mission)
+    assert msg.status is Status.CANCELLED and "v5" in msg.message and msg.steps == []
+
+
+def test_a_newer_model_cancels_the_search_in_flight():
+    core = PlannerCore(load_grammar(GRAMMARS / "mug-rooms.aggl"), "planner")
+    w, mission = rooms(6)          # tens of seconds of optimal search
+    w.version = 1
+    out = {}
+    t = threading.Thread(target=lambda: out.setdefault("msg", core.plan(w, mission)))
+    t0 = time.monotonic()
+    t.start()
+    while not core.jobs and time.monotonic() - t0 < 10:
+        time.sleep(0.01)
+    assert core.jobs, "the search never started"
+    core.model_seen(2)
+    t.join(timeout=20)
+    assert not t.is_alive(), "the search was not cancelled"
+    assert out["msg"].status is Status.CANCELLED and core.jobs == {}
