@@ -4,7 +4,7 @@ the sim's rooms, against a baseline in the same run, plus the accuracy on those 
     python benchmarks/perception.py [--frames 30] [--points 50000] [--source synthetic|sim]
                                     [--markdown FILE]
 
-Frames: ``synthetic`` ray-casts ``sim.layout`` rooms in numpy (services.perception.synthetic: the sim's
+Frames: ``synthetic`` ray-casts ``sim.layout`` rooms in numpy (sim.synthetic: the sim's
 geometry and camera, 2 mm depth noise) from random free poses, half of them looking at a table;
 ``sim`` renders them with SAPIEN (sim.scene.Simulation, no noise).  Each frame is cut to
 ``--points`` random points.  Baseline: the textbook legacy-Open3D pipeline, i.e.
@@ -30,7 +30,7 @@ HERE = str(ROOT / "benchmarks")
 sys.path[:] = [str(ROOT)] + [p for p in sys.path if Path(p or ".").resolve() != Path(HERE)] + [HERE]
 
 from services.perception.scene import perceive  # noqa: E402
-from services.perception.synthetic import render, truth  # noqa: E402
+from sim.synthetic import render, truth  # noqa: E402
 from run import table  # noqa: E402  (benchmarks/run.py: the house table style)
 from sim.layout import make_layout  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""perceive() on ray-cast depth frames of the sim's rooms (services.perception.synthetic: the same geometry
+"""perceive() on ray-cast depth frames of the sim's rooms (sim.synthetic: the same geometry
 and camera as sim/, 2 mm depth noise), the wire format, and the service over real Zenoh with the
 real SAPIEN simulation as its cloud source."""
 from __future__ import annotations
@@ -21,7 +21,7 @@ pytest.importorskip("scipy")
 
 from agm.runtime.protocol import MALFORMED, ProtocolError, pack, unpack  # noqa: E402
 from services.perception.scene import Percept, perceive  # noqa: E402
-from services.perception.synthetic import render, truth  # noqa: E402
+from sim.synthetic import render, truth  # noqa: E402
 from agm.runtime.messages.body import decode_cloud, encode_cloud  # noqa: E402
 from agm.runtime.messages.percept import decode_percept, decode_scan, encode_percept, encode_scan  # noqa: E402
 from sim.layout import make_layout  # noqa: E402

@@ -18,6 +18,8 @@ import logging
 import threading
 import time
 
+import numpy as np
+
 from agm.runtime.protocol import encode_error
 from agm.runtime.node import InOrder, Node
 
@@ -36,15 +38,10 @@ class PerceptionService:
         self.node: Node | None = None
 
     def warm_up(self) -> float:
-        """Perceive a synthetic frame with a table, a ball and walls: the first call of each
-        stage imports Open3D and parts of SciPy (about a second in all)."""
-        from sim.layout import make_layout
-
-        from .synthetic import render
-
+        """Perceive a made-up frame (floor, a wall, a table top with a ball on it): the first
+        call of each stage imports Open3D and parts of SciPy (about a second in all)."""
         t = time.monotonic()
-        pts, cam, _ = render(make_layout(0), head=(-2.2, -0.3), width=160, height=120)
-        perceive(pts, cam[:3, 3], self.params)
+        perceive(warm_up_cloud(), np.array([0.0, 0.0, 1.2]), self.params)
         return time.monotonic() - t
 
     def serve(self, node: Node, stop: threading.Event) -> None:
@@ -88,3 +85,18 @@ class PerceptionService:
 
 def from_settings(comp: dict) -> PerceptionService:
     return PerceptionService(cloud_timeout=float(comp.get("cloud_timeout", 5.0)))
+
+
+def warm_up_cloud(seed: int = 0) -> np.ndarray:
+    """A small cloud in the odometry frame that exercises every stage of ``perceive``."""
+    rng = np.random.default_rng(seed)
+    g = np.stack(np.meshgrid(np.arange(0.5, 4.0, 0.04), np.arange(-1.5, 1.5, 0.04)), -1).reshape(-1, 2)
+    floor = np.c_[g, np.zeros(len(g))]
+    wy, wz = np.meshgrid(np.arange(-1.5, 1.5, 0.04), np.arange(0.0, 2.2, 0.04))
+    wall = np.c_[np.full(wy.size, 4.0), wy.ravel(), wz.ravel()]
+    r, a = np.sqrt(rng.uniform(0, 0.4 ** 2, 900)), rng.uniform(0, 2 * np.pi, 900)
+    top = np.c_[2.0 + r * np.cos(a), r * np.sin(a), np.full(900, 0.75)]
+    u, v = rng.uniform(0, np.pi, 300), rng.uniform(0, 2 * np.pi, 300)
+    ball = np.c_[2.0 + 0.06 * np.sin(u) * np.cos(v), 0.06 * np.sin(u) * np.sin(v), 0.81 + 0.06 * np.cos(u)]
+    pts = np.concatenate([floor, wall, top, ball])
+    return (pts + rng.normal(0, 0.002, pts.shape)).astype(np.float32)
