@@ -58,7 +58,8 @@ def main() -> int:
         rows.append(r)
         ev = r.get("events", [])
         plans = sum(e["event"].startswith("plan:") for e in ev)
-        acc = [e for e in ev if e["source"] not in ("executive", "planner") and not e["event"].startswith(("plan", "rejected"))]
+        acc = [e for e in ev if e["source"] not in ("executive", "planner")
+               and not e["event"].startswith(("plan", "rejected"))]
         refuted = sum(e["event"] in ("modelNotTable", "modelNotMug", "modelTableWithoutMug") for e in acc)
         e = r.get("errors", {})
         line = (f"| {seed} | {'yes' if r['success'] else 'NO'} | {fmt(r.get('mission_seconds'))} | {plans} | "

@@ -29,10 +29,11 @@ HERE = str(ROOT / "benchmarks")
 # this file is "perception" too: the package must win, so the benchmarks folder goes last
 sys.path[:] = [str(ROOT)] + [p for p in sys.path if Path(p or ".").resolve() != Path(HERE)] + [HERE]
 
-from services.perception.scene import perceive  # noqa: E402
-from sim.synthetic import render, truth  # noqa: E402
-from run import table  # noqa: E402  (benchmarks/run.py: the house table style)
-from sim.layout import make_layout  # noqa: E402
+from run import table
+
+from services.perception.scene import perceive
+from sim.layout import make_layout
+from sim.synthetic import render, truth
 
 TARGET_MS = 50.0
 STAGES = ("floor", "walls", "tables", "objects", "obstacles", "total")

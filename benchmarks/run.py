@@ -22,11 +22,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-import scenarios  # noqa: E402
-from agm.planner import plan  # noqa: E402
-from agm.rewrite import Engine  # noqa: E402
-from agm.state import State  # noqa: E402
-from agm.verify import Verifier  # noqa: E402
+import scenarios
+
+from agm.planner import plan
+from agm.rewrite import Engine
+from agm.state import State
+from agm.verify import Verifier
 
 
 def timed(fn, min_runs: int = 3, budget: float = 1.0):

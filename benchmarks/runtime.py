@@ -20,7 +20,6 @@ import multiprocessing as mp
 import os
 import signal
 import socket
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -31,12 +30,20 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from agm.aggl import load_grammar  # noqa: E402
-from agm.runtime.protocol import (AttributeUpdate, Keys, Proposal, decode_attributes, decode_model, decode_plan,  # noqa: E402
-                          decode_proposal_reply, encode_attributes, encode_proposal)
-from agm.rewrite import Engine  # noqa: E402
-from agm.runtime.agent import apply_step_to_model  # noqa: E402
-from agm.runtime.node import Node  # noqa: E402
+from agm.aggl import load_grammar
+from agm.rewrite import Engine
+from agm.runtime.agent import apply_step_to_model
+from agm.runtime.node import Node
+from agm.runtime.protocol import (
+    AttributeUpdate,
+    Keys,
+    Proposal,
+    decode_model,
+    decode_plan,
+    decode_proposal_reply,
+    encode_attributes,
+    encode_proposal,
+)
 
 G = ROOT / "grammars"
 ROBOT = "benchbot"
@@ -133,6 +140,7 @@ def bench_proposals(ps: Procs, node: Node, rounds: int) -> dict:
 
 def _agent_proc(endpoint: str, name: str, count: int, start_at: float, q) -> None:
     import zenoh
+
     from agm.runtime.config import zenoh_config
     with zenoh.open(zenoh_config({"mode": "client", "connect": [endpoint]})) as s:
         pub = s.declare_publisher(Keys(ROBOT).attributes, encoding=zenoh.Encoding("application/msgpack"),
@@ -212,7 +220,7 @@ def main() -> int:
     print(f"{'':24}{'p50 ms':>10}{'p90 ms':>10}{'p99 ms':>10}{'max ms':>10}")
     for name, xs in (("reply", r["reply"]), ("model broadcast", r["bcast"])):
         print(f"{name:24}{pct(xs, 50):>10.2f}{pct(xs, 90):>10.2f}{pct(xs, 99):>10.2f}{max(xs):>10.2f}")
-    print(f"\nattribute updates over Zenoh (journaled + fsynced in batches, then republished)")
+    print("\nattribute updates over Zenoh (journaled + fsynced in batches, then republished)")
     print(f"{'agents':>8}{'sent':>10}{'applied':>10}{'seconds':>10}{'updates/s':>12}")
     for t in tput:
         print(f"{t['agents']:>8}{t['sent']:>10}{t['applied']:>10}{t['seconds']:>10.2f}{t['rate']:>12.0f}")

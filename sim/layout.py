@@ -63,7 +63,7 @@ class Layout:
                 "start": list(self.start), "items": [asdict(i) for i in self.items]}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Layout":
+    def from_dict(cls, d: dict) -> Layout:
         return cls(d["seed"], d["width"], d["depth"], tuple(d["start"]), [Item(**i) for i in d["items"]])
 
 

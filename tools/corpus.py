@@ -22,14 +22,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from agm.aggl import GrammarError, load_grammar, load_mission  # noqa: E402
-from agm.mission import Goal, check_constants  # noqa: E402
-from agm.planner import plan  # noqa: E402
-from agm.plans import load_plan  # noqa: E402
-from agm.problem import align_types  # noqa: E402
-from agm.rewrite import Engine  # noqa: E402
-from agm.state import State  # noqa: E402
-from agm.worldio import load_world  # noqa: E402
+from agm.aggl import GrammarError, load_grammar, load_mission
+from agm.mission import Goal, check_constants
+from agm.planner import plan
+from agm.plans import load_plan
+from agm.problem import align_types
+from agm.rewrite import Engine
+from agm.state import State
+from agm.worldio import load_world
 
 DEFAULT_CORPUS = ROOT.parent / "shared" / "agm-corpus"
 
@@ -132,8 +132,8 @@ def case_key(case: Case) -> str:
 
 def fresh_process(corpus: Path, case: Case, time_limit: float) -> tuple[str, float]:
     """What a user's first `agm plan` costs: a new process, nothing cached (wall clock)."""
-    cmd = [sys.executable, "-m", "agm.cli", "plan", *(str(corpus / p) for p in (case.grammar, case.world, case.mission)),
-           "--json", "--time-limit", str(time_limit)]
+    files = (str(corpus / p) for p in (case.grammar, case.world, case.mission))
+    cmd = [sys.executable, "-m", "agm.cli", "plan", *files, "--json", "--time-limit", str(time_limit)]
     if case.include:
         cmd += ["-I", str(corpus / case.include)]
     t0 = time.perf_counter()

@@ -115,7 +115,8 @@ def _checkout(original_dir) -> str:
 
 def original_bound(original_dir) -> int | None:
     """The original's maxWorldIncrement: its search keeps worlds within start + this many symbols."""
-    m = re.search(r"^maxWorldIncrement\s*=\s*(\d+)", Path(original_dir, "AGGLPlanner", "agglplanner.py").read_text(), re.M)
+    source = Path(original_dir, "AGGLPlanner", "agglplanner.py").read_text()
+    m = re.search(r"^maxWorldIncrement\s*=\s*(\d+)", source, re.M)
     return int(m.group(1)) if m else None
 
 
@@ -149,7 +150,8 @@ def _align_types(grammar: Path, path: str, wd: Path, staged: dict) -> str:
         return path
     text = grammar.read_text(errors="replace")
     types = re.search(r"^\s*types\s*\{(.*?)\}", text, re.M | re.S)
-    spelled = {t.lower(): t for t in re.findall(r"\b\w+:(\w+)\(", text) + re.findall(r"\w+", types.group(1) if types else "")}
+    names = re.findall(r"\b\w+:(\w+)\(", text) + re.findall(r"\w+", types.group(1) if types else "")
+    spelled = {t.lower(): t for t in names}
     text = Path(path).read_text(errors="replace")
     new = re.sub(r'\btype="([^"]*)"', lambda m: f'type="{spelled.get(m.group(1).lower(), m.group(1))}"', text)
     if new == text:
@@ -231,6 +233,7 @@ def replay_in_project(grammar, world, mission, steps, include=()) -> str:
     """Apply steps (the original's plan) with this project's engine (tools/corpus.py's replay)."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import corpus  # needs the project's venv
+
     from agm.aggl import load_grammar, load_mission
     from agm.problem import align_types
     from agm.worldio import load_world
@@ -315,7 +318,7 @@ def run_case(grammar, world, mission, args, include=()) -> dict:
 def corpus_cases(corpus: Path, only=None):
     """(grammar, world, mission, include) of tools/corpus.py's manifest."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from corpus import CASES  # noqa: E402 - needs the project's venv (it imports agm)
+    from corpus import CASES
     for c in CASES:
         t = (str(corpus / c.grammar), str(corpus / c.world), str(corpus / c.mission),
              (str(corpus / c.include),) if c.include else ())
@@ -460,7 +463,8 @@ def setup(args) -> int:
         print(f"{d}: {_checkout(d)}")
     subprocess.run([PY2, "--version"], check=True)
     b = CORPUS / "examples" / "basic"
-    r = run_original(args.original_untyped or args.original, b / "grammar.aggl", b / "initialModel.xml", b / "targetModel.aggt", 30)
+    r = run_original(args.original_untyped or args.original, b / "grammar.aggl", b / "initialModel.xml",
+                     b / "targetModel.aggt", 30)
     print(json.dumps({k: r.get(k) for k in ("outcome", "length", "cost", "explored", "message")}))
     return 0 if r["outcome"] == "solved" else 1
 

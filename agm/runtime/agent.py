@@ -24,11 +24,23 @@ import time
 
 from ..model import WorldModel
 from ..plans import Step
-from .protocol import (STALE, AttributeUpdate, PlanMsg, Proposal, ProposalReply, ProtocolError,
-                        decode_attributes, decode_model, decode_plan, decode_proposal_reply, encode_agent_info,
-                        encode_attributes, encode_proposal)
 from ..rewrite import Engine, apply_to_model
 from .node import Node
+from .protocol import (
+    STALE,
+    AttributeUpdate,
+    PlanMsg,
+    Proposal,
+    ProposalReply,
+    ProtocolError,
+    decode_attributes,
+    decode_model,
+    decode_plan,
+    decode_proposal_reply,
+    encode_agent_info,
+    encode_attributes,
+    encode_proposal,
+)
 
 log = logging.getLogger("agm.agent")
 
@@ -104,7 +116,7 @@ class Agent:
         raise NotImplementedError
 
     # -- life cycle ---------------------------------------------------------------
-    def start(self) -> "Agent":
+    def start(self) -> Agent:
         self.node = n = Node(self.robot, self.spec, "agent", self.name, token=False)
         k = n.keys
         n.queryable(k.agent_info(self.name),
@@ -192,12 +204,12 @@ class Agent:
                 continue
             try:
                 self._do(*work)
-            except Exception:  # noqa: BLE001 - an agent bug must not stop the agent
+            except Exception:
                 log.exception("agent %s: acting failed", self.name)
                 time.sleep(0.5)
 
     def _do(self, model: WorldModel, step: Step) -> None:
-        for attempt in range(self.retries + 1):
+        for _attempt in range(self.retries + 1):
             log.info("agent %s: acting on %s %s at v%d", self.name, step.rule, step.params, model.version)
             key = self.view.key(model.version, step)
             proposed = self.act(model, step)

@@ -8,13 +8,13 @@ from __future__ import annotations
 import logging
 import queue
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import zenoh
 
-from .protocol import ENCODING, MALFORMED, Keys, ProtocolError, encode_error
 from .config import zenoh_config
+from .protocol import ENCODING, MALFORMED, Keys, ProtocolError, encode_error
 
 log = logging.getLogger("agm.node")
 
@@ -60,7 +60,7 @@ class Node:
                 callback(sample)
             except ProtocolError as e:
                 log.warning("%s: dropped a bad sample on %s: %s", self.name, sample.key_expr, e)
-            except Exception:  # noqa: BLE001 - a bad sample must not kill the session thread
+            except Exception:
                 log.exception("%s: subscriber on %s failed", self.name, key)
         self.keep(self.session.declare_subscriber(key, safe))
 
@@ -68,7 +68,7 @@ class Node:
         def safe(query):
             try:
                 callback(query)
-            except Exception as e:  # noqa: BLE001
+            except Exception as e:
                 log.exception("%s: queryable on %s failed", self.name, key)
                 try:
                     query.reply_err(f"internal error: {e}".encode(), encoding=zenoh.Encoding.TEXT_PLAIN)
@@ -187,7 +187,7 @@ class InOrder:
             except ProtocolError as e:
                 self.log.warning("bad %s: %s", what, e)
                 self.node.reply_err(q, encode_error(MALFORMED, str(e)))
-            except Exception as e:  # noqa: BLE001 - one bad request must not stop the service
+            except Exception as e:
                 self.log.exception("%s failed", key)
                 self.node.reply_err(q, encode_error("error", f"{type(e).__name__}: {e}"))
             finally:

@@ -111,7 +111,7 @@ def unpack(payload: bytes | None, what: str) -> dict:
         raise ProtocolError(what, "empty payload")
     try:
         data = msgpack.unpackb(payload, raw=False, strict_map_key=False)
-    except Exception as e:  # msgpack raises several unrelated types
+    except Exception as e:  # noqa: BLE001 - msgpack raises several unrelated types
         raise ProtocolError(what, f"not valid msgpack ({e.__class__.__name__}: {e})") from None
     if not isinstance(data, dict):
         raise ProtocolError(what, f"expected a map, got {type(data).__name__}")
@@ -182,17 +182,23 @@ class PlanMsg(PlanResult):
     planner: str = field(default="", kw_only=True)  # who planned it: a planner service's name, or "in-process"
 
     @classmethod
-    def of(cls, result: PlanResult, model_version: int, planner: str, **kw) -> "PlanMsg":
+    def of(cls, result: PlanResult, model_version: int, planner: str, **kw) -> PlanMsg:
         return cls(result.status, list(result.steps) if result.solved else [], result.cost if result.solved else 0.0,
                    result.seconds, result.expanded, result.generated, result.message,
                    model_version=model_version, planner=planner, **kw)
 
     def to_dict(self) -> dict:
         return {"model_version": self.model_version, "status": self.status.value,
-                "steps": [{"rule": s.rule, "params": dict(s.params), **({"hierarchical": True} if s.hierarchical else {})}
-                          for s in self.steps], "cost": float(self.cost),
+                "steps": [_step_dict(s) for s in self.steps], "cost": float(self.cost),
                 "mission_achieved": self.mission_achieved, "missing_agents": list(self.missing_agents),
                 "message": self.message, "planner": self.planner, "seconds": float(self.seconds)}
+
+
+def _step_dict(s: Step) -> dict:
+    d: dict = {"rule": s.rule, "params": dict(s.params)}
+    if s.hierarchical:
+        d["hierarchical"] = True
+    return d
 
 
 def plan_from_dict(d: dict, what: str = "plan") -> PlanMsg:

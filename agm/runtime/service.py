@@ -8,7 +8,7 @@ import logging
 import signal
 import sys
 import threading
-from typing import Callable
+from collections.abc import Callable
 
 from .config import component_spec
 from .settings import Settings, SettingsError, load_settings

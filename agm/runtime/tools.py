@@ -10,10 +10,20 @@ import threading
 import time
 from pathlib import Path
 
-from .protocol import (ProtocolError, decode_event, decode_mission, decode_mission_reply, decode_model,
-                        decode_plan, decode_proposal_reply, encode_mission, encode_proposal, Proposal)
 from ..worldio import load_world
 from .node import Node
+from .protocol import (
+    Proposal,
+    ProtocolError,
+    decode_event,
+    decode_mission,
+    decode_mission_reply,
+    decode_model,
+    decode_plan,
+    decode_proposal_reply,
+    encode_mission,
+    encode_proposal,
+)
 
 
 class ToolError(RuntimeError):

@@ -12,10 +12,10 @@ import math
 import time
 
 from agm.model import WorldModel
-from agm.runtime.protocol import ProtocolError
-from agm.runtime.node import Node
-from agm.runtime.messages.percept import decode_scan
 from agm.runtime.messages.body import decode_state, encode_command
+from agm.runtime.messages.percept import decode_scan
+from agm.runtime.node import Node
+from agm.runtime.protocol import ProtocolError
 
 log = logging.getLogger("agm.body")
 
@@ -60,7 +60,7 @@ class Body:
         raise BodyError(f"no sim and perception alive after {timeout:g} s")
 
     def _get(self, key: str, payload: bytes | None, what: str):
-        for attempt in range(3):
+        for _attempt in range(3):
             a = self.node.get_one(key, payload, timeout=self.timeout)
             if a is not None:
                 break

@@ -109,7 +109,7 @@ def render_report(rep: dict) -> str:
         lines.append(f"planning: {len(ps)} plans, {1000 * sum(ps) / len(ps):.1f} ms mean, "
                      f"{1000 * max(ps):.1f} ms max")
     ms = rep["mission_seconds"]
-    lines.append(f"mission: {'achieved in %.1f s' % ms if ms is not None else 'NOT achieved'} "
+    lines.append(f"mission: {f'achieved in {ms:.1f} s' if ms is not None else 'NOT achieved'} "
                  f"(model v{rep['final_version']}, seed {rep['seed']})")
     errs = ", ".join(f"{k} {'-' if v is None else v} (<= {rep['tolerances_cm'][k]:g})"
                      for k, v in rep["errors"].items())

@@ -24,8 +24,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from agm.runtime.protocol import decode_event, decode_mission_reply, decode_model, encode_mission, unpack
-from .report import render_report, report
 from agm.runtime.settings import PATH_KEYS, load_settings
+
+from .report import render_report, report
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_CONFIG = ROOT / "configs" / "mug-sim.toml"
@@ -110,7 +111,7 @@ def derive_settings(opt: Options, work: Path) -> Path:
 
 
 def run(opt: Options) -> dict:
-    from agm.runtime.config import component_spec   # zenoh: only when a demo runs, not for `agm --help`
+    from agm.runtime.config import component_spec  # zenoh: only when a demo runs, not for `agm --help`
     from agm.runtime.launcher import Launcher
     from agm.runtime.node import Node
     if opt.workdir is not None:
@@ -123,7 +124,7 @@ def run(opt: Options) -> dict:
     settings_path = derive_settings(opt, work)
     settings = load_settings(settings_path)
     log_path = Path(opt.log) if opt.log else work / "demo.log"
-    log_file = open(log_path, "w", encoding="utf-8")  # noqa: SIM115 - closed below
+    log_file = open(log_path, "w", encoding="utf-8")
     out = _Tee(log_file, opt.out)
     launcher = Launcher(settings, out=out)
     thread = threading.Thread(target=launcher.run, name="launcher", daemon=True)

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from agm.aggl import GrammarError
 from agm.grammar import Grammar, Mission
@@ -26,8 +26,7 @@ from agm.mission import MissionError
 from agm.model import WorldModel
 from agm.runtime.journal import Journal
 from agm.runtime.planning import load_mission_text
-from agm.runtime.protocol import (ACCEPTED, INVALID, STALE, AttributeUpdate, Proposal, ProposalReply,
-                                  ProtocolError)
+from agm.runtime.protocol import ACCEPTED, INVALID, STALE, AttributeUpdate, Proposal, ProposalReply, ProtocolError
 
 log = logging.getLogger("agm.executive")
 

@@ -19,18 +19,36 @@ from pathlib import Path
 
 from agm.aggl import load_grammar
 from agm.problem import align_types
-from agm.runtime.protocol import (ACCEPTED, MALFORMED, Event, PlanMsg, ProposalReply, ProtocolError,
-                                  decode_agent_info, decode_attributes, decode_mission, decode_plan,
-                                  decode_proposal, decode_verify_reply, encode_attributes, encode_event,
-                                  encode_mission, encode_mission_reply, encode_model, encode_plan,
-                                  encode_plan_request, encode_proposal_reply, encode_verify_request)
-from services.executive.core import ExecutiveCore, Verdict
 from agm.runtime.journal import Journal
 from agm.runtime.node import Node, query_payload
 from agm.runtime.planning import make_plan, verify_proposal
+from agm.runtime.protocol import (
+    ACCEPTED,
+    MALFORMED,
+    Event,
+    PlanMsg,
+    ProposalReply,
+    ProtocolError,
+    decode_agent_info,
+    decode_attributes,
+    decode_mission,
+    decode_plan,
+    decode_proposal,
+    decode_verify_reply,
+    encode_attributes,
+    encode_event,
+    encode_mission,
+    encode_mission_reply,
+    encode_model,
+    encode_plan,
+    encode_plan_request,
+    encode_proposal_reply,
+    encode_verify_request,
+)
 from agm.runtime.service import spec_for
 from agm.verify import Verifier
 from agm.worldio import load_world
+from services.executive.core import ExecutiveCore, Verdict
 
 log = logging.getLogger("agm.executive")
 
@@ -131,7 +149,7 @@ class ExecutiveService:
                 continue
             try:
                 self.verify_one(query, payload)
-            except Exception:  # noqa: BLE001 - one bad proposal must not stop verification
+            except Exception:
                 log.exception("verifying a proposal failed")
                 query.drop()
 
@@ -165,7 +183,7 @@ class ExecutiveService:
                 continue
             try:
                 getattr(self, f"do_{kind}")(query, payload)
-            except Exception:  # noqa: BLE001 - one bad message must not stop the executive
+            except Exception:
                 log.exception("handling %s failed", kind)
             finally:
                 if query is not None:

@@ -247,7 +247,8 @@ def _algebraic_ball(pts: np.ndarray, what: str, shape: str) -> tuple[np.ndarray,
     b = np.sum(pts ** 2, axis=1)
     sol, _, rank, _ = np.linalg.lstsq(a, b, rcond=None)
     if rank < dim + 1:
-        raise ValueError(f"{what}: degenerate input ({'points are coplanar' if dim == 3 else 'cross-section is collinear'})")
+        why = "points are coplanar" if dim == 3 else "cross-section is collinear"
+        raise ValueError(f"{what}: degenerate input ({why})")
     c = sol[:dim]
     r2 = sol[dim] + c @ c
     if not np.isfinite(r2) or r2 <= 0:

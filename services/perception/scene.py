@@ -17,12 +17,11 @@ import time
 
 import numpy as np
 
+from agm.runtime.messages.percept import Floor, Object, Obstacle, Percept, Table, Wall
+
 from .fitting import fit_cylinder, fit_plane, fit_sphere
 from .geometry import convex_hull, fit_circle, grid_labels, min_circle, refine_plane, vec
-from agm.runtime.messages.percept import Floor, Object, Obstacle, Percept, Table, Wall  # noqa: F401  (re-exported)
-
 from .params import Params
-
 
 # --------------------------------------------------------------------------- stages
 
@@ -78,7 +77,10 @@ def _runs(t: np.ndarray, step: float = 0.05, gap: int = 2) -> list[tuple[float, 
     return sorted(runs, key=lambda x: x[0] - x[1])
 
 
-def _outermost(r, origin, width=math.radians(0.5), depth=0.05) -> np.ndarray:
+OUTERMOST_WIDTH = math.radians(0.5)
+
+
+def _outermost(r, origin, width=OUTERMOST_WIDTH, depth=0.05) -> np.ndarray:
     """Points within ``depth`` of the farthest one in their azimuth sector: the room's boundary
     where the view reaches it, wherever it is seen only low down."""
     from scipy import ndimage

@@ -20,12 +20,12 @@ import time
 
 import numpy as np
 
-from agm.runtime.protocol import encode_error
-from agm.runtime.node import InOrder, Node
-
-from .scene import Params, perceive
 from agm.runtime.messages.body import decode_cloud
 from agm.runtime.messages.percept import encode_scan
+from agm.runtime.node import InOrder, Node
+from agm.runtime.protocol import encode_error
+
+from .scene import Params, perceive
 
 log = logging.getLogger("agm.perception")
 UNAVAILABLE = "unavailable"

@@ -9,8 +9,16 @@ import threading
 
 from agm.aggl import load_grammar
 from agm.runtime.node import Node, query_payload
-from agm.runtime.protocol import (MALFORMED, ProtocolError, decode_model, decode_plan_request,
-                                  decode_verify_request, encode_error, encode_plan, encode_verify_reply)
+from agm.runtime.protocol import (
+    MALFORMED,
+    ProtocolError,
+    decode_model,
+    decode_plan_request,
+    decode_verify_request,
+    encode_error,
+    encode_plan,
+    encode_verify_reply,
+)
 from agm.runtime.service import spec_for
 from services.planner.core import PlannerCore
 

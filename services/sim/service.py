@@ -20,11 +20,10 @@ import logging
 import threading
 import time
 
+from agm.runtime.messages.body import decode_command, encode_cloud, encode_state, encode_truth
 from agm.runtime.node import InOrder, Node
-
 from sim.layout import make_layout
 from sim.scene import Simulation
-from agm.runtime.messages.body import decode_command, encode_cloud, encode_state, encode_truth
 
 log = logging.getLogger("agm.sim")
 

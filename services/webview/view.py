@@ -23,9 +23,15 @@ from collections import deque
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 from agm.model import WorldModel
-from agm.runtime.protocol import (ProtocolError, decode_attributes, decode_event, decode_mission, decode_model,
-                        decode_plan)
 from agm.runtime.node import Node
+from agm.runtime.protocol import (
+    ProtocolError,
+    decode_attributes,
+    decode_event,
+    decode_mission,
+    decode_model,
+    decode_plan,
+)
 
 log = logging.getLogger("agm.webview")
 
@@ -119,7 +125,7 @@ class LiveView:
                     self._fetch(k.plan, self.on_plan)
                 if mission is None:
                     self._fetch(k.mission, self._on_mission)
-            except Exception:  # noqa: BLE001 - a bad reply must not end the refresher
+            except Exception:
                 log.exception("webview: refreshing failed")
 
     def _fetch(self, key: str, on) -> None:
@@ -189,7 +195,7 @@ class _Handler(BaseHTTPRequestHandler):
         self.end_headers()
         self.wfile.write(body)
 
-    def do_GET(self):  # noqa: N802 - http.server's name
+    def do_GET(self):
         from .page import PAGE
 
         path = self.path.split("?", 1)[0]
@@ -200,7 +206,7 @@ class _Handler(BaseHTTPRequestHandler):
         elif path == "/model.svg":
             try:
                 svg = self.view.model_svg()
-            except Exception as e:  # noqa: BLE001 - no dot, no graphviz package: the page still lists symbols
+            except Exception as e:
                 if e.__class__.__name__ != "RenderError":
                     log.exception("webview: drawing the model failed")
                 self._send(503, "text/plain; charset=utf-8", f"cannot draw the model: {e}\n".encode())

@@ -18,7 +18,6 @@ import numpy as np
 from ..protocol import ProtocolError, pack, unpack
 from .body import Cloud
 
-
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
 
@@ -88,7 +87,7 @@ class Percept:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Percept":
+    def from_dict(cls, d: dict) -> Percept:
         """Inverse of to_dict (trusts its input: percept_from_dict validates first)."""
         def build(kind, x):
             return kind(**{f.name: tuple(float(c) for c in x[f.name]) if isinstance(x[f.name], (list, tuple))
