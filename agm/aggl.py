@@ -17,8 +17,21 @@ from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from . import formula as F
-from .grammar import (ORIGINAL, ComboPart, ComboRule, Grammar, Location, Mission, Pattern, PatternLink,
-                      PatternNode, Rule, Semantics, TypeHierarchy, is_int)
+from .grammar import (
+    ORIGINAL,
+    ComboPart,
+    ComboRule,
+    Grammar,
+    Location,
+    Mission,
+    Pattern,
+    PatternLink,
+    PatternNode,
+    Rule,
+    Semantics,
+    TypeHierarchy,
+    is_int,
+)
 from .worldio import WorldFileError, parse_xml
 
 
@@ -125,10 +138,10 @@ class _Builder:
             names = [str(t) for t in decl.children[0].children]
             parents = tuple(str(t) for t in decl.children[1].children) if len(decl.children) > 1 else ()
             decls.append((names, parents, decl))
-        for names, parents, decl in decls:
+        for names, parents, _ in decls:
             for n in names:
                 th.add(n, parents)
-        for names, parents, decl in decls:
+        for _, parents, decl in decls:
             for p in parents:
                 if p not in th.parents:
                     raise GrammarError(f"parent type '{p}' is not declared", self.loc(decl))

@@ -17,7 +17,6 @@ import argparse
 import json
 import signal
 import sys
-import time
 from pathlib import Path
 
 from .planner import MAX_NEW_SYMBOLS
@@ -70,9 +69,9 @@ def cmd_plan(args) -> int:
 
 
 def cmd_verify(args) -> int:
+    from .aggl import load_grammar
     from .problem import align_types
     from .verify import Verifier
-    from .aggl import load_grammar
     from .worldio import load_world
 
     g = load_grammar(args.grammar, args.include)
@@ -229,6 +228,7 @@ def _add_render_command(sub) -> None:
 def _connect(args):
     """(node, pid_file) from --config, or --robot/--connect."""
     import os
+
     from .runtime.settings import DEFAULT_ENDPOINT, load_settings
     from .runtime.tools import tool_node
 
@@ -346,7 +346,7 @@ def cmd_mission(args) -> int:
         elif args.file is None:
             print(r["text"], end="" if r["text"].endswith("\n") else "\n")
         else:
-            print(("mission set" if r["accepted"] else f"mission rejected: {r['reason']}"))
+            print("mission set" if r["accepted"] else f"mission rejected: {r['reason']}")
         return EXIT_OK if r.get("accepted", True) else EXIT_INVALID
     return _runtime(args, run)
 
@@ -459,8 +459,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from .aggl import GrammarError
-    from .model import ModelError
     from .mission import MissionError
+    from .model import ModelError
     from .plans import PlanFileError
 
     args = build_parser().parse_args(argv)

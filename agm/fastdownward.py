@@ -50,9 +50,9 @@ import time
 from dataclasses import dataclass, field
 
 from .grammar import Grammar, Mission
+from .mission import Goal, pose
 from .model import WorldModel
 from .pddl import PddlTask, UnsupportedFeature, compile_pddl
-from .mission import Goal, pose
 from .plans import PlanResult, Status, Step
 from .rewrite import Engine
 from .state import State

@@ -9,8 +9,8 @@ Terms are rule variables, quantified variables, or integer symbol ids.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Union
 
 
 @dataclass(frozen=True)
@@ -35,38 +35,38 @@ class Retype:
 
 @dataclass(frozen=True)
 class Not:
-    arg: "Formula"
+    arg: Formula
 
 
 @dataclass(frozen=True)
 class And:
-    args: tuple["Formula", ...]
+    args: tuple[Formula, ...]
 
 
 @dataclass(frozen=True)
 class Or:
-    args: tuple["Formula", ...]
+    args: tuple[Formula, ...]
 
 
 @dataclass(frozen=True)
 class Forall:
     vars: tuple[tuple[str, str], ...]  # (name, type)
-    body: "Formula"
+    body: Formula
 
 
 @dataclass(frozen=True)
 class Exists:
     vars: tuple[tuple[str, str], ...]
-    body: "Formula"
+    body: Formula
 
 
 @dataclass(frozen=True)
 class When:
-    cond: "Formula"
-    effect: "Formula"
+    cond: Formula
+    effect: Formula
 
 
-Formula = Union[LinkAtom, Eq, Retype, Not, And, Or, Forall, Exists, When]
+Formula = LinkAtom | Eq | Retype | Not | And | Or | Forall | Exists | When
 
 TRUE = And(())
 
@@ -93,9 +93,9 @@ def free_terms(f: Formula, bound: frozenset[str] = frozenset()) -> set[str]:
     raise TypeError(f)
 
 
-def link_atoms(f: Formula):
+def link_atoms(f: Formula) -> Iterator[tuple[LinkAtom, bool]]:
     """Every link atom in ``f`` with its polarity (True = positive)."""
-    def walk(g, pos):
+    def walk(g: Formula, pos: bool) -> Iterator[tuple[LinkAtom, bool]]:
         if isinstance(g, LinkAtom):
             yield g, pos
         elif isinstance(g, Not):
@@ -125,8 +125,9 @@ def retypes(f: Formula) -> list[Retype]:
 
 
 def quantified_types(f: Formula) -> dict[str, str]:
-    out = {}
-    def walk(g):
+    out: dict[str, str] = {}
+
+    def walk(g: Formula) -> None:
         if isinstance(g, (Forall, Exists)):
             out.update(dict(g.vars))
             walk(g.body)

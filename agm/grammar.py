@@ -105,7 +105,7 @@ class Semantics:
                "effect_domain": ("after", "before"), "dormant": ("ignored", "enforced")}
 
     @classmethod
-    def from_properties(cls, props: dict[str, str]) -> "Semantics":
+    def from_properties(cls, props: dict[str, str]) -> Semantics:
         """The choices named in a grammar header; ``ValueError`` names a bad value."""
         values = {}
         for key, allowed in cls.CHOICES.items():
@@ -306,7 +306,7 @@ class Grammar:
         return [r for r in self.rules.values() if r.active]
 
     def used_types(self) -> set[str]:
-        out = set()
+        out: set[str] = set()
         for r in self.plain_rules:
             for p in (r.lhs, r.rhs):
                 out.update(n.type for n in p.nodes.values())

@@ -18,7 +18,9 @@ author meant.  Each finding has a kind, the rule or type, and a message.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any
 
 from . import formula as F
 from .grammar import Grammar, Mission, Pattern, Rule
@@ -33,7 +35,7 @@ class Finding:
     subject: str
     message: str
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "subject": self.subject, "message": self.message}
 
 
@@ -103,7 +105,7 @@ def _never_created(grammar: Grammar, world: WorldModel | None, mission: Mission 
     return out
 
 
-def _whens(f: F.Formula):
+def _whens(f: F.Formula) -> Iterator[F.When]:
     if isinstance(f, F.When):
         yield f
         yield from _whens(f.effect)
@@ -116,7 +118,7 @@ def _whens(f: F.Formula):
         yield from _whens(f.arg)
 
 
-def _literals(f: F.Formula, pos: bool = True):
+def _literals(f: F.Formula, pos: bool = True) -> Iterator[tuple[F.LinkAtom, bool]]:
     """An effect's link literals in the order written (conditions left out)."""
     if isinstance(f, F.LinkAtom):
         yield f, pos
@@ -151,9 +153,9 @@ def _semantic_choices(grammar: Grammar, r: Rule) -> list[Finding]:
     qvars = set(F.quantified_types(r.effect))
     # Two atoms may name the same link unless a position holds two different
     # rule variables (an LHS match is injective) or two different ids.
-    def may_meet(x, y):
+    def may_meet(x: F.LinkAtom, y: F.LinkAtom) -> bool:
         return all(s == t or s in qvars or t in qvars for s, t in ((x.src, y.src), (x.dst, y.dst)))
-    added: list = []
+    added: list[F.LinkAtom] = []
     for a, pos in _literals(r.effect):
         if pos:
             added.append(a)

@@ -65,7 +65,7 @@ def retype_closure(grammar: Grammar, start: str) -> set[str]:
     """Every type a symbol of type ``start`` may get by rules' retyping (RHS
     retypes and effect ``retype``), ``start`` included."""
     th = grammar.types
-    edges = []  # (LHS type matched, new type); None matches anything (effects)
+    edges: list[tuple[str | None, str]] = []  # (LHS type matched, new type); None: anything (effects)
     for r in grammar.plain_rules:
         edges += [(r.lhs.nodes[n].type, t) for n, t in r.retyped.items()]
         if r.effect is not None:

@@ -8,8 +8,9 @@ long as their labels differ, so a link is identified by (src, dst, label).
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Iterable, Iterator, Mapping
+from typing import Any
 
 LinkKey = tuple[int, int, str]  # (src, dst, label)
 
@@ -116,14 +117,14 @@ class WorldModel:
         """Types and link keys: what the grammar governs (attributes excluded)."""
         return {s.id: s.type for s in self.symbols.values()}, frozenset(self.links)
 
-    def same_structure(self, other: "WorldModel") -> bool:
+    def same_structure(self, other: WorldModel) -> bool:
         return self.structure() == other.structure()
 
-    def planning_view(self) -> "WorldModel":
+    def planning_view(self) -> WorldModel:
         """The model without geometric links and the symbols only they reach."""
         return without_geometry(self)
 
-    def copy(self) -> "WorldModel":
+    def copy(self) -> WorldModel:
         m = WorldModel(self.version)
         for s in self.symbols.values():
             m.symbols[s.id] = Symbol(s.id, s.type, dict(s.attributes))
@@ -141,7 +142,7 @@ class WorldModel:
         return f"WorldModel(v{self.version}, {len(self.symbols)} symbols, {len(self.links)} links)"
 
     # -- plain-data form (JSON, msgpack) -------------------------------------
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "version": self.version,
             "symbols": [{"id": s.id, "type": s.type, "attributes": dict(s.attributes)}
@@ -151,7 +152,7 @@ class WorldModel:
         }
 
     @classmethod
-    def from_dict(cls, data: dict, where: str = "model") -> "WorldModel":
+    def from_dict(cls, data: dict[str, Any], where: str = "model") -> WorldModel:
         """Build a model from its plain-data form, naming the bad part on error."""
         if not isinstance(data, dict):
             raise ModelError(f"{where}: expected a mapping, got {type(data).__name__}")
@@ -185,7 +186,7 @@ class WorldModel:
         return m
 
 
-def _check_fields(d: dict, at: str, *specs: tuple[str, type]) -> None:
+def _check_fields(d: dict[str, Any], at: str, *specs: tuple[str, type]) -> None:
     for name, kind in specs:
         if name not in d:
             raise ModelError(f"{at}: missing '{name}'")
@@ -194,7 +195,7 @@ def _check_fields(d: dict, at: str, *specs: tuple[str, type]) -> None:
             raise ModelError(f"{at}.{name}: expected {kind.__name__}, got {v!r}")
 
 
-def _attrs(value, at: str) -> dict[str, str]:
+def _attrs(value: object, at: str) -> dict[str, str]:
     if value is None:
         return {}
     if not isinstance(value, dict):

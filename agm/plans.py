@@ -16,6 +16,7 @@ import os
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -28,8 +29,8 @@ class Step:
     hierarchical: bool = False
     parent: str | None = None  # the hierarchical rule this step decomposes, if any
 
-    def to_dict(self) -> dict:
-        d = {"rule": self.rule, "params": dict(self.params)}
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"rule": self.rule, "params": dict(self.params)}
         if self.hierarchical:
             d["hierarchical"] = True
         if self.parent:
@@ -69,7 +70,7 @@ class PlanResult:
     def solved(self) -> bool:
         return self.status is Status.SOLVED
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"status": self.status.value, "plan": [s.to_dict() for s in self.steps], "cost": self.cost,
                 "seconds": self.seconds, "expanded": self.expanded, "message": self.message}
 
@@ -106,7 +107,7 @@ def format_plan(steps: list[Step]) -> str:
     return "".join(f"{s}\n" for s in steps)
 
 
-def load_plan(path: str | os.PathLike) -> list[Step]:
+def load_plan(path: str | os.PathLike[str]) -> list[Step]:
     p = Path(path)
     try:
         return parse_plan(p.read_text(encoding="utf-8", errors="replace"), str(p))

@@ -14,12 +14,13 @@ reported as a warning, never silent:
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 from .aggl import load_grammar, load_mission
 from .grammar import Grammar, Mission, PatternNode
+from .mission import check_constants
 from .model import ModelError, WorldModel
-from .mission import MissionError, check_constants
 from .worldio import load_world
 
 
@@ -71,7 +72,9 @@ def check_world_types(g: Grammar, world: WorldModel, where: str = "world") -> No
         raise ModelError(f"{where}: {listed}: type not declared in the grammar {g.source}")
 
 
-def load_problem(grammar_path, world_path, mission_path=None, search_path=None) -> Problem:
+def load_problem(grammar_path: str | os.PathLike[str], world_path: str | os.PathLike[str],
+                 mission_path: str | os.PathLike[str] | None = None,
+                 search_path: list[str] | None = None) -> Problem:
     g = load_grammar(grammar_path, search_path)
     w = load_world(world_path)
     m = load_mission(mission_path) if mission_path else None

@@ -18,7 +18,6 @@ import msgpack
 
 from .model import ModelError, WorldModel
 
-
 _XML_ESCAPES = str.maketrans({"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "\n": "&#10;",
                               "\r": "&#13;", "\t": "&#9;"})
 
@@ -41,7 +40,7 @@ class XmlElement:
     tag: str
     attrs: dict[str, str]
     line: int
-    children: list["XmlElement"] = field(default_factory=list)
+    children: list[XmlElement] = field(default_factory=list)
 
 
 def parse_xml(text: str, source: str = "<string>") -> XmlElement:
@@ -50,7 +49,7 @@ def parse_xml(text: str, source: str = "<string>") -> XmlElement:
     root: list[XmlElement] = []
     stack: list[XmlElement] = []
 
-    def start(tag, attrs):
+    def start(tag: str, attrs: dict[str, str]) -> None:
         el = XmlElement(tag, dict(attrs), parser.CurrentLineNumber)
         if stack:
             stack[-1].children.append(el)
@@ -58,7 +57,7 @@ def parse_xml(text: str, source: str = "<string>") -> XmlElement:
             root.append(el)
         stack.append(el)
 
-    def end(tag):
+    def end(tag: str) -> None:
         stack.pop()
 
     parser.StartElementHandler = start
@@ -66,7 +65,8 @@ def parse_xml(text: str, source: str = "<string>") -> XmlElement:
     try:
         parser.Parse(text, True)
     except expat.ExpatError as e:
-        raise WorldFileError(f"{source}:{e.lineno}:{e.offset + 1}: malformed XML: {expat.ErrorString(e.code)}") from None
+        why = expat.ErrorString(e.code)
+        raise WorldFileError(f"{source}:{e.lineno}:{e.offset + 1}: malformed XML: {why}") from None
     if not root:
         raise WorldFileError(f"{source}: no XML element found")
     return root[0]
@@ -164,18 +164,19 @@ def world_from_json(text: str, source: str = "<string>") -> WorldModel:
 
 
 def world_to_msgpack(model: WorldModel) -> bytes:
-    return msgpack.packb(model.to_dict(), use_bin_type=True)
+    packed: bytes = msgpack.packb(model.to_dict(), use_bin_type=True)
+    return packed
 
 
 def world_from_msgpack(payload: bytes, source: str = "payload") -> WorldModel:
     try:
         data = msgpack.unpackb(payload, raw=False, strict_map_key=False)
-    except Exception as e:  # msgpack raises several unrelated types
+    except Exception as e:  # noqa: BLE001 - msgpack raises several unrelated types
         raise ModelError(f"{source}: not valid msgpack ({e.__class__.__name__}: {e})") from None
     return WorldModel.from_dict(data, where=source)
 
 
-def load_world(path: str | os.PathLike) -> WorldModel:
+def load_world(path: str | os.PathLike[str]) -> WorldModel:
     """Load a world from .xml or .json (chosen by extension, XML by default)."""
     p = Path(path)
     try:
@@ -187,7 +188,7 @@ def load_world(path: str | os.PathLike) -> WorldModel:
     return world_from_xml(text, str(p))
 
 
-def save_world(model: WorldModel, path: str | os.PathLike) -> None:
+def save_world(model: WorldModel, path: str | os.PathLike[str]) -> None:
     p = Path(path)
     text = world_to_json(model) if p.suffix.lower() == ".json" else world_to_xml(model)
     tmp = p.with_name(p.name + ".tmp")
