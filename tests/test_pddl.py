@@ -10,26 +10,33 @@ optimal cost (or an unreplayable plan).
 
 from __future__ import annotations
 
+import json
+import math
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from conftest import CORPUS, ROOT
 
 import agm
-from agm.aggl import parse_grammar, parse_mission
+from agm.aggl import GrammarError, parse_grammar, parse_mission
 from agm.fastdownward import find_fast_downward, solve
-from agm.plans import Status
-from agm.pddl import UnsupportedFeature, compile_pddl, estimate_pool
+from agm.grammar import Mission, Pattern, PatternLink, PatternNode, is_int
+from agm.heuristic import RelaxedHeuristic
 from agm.mission import MissionError
+from agm.model import ModelError
+from agm.pddl import UnsupportedFeature, compile_pddl, estimate_pool
+from agm.pddl.relaxed import relaxed_analysis
+from agm.pddl.select import select
 from agm.planner import plan
+from agm.plans import Status
+from agm.problem import load_problem
 from agm.worldio import world_from_xml
-
-ROOT = Path(__file__).resolve().parent.parent
-CORPUS = Path("/work/shared/agm-corpus")
 
 try:
     find_fast_downward()
-except Exception as e:  # pragma: no cover - only without up-fast-downward
+except Exception as e:  # noqa: BLE001  # pragma: no cover - only without up-fast-downward
     pytest.skip(f"Fast Downward not available: {e}", allow_module_level=True)
 
 
@@ -935,3 +942,114 @@ twice : active(1)
     second_only = next(b for b in apps if set(b) == {"second.r", "second.n"})
     nxt = _replay_step(eng, st, Step("twice", second_only))
     assert len(nxt.types) == 2 and (1, second_only["second.n"], "has") in nxt.links
+
+
+# -- the pool's relaxed analysis against agm.heuristic's --------------------------------
+#
+# Both are relaxations of the real task, at different grains: agm.pddl.relaxed
+# abstracts a state to "some symbol of type T" and "some link T1 -l-> T2" and
+# checks a rule's nodes and links one by one; agm.heuristic abstracts symbols
+# to nodes and joins a rule's nodes over its links.  Built without identity
+# labels (no constants, no origins), agm.heuristic's nodes are exactly the
+# types, so each of its facts, projected on types, is a fact the coarser
+# analysis reaches too; every rule it applies, the coarser one applies; and a
+# mission the coarser one finds unreachable, it finds unreachable.  (With
+# identity labels it is not coarser: a retyped constant keeps every type it had,
+# whereas per type a retyped symbol leaves its old type.)  The heuristic ignores
+# dormancy, so it gets the selected dormant rules only once a rule it applies
+# activates them (a combo's own activates included).
+
+
+def _variables_only(m: Mission) -> Mission:
+    """The mission pattern with its constants read as variables."""
+    name = {n: f"c{n}" if is_int(n) else n for n in m.pattern.nodes}
+    nodes = {name[n]: PatternNode(name[n], node.type) for n, node in m.pattern.nodes.items()}
+    return Mission(Pattern(nodes, [PatternLink(name[l.src], name[l.dst], l.label, l.negated)
+                                   for l in m.pattern.links]))
+
+
+def _type_level_heuristic(sel):
+    """agm.heuristic's relaxation of the selected rules, at the grain of
+    types, and the rules it applies."""
+    g, parts = sel.grammar, sel.combo_parts
+    gated = {r.name for r in sel.rules if r.needs_activation and r.name not in parts}
+    ungated = {r.name for r in sel.rules} - gated | {c.name for c in sel.combos} | parts
+    woken: set[str] = set()
+    while True:
+        kept = {n: r for n, r in g.rules.items() if n in ungated | woken}
+        h = RelaxedHeuristic(replace(g, rules=kept), _variables_only(sel.mission), sel.start)
+        assert not h.consts and not h.origins
+        applied = {r.name for r in sel.plain if r.name in kept and h._groundings(r.lhs)}
+        activated = {a for n in applied for a in g.rules[n].activates}
+        activated |= {a for c in sel.combos if any(p.rule in applied for p in c.parts) for a in c.activates}
+        if gated & activated <= woken:
+            return h, applied
+        woken |= gated & activated
+
+
+def check_relaxations_agree(g, w, m) -> None:
+    try:
+        task = compile_pddl(g, w, m)
+    except UnsupportedFeature as e:  # e.g. an effect's retype, which only agm.heuristic models
+        pytest.skip(f"no PDDL export: {e}")
+    sel = select(g, w, m)
+    analysis = relaxed_analysis(sel)
+    h, applied = _type_level_heuristic(sel)
+    types = {f[1] for f in analysis.cost if f[0] == "T"}
+    assert {f[2] for f in h.reach if f[0] == "T"} <= types
+    for f in (f for f in h.reach if f[0] == "L"):
+        ends = [h.t_by_label.get(f[1], ()), h.t_by_label.get(f[3], ())]  # none: no symbol is there
+        assert not all(ends) or any(("L", f[2], a, b) in analysis.cost for a in ends[0] for b in ends[1]), f
+    assert applied <= analysis.applicable
+    if not analysis.reachable:
+        assert h.hmax(sel.start) == math.inf
+    # The pool: sized by the analysis, only for creating rules it applies, none when unreachable.
+    assert task.estimated == analysis.instances == estimate_pool(g, w, m)
+    assert task.relaxed_reachable == analysis.reachable
+    assert set(analysis.instances) <= set(sel.creating) & analysis.applicable
+    assert all(n > 0 for n in analysis.instances.values())
+    assert analysis.reachable or not analysis.instances
+    assert task.pool == task.estimated_pool
+
+
+def _relaxation_cases():
+    g, p = ROOT / "grammars", ROOT / "grammars" / "phenomena"
+    cases = [(f"grammars-{n}", g / n, g / "mug-world.xml", g / "mug-mission.aggt", [])
+             for n in ("mug.aggl", "mug-sim.aggl", "mug-rooms.aggl")]
+    cases += [(f"phenomena-{m}", p / f"{m.split('-')[0]}.aggl", p / f"{m.split('-')[0]}-world.xml", p / f"{m}.aggt", [])
+              for m in ("body-mission", "context-chair", "context-table", "covert-mission", "tabletop-mission")]
+    constructs = sorted((ROOT / "tests" / "conformance" / "constructs").glob("*/grammar.aggl"))
+    cases += [(f"construct-{f.parent.name}", f, f.parent / "world.xml", f.parent / "mission.aggt", [])
+              for f in constructs]
+    recorded = json.loads((ROOT / "tests" / "conformance" / "original.json").read_text())["corpus"]
+    cases += [(f"corpus-{c['case']}", *(CORPUS / c[k] for k in ("grammar", "world", "mission")),
+               [str(CORPUS / i) for i in c.get("include", [])]) for c in recorded]
+    return cases
+
+
+@pytest.mark.parametrize("case", _relaxation_cases(), ids=lambda c: c[0])
+def test_pool_analysis_is_coarser_than_the_heuristics_relaxation(case):
+    name, grammar, world, mission, include = case
+    if name.startswith("corpus-") and not CORPUS.is_dir():
+        pytest.skip(f"the corpus is not at {CORPUS}")
+    try:
+        pb = load_problem(grammar, world, mission, include)
+    except (GrammarError, ModelError, MissionError) as e:
+        pytest.skip(f"the case does not load: {e}")
+    check_relaxations_agree(pb.grammar, pb.world, pb.mission)
+
+
+@pytest.mark.parametrize("text, symbols, links, mission, reachable", [
+    (CREATE, "1:robot", "", "{ 1:robot a:cup a->1(owns) }", False),
+    (CREATE, "1:robot", "", THREE_CUPS, True),
+    (RETYPE, "1:truck 2:hangar 3:city", "1->2(at)", "{ 1:plane 3:city 1->3(at) }", True),
+    (EFFECT, "1:robot 2:room 3:room 4:item", "1->2(in) 2->3(door) 4->2(in)", "{ 3:room 4:item 4->3(in) }", True),
+    ("dormant = enforced\n===\n" + DORMANT, "1:robot 2:room 3:room", "1->2(in)", "{ 1:robot 3:room 1->3(in) }",
+     True),
+    (COMBO, "1:robot 2:room 3:room 4:room", "1->2(in) 2->3(door) 3->4(door)", "{ 1:robot 4:room 1->4(in) }", True),
+    (SPAWN, "1:room", "", "{ 1:room x:thing 1->x(has) x->x(seen) }", True),
+], ids=["unreachable", "create", "retype", "effect", "dormant", "combo", "spawn"])
+def test_pool_analysis_is_coarser_than_the_heuristics_relaxation_by_feature(text, symbols, links, mission, reachable):
+    g, w, m = parse_grammar(text), world(symbols, links), parse_mission(mission)
+    check_relaxations_agree(g, w, m)
+    assert relaxed_analysis(select(g, w, m)).reachable is reachable
