@@ -100,11 +100,15 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
         return PlanResult(Status.UNSOLVABLE, message="the mission is unreachable even ignoring deletions"), None
     size_cap = None if max_growth is None else len(start.types) + max_growth
     cut_f: float | None = None
-    # Entries: (priority, -g tie-break, counter, g, state, parent, h).  The
-    # optimal search evaluates h lazily: a child waits in the open list with
-    # the bound h(parent) - cost (admissible: h*(parent) <= cost + h*(child))
-    # and gets its own h when it comes out, so states never expanded cost no
-    # LM-cut.  h is None until evaluated.
+    # Entries: (priority, -g (ties: deeper first), counter, g, state, parent
+    # state or None, h or None); priority is g + h (fast: g + FAST_WEIGHT * h).
+    # The fast search evaluates h (hadd) when it generates a child.  The
+    # optimal one evaluates h lazily: a child waits in the open list with h
+    # None and the bound max(h(parent) - cost, 0) in its priority (admissible:
+    # h(parent) - cost <= h*(parent) - cost <= h*(child)), and gets its own h,
+    # from the parent state's abstraction, when it comes out; if that raises
+    # its f, it goes back with that h (parent None).  States never expanded
+    # cost no LM-cut.
     parents: dict = {start.key(): (None, None, 0.0)}
     best_g = {start.key(): 0.0}
     open_: list = [(_prio(optimal, 0.0, h0), 0.0, next(tie), 0.0, start, None, h0)]

@@ -14,7 +14,6 @@ rule deleted are dropped.
 from __future__ import annotations
 
 import weakref
-from dataclasses import dataclass, field
 from typing import Iterator
 
 from . import formula as F
@@ -32,7 +31,6 @@ class CompiledRule:
         self.rule = rule
         self.name = rule.name
         self.cost = rule.plan_cost
-        self.hierarchy = grammar.types
         self.matcher = Matcher(rule.lhs, grammar.types, precondition=rule.precondition)
         self.created = [(n, rule.rhs.nodes[n].type) for n in rule.created]
         self.deleted = list(rule.deleted)
@@ -97,18 +95,6 @@ class CompiledRule:
                 elif op[1] in types:
                     types[op[1]] = op[2]
         activated = state.activated | self.activates if self.activates else state.activated
-        links = frozenset(links)
-        # Keep the set of links touching created symbols up to date from the
-        # parent's (it is what the canonical key relabels).
-        base = state.base
-        ptouch = state._touch
-        if ptouch is None and not state.links:
-            ptouch = frozenset()
-        if ptouch is not None:
-            added = [k for k in links - state.links if k[0] >= base or k[1] >= base]
-            touch = (ptouch & links) | frozenset(added) if ptouch else frozenset(added)
-        else:
-            touch = None
         origin = state.origin
         if self.created or (self.deleted and origin):
             origin = dict(origin)
@@ -116,12 +102,7 @@ class CompiledRule:
                 origin[b[n]] = (self.name, n, tuple(b[u] for u in self.context[n]))
             for n in self.deleted:
                 origin.pop(b[n], None)
-        nxt = State(types, links, nid, base, activated, touch, origin)
-        if state._out is not None:
-            nxt._derive = (state, links - state.links, state.links - links)
-        if same_types:
-            nxt._bytype = state._bytype
-            nxt._tkey = state._tkey
+        nxt = state.derive(types, frozenset(links), nid, activated, origin)
         return nxt, b
 
 
@@ -165,10 +146,6 @@ class Engine:
     def cost_of(self, name: str) -> float:
         return self.grammar.rules[name].plan_cost
 
-    def usable(self, name: str, state: State) -> bool:
-        r = self.grammar.rules[name]
-        return not r.needs_activation or name in state.activated
-
     def successors(self, state: State, active_only: bool = True,
                    include_hierarchical: bool = True) -> Iterator[tuple[Step, State, float]]:
         """Every (step, next state, cost) the grammar allows from ``state``."""
@@ -205,8 +182,7 @@ class Engine:
             if k == len(combo.parts):
                 if applied:
                     if combo.activates:
-                        st = State(st.types, st.links, st.next_id, st.base, st.activated | set(combo.activates),
-                                   st._touch, st.origin)
+                        st = st.with_activated(combo.activates)
                     key = st.key() if dedupe else None
                     if key is None or key not in seen:
                         seen.add(key)

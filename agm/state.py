@@ -4,6 +4,10 @@ Search creates many of these, so they are lean: a dict of types, a frozenset of
 link keys, and indexes built on first use.  ``key()`` identifies a state up to
 renaming of the symbols created during search (ids >= ``base``), so that
 "detect obstacle, then another" reached in two orders is one state.
+
+The caches are State's own: a rule application makes its successor with
+``derive`` (and a combo's activation with ``with_activated``), which carry
+over what the parent has computed; nothing outside this module touches them.
 """
 
 from __future__ import annotations
@@ -14,15 +18,16 @@ from .model import LinkKey, WorldModel, without_geometry
 
 
 _NO_ORIGIN: dict = {}
+_EMPTY: frozenset = frozenset()
+_new = object.__new__
 
 
 class State:
     __slots__ = ("types", "links", "next_id", "base", "activated", "origin", "_out", "_in", "_bytype", "_key",
-                 "_touch", "_tkey", "_derive")
+                 "_touch", "_tkey", "_delta")
 
     def __init__(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int, base: int,
-                 activated: frozenset[str] = frozenset(), _touch: frozenset | None = None,
-                 origin: dict | None = None):
+                 activated: frozenset[str] = frozenset(), origin: dict | None = None):
         self.types = types          # never mutated once built
         self.links = links
         self.next_id = next_id      # id the next created symbol gets
@@ -31,15 +36,16 @@ class State:
         # For symbols created during search: (rule, node, ids of the LHS symbols
         # it was linked to).  Only the heuristic reads it; it is not identity.
         self.origin = origin if origin is not None else _NO_ORIGIN
+        # Caches, filled on first use or carried over by ``derive``.
         self._out = None
         self._in = None
         self._bytype = None
         self._key = None
         # The links with an end among the created symbols (ids >= base), when
-        # known; rule application maintains it incrementally.
-        self._touch = _touch
+        # known; ``derive`` maintains it incrementally.
+        self._touch = None
         self._tkey = None  # frozenset(types.items()), cached
-        self._derive = None  # (parent, added links, removed links): build indexes from the parent's
+        self._delta = None  # (parent, added links, removed links): build indexes from the parent's
 
     @classmethod
     def from_model(cls, model: WorldModel, geometry: bool = False) -> "State":
@@ -47,6 +53,57 @@ class State:
         types = {s.id: s.type for s in m.symbols.values()}
         nid = max(model.symbols, default=0) + 1
         return cls(types, frozenset(m.links), nid, nid)
+
+    # -- successors ---------------------------------------------------------
+    def derive(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int,
+               activated: frozenset[str], origin: dict) -> State:
+        """The state a rule application makes from this one (same ``base``).
+
+        ``types`` is this state's own dict when the application changed no
+        type (then the type index and type key are shared), else a new dict.
+        What this state has computed is carried over cheaply: the links
+        touching created symbols are updated from this state's, and its link
+        indexes, when built, are patched on the new state's first use."""
+        # Hot path (one call per generated state): every slot is set once here,
+        # without going through __init__.
+        nxt = _new(State)
+        nxt.types = types
+        nxt.links = links
+        nxt.next_id = next_id
+        nxt.base = base = self.base
+        nxt.activated = activated
+        nxt.origin = origin if origin is not None else _NO_ORIGIN
+        nxt._key = None
+        plinks = self.links
+        ptouch = self._touch
+        if ptouch is None and not plinks:
+            ptouch = _EMPTY
+        touch = delta = None
+        if ptouch is not None or self._out is not None:
+            added = links - plinks
+            if ptouch is not None:
+                new = frozenset(k for k in added if k[0] >= base or k[1] >= base)
+                touch = (ptouch & links) | new if ptouch else new
+            if self._out is not None:
+                delta = (self, added, plinks - links)
+        nxt._touch = touch
+        nxt._delta = delta
+        nxt._out = nxt._in = None
+        if types is self.types:
+            nxt._bytype = self._bytype
+            nxt._tkey = self._tkey
+        else:
+            nxt._bytype = nxt._tkey = None
+        return nxt
+
+    def with_activated(self, names) -> State:
+        """This state with the rules ``names`` activated too; the structure,
+        and every cache of it, is shared."""
+        nxt = State(self.types, self.links, self.next_id, self.base, self.activated | frozenset(names),
+                    self.origin)
+        nxt._out, nxt._in, nxt._delta = self._out, self._in, self._delta
+        nxt._bytype, nxt._touch, nxt._tkey = self._bytype, self._touch, self._tkey
+        return nxt
 
     def to_model(self, version: int = 0) -> WorldModel:
         m = WorldModel(version)
@@ -70,11 +127,11 @@ class State:
         return self._in
 
     def _build(self) -> None:
-        derive, self._derive = self._derive, None
-        if derive is not None and derive[0]._out is not None:
+        delta, self._delta = self._delta, None
+        if delta is not None and delta[0]._out is not None:
             # Copy the parent's indexes (shallow, fast) and patch what changed;
             # the parent's sets are shared, so changed ones are copied first.
-            parent, added, removed = derive
+            parent, added, removed = delta
             out, inc = defaultdict(set, parent._out), defaultdict(set, parent._in)
             for index, a, b in ((out, 0, 1), (inc, 1, 0)):
                 touched = {}
@@ -125,9 +182,6 @@ class State:
 
     def __repr__(self) -> str:
         return f"State({len(self.types)} symbols, {len(self.links)} links)"
-
-
-_EMPTY: frozenset = frozenset()
 
 
 def _canonical_key(st: State):

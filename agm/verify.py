@@ -36,32 +36,8 @@ class VerifyResult:
                 "seconds": self.seconds}
 
 
-class ExactGoal:
-    """Goal: a state equal to ``target`` up to renaming of created symbols."""
-
-    def __init__(self, target: State):
-        self.target = target
-        self.key = target.key()
-
-    def __call__(self, state: State) -> bool:
-        return state.key() == self.key
-
-    def heuristic(self, state: State) -> tuple[float, float]:
-        d = float(_diff_size(state, self.target, renaming=True))
-        return (0.0, d)  # 0 keeps A* admissible; greedy uses the difference count
-
-
-def _diff_size(a: State, b: State, renaming: bool = False) -> int:
-    if renaming:
-        base = a.base
-        ta = sorted(t for i, t in a.types.items() if i >= base)
-        tb = sorted(t for i, t in b.types.items() if i >= base)
-        fixed = sum(1 for i, t in a.types.items() if i < base and b.types.get(i) != t)
-        fixed += sum(1 for i in b.types if i < base and i not in a.types)
-        la = {k for k in a.links if k[0] < base and k[1] < base}
-        lb = {k for k in b.links if k[0] < base and k[1] < base}
-        return fixed + abs(len(ta) - len(tb)) + len(la ^ lb) + abs(
-            (len(a.links) - len(la)) - (len(b.links) - len(lb)))
+def _diff_size(a: State, b: State) -> int:
+    """How many symbols (missing, extra or typed otherwise) and links differ."""
     d = sum(1 for i, t in a.types.items() if b.types.get(i) != t)
     d += sum(1 for i in b.types if i not in a.types)
     return d + len(a.links ^ b.links)
