@@ -1,6 +1,7 @@
 # One command to set up and run the main job, one to run the tests.
 #   make demo   create .venv, install, run the paper's experiment in the SAPIEN room (agm demo)
-#   make test   create .venv, install, run the test suite
+#   make test   create .venv, install, run the whole test suite (what CI runs)
+#   make test-fast  the default set, as plain `pytest` runs it: no slow tests (~2 min)
 #   make plan   plan the paper's mug mission (no simulation)
 #   make bench  run the benchmarks (native planner vs Fast Downward, verification, perception)
 #   make seeds  the experiment over 20 rooms: success rate, mission time, fit errors
@@ -10,7 +11,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo plan test bench seeds corpus clean
+.PHONY: demo plan test test-fast bench seeds corpus clean
 
 $(STAMP): pyproject.toml tools/system-deps.sh
 	tools/system-deps.sh
@@ -25,7 +26,12 @@ demo: $(STAMP)
 plan: $(STAMP)
 	$(BIN)/agm plan grammars/mug.aggl grammars/mug-world.xml grammars/mug-mission.aggt
 
+# pyproject.toml's addopts deselect the slow tests (-m "not slow"); the -m "" given here comes
+# later on the command line and wins: every test runs.
 test: $(STAMP)
+	$(BIN)/python -m pytest -q -m ""
+
+test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)

@@ -1,12 +1,12 @@
 import os
 from pathlib import Path
 
+import harness
 import pytest
+from harness import GRAMMARS, ROOT
 
 from agm import load_grammar, load_mission, load_world, parse_grammar
 
-ROOT = Path(__file__).resolve().parent.parent
-GRAMMARS = ROOT / "grammars"
 CORPUS = Path(os.environ.get("AGM_CORPUS", ROOT.parent / "shared" / "agm-corpus"))
 
 
@@ -27,3 +27,29 @@ def grammar(body: str, types: str | None = None):
 
 def needs_corpus():
     return pytest.mark.skipif(not CORPUS.is_dir(), reason=f"AGM corpus not found at {CORPUS}")
+
+
+# -- stacks (tests/harness.py): their logs in a failing test's report, nothing left running ----------
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    rep = outcome.get_result()
+    if rep.failed:
+        for name, log in harness.open_stack_logs():
+            rep.sections.append((f"stack log: {name} (last 6000 characters)", log))
+
+
+@pytest.hookimpl(tryfirst=True)            # before -m deselects
+def pytest_collection_modifyitems(config, items):
+    # whatever needs a container engine is slow too: the default set (-m "not slow") leaves it out
+    for item in items:
+        if item.get_closest_marker("docker"):
+            item.add_marker(pytest.mark.slow)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    left = harness.kill_leftovers()
+    tr = session.config.pluginmanager.get_plugin("terminalreporter")
+    if left and tr is not None:
+        tr.write_line(f"harness: {len(left)} process group(s) were left running, now killed: {left}", red=True)

@@ -1,22 +1,10 @@
 """The ``agm`` command, run as a user would: real processes, real files."""
 
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
-import pytest
-
-from conftest import GRAMMARS, ROOT
+from harness import GRAMMARS, agm
 
 G, W, M = (str(GRAMMARS / f) for f in ("mug.aggl", "mug-world.xml", "mug-mission.aggt"))
-
-
-def agm(*args, cwd=None):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, "-m", "agm.cli", *args], capture_output=True, text=True, cwd=cwd,
-                          env=env, timeout=120)
 
 
 def test_plan_text_and_json():

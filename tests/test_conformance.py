@@ -86,6 +86,7 @@ def random_cases(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_random_cases_agree_with_the_original(random_cases):
     spec = DATA["random"]
     assert len(spec["cases"]) == spec["count"] >= 500
@@ -97,6 +98,7 @@ def test_random_cases_agree_with_the_original(random_cases):
     assert solved >= spec["count"] // 3  # both kinds of answer are exercised
 
 
+@pytest.mark.slow
 @pytest.mark.corpus
 @pytest.mark.parametrize("case", DATA["corpus"], ids=lambda c: c["case"])
 def test_corpus_case(case):
@@ -119,6 +121,7 @@ def fd_cases():
     return out + [(c["case"], None) for c in DATA["random"]["cases"][::5]]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, where", fd_cases(), ids=lambda v: v if isinstance(v, str) else "")
 def test_fast_downward_agrees_with_native(name, where, random_cases):
     from agm.fastdownward import solve

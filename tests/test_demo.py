@@ -8,26 +8,33 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
+import signal
 from pathlib import Path
 
 import pytest
+from harness import Proc, agm_cmd, wait_for
 
-ROOT = Path(__file__).resolve().parent.parent
 PAPER_PLAN = ["modelYaw", "lookFirstWall", "modelWall", "lookNextWall", "modelWall", "lookNextWall", "modelWall",
               "lookNextWall", "modelLastWall", "detectObstacle", "approachObstacle", "modelTable",
               "detectObjectInTable", "modelMugInTable"]
 
-pytestmark = pytest.mark.slow
+# The runs in the SAPIEN room (each under a minute, the sim 4x real time) are slow: `make test` runs
+# them, plain pytest leaves them out.  The report's arithmetic below is not.
+slow = pytest.mark.slow
 
 
-def demo(*args: str, timeout: float = 240) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    p = subprocess.run([sys.executable, "-m", "agm.cli", "demo", "--json", "--speed", "4", *args], cwd=ROOT, env=env,
-                       capture_output=True, text=True, timeout=timeout)
-    assert p.returncode in (0, 1), p.stderr[-3000:]
-    rep = json.loads(p.stdout)
+def start_demo(work: Path, *args: str) -> Proc:
+    """``agm demo ARGS`` in its own process group, its run in ``work`` (settings, state,
+    demo.log); its stdout and stderr in files beside it."""
+    return Proc(agm_cmd("demo", "--workdir", work, *args), work.parent / f"{work.name}.stdout",
+                err=work.parent / f"{work.name}.stderr")
+
+
+def demo(tmp_path: Path, *args: str, timeout: float = 240) -> dict:
+    with start_demo(tmp_path / "run", "--json", "--speed", "4", *args) as p:
+        rc = p.wait(timeout)
+    assert rc in (0, 1), p.errors()[-3000:]
+    rep = json.loads(p.output())
     if not rep["success"]:
         log = Path(rep["log"]).read_text()[-6000:] if Path(rep["log"]).exists() else ""
         pytest.fail(f"demo failed: {json.dumps({k: v for k, v in rep.items() if k != 'events'})}\n"
@@ -40,8 +47,9 @@ def accepted(rep: dict) -> list[str]:
             and not e["event"].startswith(("plan", "rejected"))]
 
 
-def test_the_papers_experiment_reaches_the_mission_and_models_the_room():
-    rep = demo("--seed", "1")
+@slow
+def test_the_papers_experiment_reaches_the_mission_and_models_the_room(tmp_path):
+    rep = demo(tmp_path, "--seed", "1")
     assert rep["plan"] == PAPER_PLAN              # the first plan: the paper's 14 steps
     done = accepted(rep)
     for rule in set(PAPER_PLAN):
@@ -55,8 +63,9 @@ def test_the_papers_experiment_reaches_the_mission_and_models_the_room():
     assert by["modelLastWall"] == "distance" and by["modelMugInTable"] == "unknown"
 
 
-def test_replans_when_the_obstacle_approached_is_a_chair():
-    rep = demo("--seed", "2", "--nearest", "chair", "--set", "unknown.prefer_tops=false")
+@slow
+def test_replans_when_the_obstacle_approached_is_a_chair(tmp_path):
+    rep = demo(tmp_path, "--seed", "2", "--nearest", "chair", "--set", "unknown.prefer_tops=false")
     done = accepted(rep)
     assert "modelNotTable" in done
     # After the refutation the robot looked for another obstacle and found the table.
@@ -66,8 +75,9 @@ def test_replans_when_the_obstacle_approached_is_a_chair():
     assert len(plans) > len(done) // 2
 
 
-def test_replans_when_the_first_table_holds_no_mug():
-    rep = demo("--seed", "3", "--mug-on", "far")
+@slow
+def test_replans_when_the_first_table_holds_no_mug(tmp_path):
+    rep = demo(tmp_path, "--seed", "3", "--mug-on", "far")
     done = accepted(rep)
     assert "modelNotMug" in done and "modelTableWithoutMug" in done
     assert done.count("modelTable") == 2 and done[-1] == "modelMugInTable"
@@ -123,56 +133,47 @@ def test_geometry_errors_against_ground_truth():
     assert geometry_errors(no_mug, truth)["mug_centre_cm"] is None
 
 
+@slow
 def test_the_experiment_survives_kill_9_of_the_sim_perception_and_an_agent(tmp_path):
     """What a user does with `docker compose kill`: the launcher restarts them, the restarted agent
     fetches the model and plan, and the robot still finds the mug."""
-    import signal
-    import threading
-    import time
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen([sys.executable, "-m", "agm.cli", "demo", "--json", "--speed", "4", "--seed", "4",
-                             "--workdir", str(tmp_path)], cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    out: dict = {}
-    reader = threading.Thread(target=lambda: out.update(zip(("stdout", "stderr"), proc.communicate(timeout=300))))
-    reader.start()
-    pids, log = tmp_path / "state" / "launcher.json", tmp_path / "demo.log"
-    end = time.monotonic() + 120
-    while time.monotonic() < end and "acting on lookFirstWall" not in (log.read_text() if log.exists() else ""):
-        time.sleep(0.2)
-    killed = {}
-    for c in json.loads(pids.read_text())["components"]:
-        if c["name"] in ("sim", "perception", "unknown"):
-            os.kill(c["pid"], signal.SIGKILL)
-            killed[c["name"]] = c["pid"]
-    assert len(killed) == 3
-    reader.join()
-    rep = json.loads(out["stdout"])
-    assert rep["success"], (rep["errors"], out["stderr"][-2000:])
+    work = tmp_path / "run"
+    pids, log = work / "state" / "launcher.json", work / "demo.log"
+    with start_demo(work, "--json", "--speed", "4", "--seed", "4") as proc:
+        wait_for(lambda: "acting on lookFirstWall" in (log.read_text() if log.exists() else ""), 120,
+                 "the walls agent to act on lookFirstWall",
+                 abort=lambda: proc.poll() is not None and f"agm demo exited with {proc.returncode}")
+        killed = {}
+        for c in json.loads(pids.read_text())["components"]:
+            if c["name"] in ("sim", "perception", "unknown"):
+                os.kill(c["pid"], signal.SIGKILL)
+                killed[c["name"]] = c["pid"]
+        assert len(killed) == 3
+        proc.wait(300)
+    rep = json.loads(proc.output())
+    assert rep["success"], (rep["errors"], proc.errors()[-2000:])
     text = log.read_text()
     for name in killed:
         assert f"{name} exited with -9; restarting" in text
     assert "modelMugInTable" in accepted(rep)
 
 
+@slow
 def test_ctrl_c_on_the_demo_stops_everything(tmp_path):
     """Ctrl-C in a terminal signals the whole group: the demo says so and leaves nothing running."""
-    import signal
-    import time
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen([sys.executable, "-m", "agm.cli", "demo", "--workdir", str(tmp_path)], cwd=ROOT,
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-    log = tmp_path / "demo.log"
-    end = time.monotonic() + 120
-    while time.monotonic() < end and "acting on modelYaw" not in (log.read_text() if log.exists() else ""):
-        time.sleep(0.2)
-    pids = [c["pid"] for c in json.loads((tmp_path / "state" / "launcher.json").read_text())["components"]]
-    os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 130 and "interrupted" in err, err[-2000:]
-    text = log.read_text()
-    assert "did not stop" not in text and "all components stopped" in text
-    for pid in pids:
-        with pytest.raises(ProcessLookupError):
-            os.kill(pid, 0)
+    work = tmp_path / "run"
+    log = work / "demo.log"
+    with start_demo(work) as proc:
+        wait_for(lambda: "acting on modelYaw" in (log.read_text() if log.exists() else ""), 120,
+                 "the yaw agent to act on modelYaw",
+                 abort=lambda: proc.poll() is not None and f"agm demo exited with {proc.returncode}")
+        pids = [c["pid"] for c in json.loads((work / "state" / "launcher.json").read_text())["components"]]
+        proc.signal_group(signal.SIGINT)
+        proc.wait(30)
+        err = proc.errors()
+        assert proc.returncode == 130 and "interrupted" in err, err[-2000:]
+        text = log.read_text()
+        assert "did not stop" not in text and "all components stopped" in text
+        for pid in pids:      # checked before the Proc's stop() would kill what is left of the group
+            with pytest.raises(ProcessLookupError):
+                os.kill(pid, 0)

@@ -9,16 +9,15 @@ the same restart policy, and the deployment pieces the README promises exist.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import pytest
+from harness import ROOT
 
 from agm.runtime.launcher import Launcher
 from agm.runtime.settings import load_settings
 
 yaml = pytest.importorskip("yaml")
 
-ROOT = Path(__file__).resolve().parent.parent
 SETTINGS = "configs/mug-sim.toml"
 
 

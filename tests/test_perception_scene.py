@@ -4,17 +4,11 @@ real SAPIEN simulation as its cloud source."""
 from __future__ import annotations
 
 import math
-import os
-import signal
-import socket
-import subprocess
-import sys
 import threading
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+from harness import Stack, component, wait_for
 
 pytest.importorskip("open3d")
 pytest.importorskip("scipy")
@@ -26,7 +20,6 @@ from agm.runtime.messages.body import decode_cloud, encode_cloud  # noqa: E402
 from agm.runtime.messages.percept import decode_percept, decode_scan, encode_percept, encode_scan  # noqa: E402
 from sim.layout import make_layout  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
 NOISE = 0.002
 
 
@@ -64,7 +57,13 @@ def _check_walls(percept, tr):
 
 # --------------------------------------------------------------------------- perceive()
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+# Each frame is a ray-cast render and a perceive() (seconds on a loaded 2-core machine): the default
+# set runs one room of each kind of check, `make test` the others too (marked slow).
+def _rooms(first: int, *more: int) -> list:
+    return [first, *(pytest.param(s, marks=pytest.mark.slow) for s in more)]
+
+
+@pytest.mark.parametrize("seed", _rooms(0, 1, 2))
 def test_floor_and_walls_from_the_start_pose(seed):
     lay = make_layout(seed)
     tr = truth(lay)
@@ -79,7 +78,7 @@ def test_floor_and_walls_from_the_start_pose(seed):
             assert np.hypot(*np.subtract(w.end, w.start)) > 1.0 and w.height > 0.6
 
 
-@pytest.mark.parametrize("seed", [0, 3, 5, 8])
+@pytest.mark.parametrize("seed", _rooms(0, 3, 5, 8))
 def test_tables_mug_and_ball(seed):
     lay = make_layout(seed)
     tr = truth(lay)
@@ -125,6 +124,7 @@ def test_mug_partly_occluding_the_table_keeps_the_radius():
     assert o.kind == "cylinder" and np.linalg.norm(np.subtract(o.center, tr["mug"]["center"])) < 0.01
 
 
+@pytest.mark.slow   # eight frames in one perceive(): ~10 s here
 def test_obstacles_in_a_panorama():
     """Eight head yaws from the start: every item standing on the floor that the camera sees is
     one obstacle (tables carry their top's index), the radiator included, with its 5 cm gap."""
@@ -253,71 +253,39 @@ def test_malformed_scan_names_the_field(percept):
 
 # --------------------------------------------------------------------------- the service
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
     """``agm up`` with a router and the perception service; the real SAPIEN simulation
     (services.sim.service.SimService) serves ``sim/cloud`` from this process, on its own thread."""
     pytest.importorskip("zenoh")
     pytest.importorskip("sapien")
-    from agm.runtime.protocol import Keys
-    from agm.runtime.launcher import die_with_parent
     from agm.runtime.node import Node
-    from sim.scene import Simulation
     from services.sim.service import SimService
+    from sim.scene import Simulation
 
     tmp = tmp_path_factory.mktemp("perception")
-    robot, endpoint = "percbot", f"tcp/127.0.0.1:{_free_port()}"
-    settings = tmp / "perception.toml"
-    settings.write_text(f'robot = "{robot}"\nstate_dir = "{tmp / "state"}"\n[zenoh]\nendpoint = "{endpoint}"\n\n'
-                        '[[component]]\nname = "router"\nrole = "router"\n\n'
-                        '[[component]]\nname = "perception"\nrole = "perception"\ncloud_timeout = 5.0\n')
-    log = open(tmp / "stack.log", "wb")
-    proc = subprocess.Popen([sys.executable, "-m", "agm.cli", "up", str(settings)], cwd=ROOT, stdout=log,
-                            stderr=subprocess.STDOUT, start_new_session=True, preexec_fn=die_with_parent,
-                            env={**os.environ, "AGM_STATE_DIR": str(tmp / "state")})
-    layout = make_layout(0)
-    stop, ready = threading.Event(), threading.Event()
+    robot = "percbot"
+    with Stack(tmp, robot, [component("perception", "perception", cloud_timeout=5.0)]) as st:
+        layout = make_layout(0)
+        stop, ready = threading.Event(), threading.Event()
 
-    def body():  # one thread owns the SAPIEN scene: build, first render and serving
-        with Node(robot, {"mode": "client", "connect": [endpoint]}, "sim", "pytest-sim", token=False) as n:
-            service = SimService(Simulation(layout), speed=0)
-            service.warm_up()
-            ready.set()
-            service.serve(n, stop)
+        def body():  # one thread owns the SAPIEN scene: build, first render and serving
+            with Node(robot, {"mode": "client", "connect": [st.endpoint]}, "sim", "pytest-sim", token=False) as n:
+                service = SimService(Simulation(layout), speed=0)
+                service.warm_up()
+                ready.set()
+                service.serve(n, stop)
 
-    sim_thread = threading.Thread(target=body, daemon=True)
-    sim_thread.start()
-    client = Node(robot, {"mode": "client", "connect": [endpoint]}, "tool", "pytest", token=False)
-    keys = Keys(robot)
-    try:
-        assert ready.wait(120), "the simulation did not start"
-        deadline = time.monotonic() + 60
-        # Each service declares its liveliness token after its queryables.
-        while not (client.alive(keys.alive_role("perception")) and client.alive(keys.alive_role("sim"))):
-            assert time.monotonic() < deadline and proc.poll() is None, (tmp / "stack.log").read_text()[-3000:]
-            time.sleep(0.2)
-        yield client, keys, layout, tmp
-    finally:
-        client.close()
-        stop.set()
-        sim_thread.join(10)
-        proc.send_signal(signal.SIGTERM)
+        sim_thread = threading.Thread(target=body, daemon=True)
+        sim_thread.start()
         try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            pass
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait(timeout=5)
-        log.close()
+            assert ready.wait(120), "the simulation did not start"
+            # Each service declares its liveliness token after its queryables.
+            st.wait_alive(("perception", "perception"), ("sim", "pytest-sim"), timeout=60)
+            yield st.node, st.keys, layout, tmp
+        finally:
+            stop.set()
+            sim_thread.join(10)
 
 
 def _scan(client, keys, payload=None):
@@ -326,6 +294,8 @@ def _scan(client, keys, payload=None):
     return a
 
 
+# The service against the real SAPIEN simulation (its first frame takes 7-12 s): slow.
+@pytest.mark.slow
 def test_service_scans_the_simulated_room(stack):
     from agm.runtime.messages.body import decode_state, encode_command
 
@@ -354,12 +324,11 @@ def test_service_scans_the_simulated_room(stack):
     assert abs(t.radius - want["radius"]) < 0.02
     mugs = [o for o in p.objects if o.kind == "cylinder"]
     assert len(mugs) == 1 and np.linalg.norm(np.subtract(mugs[0].center, tr["mug"]["center"])) < 0.01
-    deadline = time.monotonic() + 5
-    while not heard and time.monotonic() < deadline:
-        time.sleep(0.05)
+    wait_for(lambda: heard, 5, "the scan's percept published on perception/primitives")
     assert heard and decode_scan(heard[-1]).percept == p
 
 
+@pytest.mark.slow
 def test_service_rejects_bad_clouds_and_stays_up(stack):
     client, keys, _, tmp = stack
     cam = np.eye(4)

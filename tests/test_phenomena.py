@@ -14,31 +14,22 @@ a small grammar in grammars/phenomena/ (docs/phenomena.md explains them):
 from __future__ import annotations
 
 import json
-import os
-import signal
-import socket
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import pytest
+from harness import PHENOMENA as PH
+from harness import Stack, agm, executive, planner
 
 from agm.aggl import load_grammar, load_mission
 from agm.model import WorldModel
 from agm.planner import plan
 from agm.plans import Step
-from agm.runtime.protocol import (PlanMsg, Proposal, decode_event, decode_model, decode_plan,
-                          decode_proposal_reply, encode_proposal, encode_verify_request)
+from agm.runtime.protocol import encode_verify_request
 from agm.rewrite import Engine
 from agm.runtime.agent import Agent
-from agm.runtime.launcher import die_with_parent
 from agm.state import State
 from agm.verify import Verifier
 from agm.worldio import load_world
 
-ROOT = Path(__file__).resolve().parent.parent
-PH = ROOT / "grammars" / "phenomena"
 
 
 def load(name: str, mission: str | None = None):
@@ -248,13 +239,10 @@ def test_planning_a_person_with_a_nose_creates_the_head_too():
     ("covert", "covert-mission", "perceiveNose"),
 ])
 def test_agm_check_is_clean_and_agm_plan_solves(grammar, mission, first_rule):
-    def agm(*args):
-        return subprocess.run([sys.executable, "-m", "agm.cli", *map(str, args)], cwd=ROOT, capture_output=True,
-                              text=True, timeout=60)
     g, w = PH / f"{grammar}.aggl", PH / f"{grammar}-world.xml"
-    out = agm("check", g, "--world", w, "--strict", "--json")
+    out = agm("check", g, "--world", w, "--strict", "--json", timeout=60)
     assert out.returncode == 0 and json.loads(out.stdout)["findings"] == [], out.stdout + out.stderr
-    out = agm("plan", g, w, PH / f"{mission}.aggt", "--json")
+    out = agm("plan", g, w, PH / f"{mission}.aggt", "--json", timeout=60)
     assert out.returncode == 0, out.stdout + out.stderr
     res = json.loads(out.stdout)
     assert res["status"] == "solved" and [s["rule"] for s in res["plan"]] == [first_rule]
@@ -263,119 +251,30 @@ def test_agm_check_is_clean_and_agm_plan_solves(grammar, mission, first_rule):
 # -- over the wire: real stacks (agm up) -----------------------------------------------------------------
 
 zenoh = pytest.importorskip("zenoh")
-from agm.runtime.node import Node  # noqa: E402  (needs zenoh)
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+def phenomenon(grammar: str, mission: str, planner_service: bool = True) -> list[dict]:
+    """A stack for one of grammars/phenomena/: an executive (and a planner service).  The
+    Stack adds the router unless it joins another stack's (``endpoint=``)."""
+    g = PH / f"{grammar}.aggl"
+    comps = [executive(g, PH / f"{grammar}-world.xml", PH / f"{mission}.aggt",
+                       planner_timeout=5.0 if planner_service else 0.5)]
+    return comps + ([planner(g)] if planner_service else [])
 
 
-def wait_for(pred, timeout: float, what: str):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-
-
-class PhenomenonStack:
-    """``agm up`` on a settings file for one of grammars/phenomena/: an executive (and
-    a planner service, and the router unless another stack's is given), in its own
-    process group; and the test's own Zenoh client, recording plans and events."""
-
-    def __init__(self, tmp: Path, robot: str, grammar: str, mission: str, endpoint: str | None = None,
-                 planner: bool = True):
-        self.tmp, self.robot = tmp, robot
-        self.endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
-        self.state_dir = tmp / "state"
-        g = PH / f"{grammar}.aggl"
-        parts = [f'robot = "{robot}"', f'state_dir = "{self.state_dir}"',
-                 f'[zenoh]\nendpoint = "{self.endpoint}"\nmode = "client"']
-        if endpoint is None:
-            parts.append('[[component]]\nname = "router"\nrole = "router"')
-        parts.append(f'[[component]]\nname = "executive"\nrole = "executive"\ngrammar = "{g}"\n'
-                     f'world = "{PH / (grammar + "-world.xml")}"\nmission = "{PH / (mission + ".aggt")}"\n'
-                     f'planner_timeout = {5.0 if planner else 0.5}')
-        if planner:
-            parts.append(f'[[component]]\nname = "planner"\nrole = "planner"\ngrammar = "{g}"')
-        self.settings = tmp / f"{robot}.toml"
-        self.settings.write_text("\n\n".join(parts) + "\n")
-        env = {k: v for k, v in os.environ.items() if not k.startswith("AGM_")}
-        self.env = env
-        self.log = open(tmp / "stack.log", "wb")
-        self.proc = subprocess.Popen([sys.executable, "-m", "agm.cli", "up", str(self.settings)], cwd=ROOT,
-                                     stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
-                                     preexec_fn=die_with_parent, env=env)
-        self.node = Node(robot, {"mode": "client", "connect": [self.endpoint]}, "tool", "pytest", token=False)
-        self.keys = self.node.keys
-        self.plans: list[PlanMsg] = []
-        self.events: list[dict] = []
-        self.node.subscribe(self.keys.plan, lambda s: self.plans.append(decode_plan(s.payload.to_bytes())))
-        self.node.subscribe(self.keys.events, lambda s: self.events.append(decode_event(s.payload.to_bytes())
-                                                                           .to_dict()))
-
-    def model(self, timeout: float = 2.0) -> WorldModel | None:
-        a = self.node.get_one(self.keys.model, timeout=timeout)
-        return decode_model(a.payload) if a is not None and a.ok else None
-
-    def plan(self, timeout: float = 2.0) -> PlanMsg | None:
-        a = self.node.get_one(self.keys.plan, timeout=timeout)
-        return decode_plan(a.payload) if a is not None and a.ok else None
-
-    def propose(self, model: WorldModel, base_version: int, agent: str = "pytest"):
-        a = self.node.get_one(self.keys.proposal, encode_proposal(Proposal(agent, base_version, model)), 10.0)
-        assert a is not None and a.ok, "no proposal reply"
-        return decode_proposal_reply(a.payload)
-
-    def wait_planner(self, timeout: float = 20.0) -> None:
-        """Until the planner service answers (the executive's first plan and verifications
-        may come before it, from the executive's in-process fallback)."""
-        m = wait_for(lambda: self.model(timeout=0.5), timeout, "the executive")
-        request = encode_verify_request(m, m)
-        wait_for(lambda: (a := self.node.get_one(self.keys.planner_verify, request, timeout=0.5)) and a.ok,
-                 timeout, "the planner service")
-
-    def executive_pid(self) -> int | None:
-        try:
-            comps = json.loads((self.state_dir / "launcher.json").read_text())["components"]
-        except (OSError, ValueError, KeyError):
-            return None
-        return next((c["pid"] for c in comps if c["name"] == "executive"), None)
-
-    def cli(self, *args: str) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, "-m", "agm.cli", *args, "-c", str(self.settings)], cwd=ROOT,
-                              capture_output=True, text=True, timeout=30, env=self.env)
-
-    def close(self) -> None:
-        self.node.close()
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                pass
-        try:  # whatever is left of the group we started
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        self.proc.wait(timeout=5)
-        self.log.close()
-
-    def dump_log(self) -> str:
-        return (self.tmp / "stack.log").read_text(errors="replace")[-6000:]
+def wait_planner(st: Stack, timeout: float = 20.0) -> None:
+    """Until the planner service answers (the executive's first plan and verifications
+    may come before it, from the executive's in-process fallback)."""
+    m = st.wait(lambda: st.model(timeout=0.5), timeout, "the executive")
+    request = encode_verify_request(m, m)
+    st.wait(lambda: (a := st.node.get_one(st.keys.planner_verify, request, timeout=0.5)) and a.ok,
+            timeout, "the planner service")
 
 
 @pytest.fixture(scope="module")
 def context_stack(tmp_path_factory):
-    st = PhenomenonStack(tmp_path_factory.mktemp("context"), "ctxbot", "context", "context-table")
-    try:
+    with Stack(tmp_path_factory.mktemp("context"), "ctxbot", phenomenon("context", "context-table")) as st:
         yield st
-    finally:
-        st.close()
 
 
 def test_context_aware_perception_over_the_wire(context_stack):
@@ -386,21 +285,21 @@ def test_context_aware_perception_over_the_wire(context_stack):
     st = context_stack
     agent = None
     try:
-        p = wait_for(lambda: (p := st.plan()) is not None and p.status == "solved" and p, 30, "the first plan")
+        p = st.wait(lambda: (p := st.plan()) is not None and p.status == "solved" and p, 30, "the first plan")
         assert p.model_version == 0 and [(s.rule, s.params["o"]) for s in p.steps] == [("examineAsTable", 3)]
         agent = FurnitureAgent("ctxbot", {"mode": "client", "connect": [st.endpoint]}).start()
-        wait_for(lambda: (p := st.plan()) is not None and p.mission_achieved and p.model_version == 1, 20,
-                 "the table mission achieved")
+        st.wait(lambda: (p := st.plan()) is not None and p.mission_achieved and p.model_version == 1, 20,
+                "the table mission achieved")
         m = st.model()
         assert (m.symbols[3].type, m.symbols[4].type) == ("table", "obstacle")
         assert m.symbols[3].attributes == {"top_height": "0.74"}
         assert agent.looked == [("examineAsTable", 3, "table top", True)]
 
-        st.wait_planner()
+        wait_planner(st)
         out = st.cli("mission", str(PH / "context-chair.aggt"), "--json")
         assert out.returncode == 0 and json.loads(out.stdout)["accepted"], out.stdout + out.stderr
-        wait_for(lambda: (p := st.plan()) is not None and p.mission_achieved and p.model_version == 2, 20,
-                 "the chair mission achieved")
+        st.wait(lambda: (p := st.plan()) is not None and p.mission_achieved and p.model_version == 2, 20,
+                "the chair mission achieved")
         m = st.model()
         assert (m.symbols[3].type, m.symbols[4].type) == ("table", "chair")
         assert m.symbols[4].attributes == {"seat_height": "0.45"}
@@ -421,14 +320,14 @@ def test_context_aware_perception_over_the_wire(context_stack):
             agent.stop()
 
 
-def _rejected_then_accepted(st: PhenomenonStack, bad: dict[str, WorldModel], good: WorldModel,
+def _rejected_then_accepted(st: Stack, bad: dict[str, WorldModel], good: WorldModel,
                             reasons: dict[str, str], via: str) -> None:
     """Each bad proposal is rejected (invalid, the reason names why, the version stays);
     the executive stays up and then accepts the good one.  ``via``: who verified."""
-    wait_for(lambda: (p := st.plan()) is not None and p.status == "solved" and p, 30, "the executive's plan")
+    st.wait(lambda: (p := st.plan()) is not None and p.status == "solved" and p, 30, "the executive's plan")
     if via == "planner service":
-        st.wait_planner()
-    pid = st.executive_pid()
+        wait_planner(st)
+    pid = st.pids().get("executive")
     v0 = st.model().version
     assert v0 == 0
     for name, proposal in bad.items():
@@ -437,46 +336,35 @@ def _rejected_then_accepted(st: PhenomenonStack, bad: dict[str, WorldModel], goo
         assert r.reason.startswith(f"rejected by the grammar ({via}): ") and reasons[name] in r.reason, \
             (name, r.reason)
         assert r.version == v0 and st.model().version == v0
-    wait_for(lambda: sum(e["event"] == "proposal_rejected" for e in st.events) >= len(bad), 5,
-             "the proposal_rejected events")
+    st.wait(lambda: sum(e["event"] == "proposal_rejected" for e in st.events) >= len(bad), 5,
+            "the proposal_rejected events")
     assert all(e["detail"]["code"] == "invalid" for e in st.events if e["event"] == "proposal_rejected")
-    assert st.executive_pid() == pid and st.proc.poll() is None
+    assert st.pids().get("executive") == pid and st.proc.poll() is None
     r = st.propose(good, v0)
     assert r.accepted and r.version == v0 + 1 and r.reason == f"verified ({via})", r
-    wait_for(lambda: (p := st.plan()) is not None and p.mission_achieved and p.model_version == v0 + 1, 20,
-             "the mission achieved by the good proposal")
+    st.wait(lambda: (p := st.plan()) is not None and p.mission_achieved and p.model_version == v0 + 1, 20,
+            "the mission achieved by the good proposal")
 
 
 def test_the_executive_rejects_a_mug_on_the_chair_or_the_floor(context_stack, tmp_path):
     # this robot has a planner service, which verifies; bodybot's executive verifies in-process
-    st = PhenomenonStack(tmp_path, "tablebot", "tabletop", "tabletop-mission", endpoint=context_stack.endpoint)
     w = load_world(PH / "tabletop-world.xml")
-    try:
+    with Stack(tmp_path, "tablebot", phenomenon("tabletop", "tabletop-mission"),
+               endpoint=context_stack.endpoint) as st:
         _rejected_then_accepted(
             st, {"on the chair": mug_on(w, 4), "on the floor": mug_on(w, 2)}, mug_on(w, 3),
             {"on the chair": "no rule creates a 'in' link from 'mug' to 'chair'",
              "on the floor": "no rule creates a 'in' link from 'mug' to 'room'"}, via="planner service")
         m = st.model()
         assert m.symbols[5].type == "mug" and (5, 3, "in") in m.links
-    except AssertionError:
-        print(st.dump_log())
-        raise
-    finally:
-        st.close()
 
 
 def test_the_executive_rejects_a_nose_on_the_torso(context_stack, tmp_path):
-    st = PhenomenonStack(tmp_path, "bodybot", "body", "body-mission", endpoint=context_stack.endpoint,
-                         planner=False)
     w = load_world(PH / "body-world.xml")
-    try:
+    with Stack(tmp_path, "bodybot", phenomenon("body", "body-mission", planner_service=False),
+               endpoint=context_stack.endpoint) as st:
         _rejected_then_accepted(
             st, {"on the torso": with_parts(w, {5: "nose"}, [(5, 3, "partOf")])},
             with_parts(w, {5: "nose"}, [(5, 4, "partOf")]),
             {"on the torso": "no rule creates a 'partOf' link from 'nose' to 'torso'"}, via="in-process verifier")
         assert (5, 4, "partOf") in st.model().links
-    except AssertionError:
-        print(st.dump_log())
-        raise
-    finally:
-        st.close()

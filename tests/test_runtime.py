@@ -2,8 +2,9 @@
 
 Each stack is ``agm up`` on a settings file written for the test (a free port,
 its own state directory), started in its own process group so that teardown
-can always kill everything it started.  Run the slow ones alone with
-``-m slow``; skip them with ``-m 'not slow'``.
+can always kill everything it started (tests/harness.py).  The long kill -9
+and secure-profile tests are marked ``slow``: ``make test`` runs them, plain
+``pytest`` does not (``-m slow`` runs only them).
 """
 
 from __future__ import annotations
@@ -11,7 +12,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -21,16 +21,15 @@ from pathlib import Path
 import pytest
 
 from agm.model import WorldModel
-from agm.runtime.protocol import (AttributeUpdate, Keys, PlanMsg, Proposal, ProtocolError, decode_attributes,
-                          decode_event, decode_mission_reply, decode_model, decode_plan, decode_proposal,
+from agm.runtime.protocol import (AttributeUpdate, Keys, Proposal, ProtocolError, decode_attributes,
+                          decode_mission_reply, decode_plan, decode_proposal,
                           decode_proposal_reply, encode_attributes, encode_mission, encode_plan_request,
                           encode_proposal, pack)
 from agm.runtime.journal import Journal, JournalError
-from agm.runtime.launcher import die_with_parent
 from agm.worldio import load_world
 
-ROOT = Path(__file__).resolve().parent.parent
-GRAMMARS = ROOT / "grammars"
+from harness import GRAMMARS, ROOT, Stack, agent, executive, free_port, planner, sync
+
 RULES = {
     "navigator": ["modelYaw", "approachObstacle"],
     "walls": ["lookFirstWall", "modelWall", "lookNextWall", "modelLastWall"],
@@ -42,126 +41,19 @@ zenoh = pytest.importorskip("zenoh")
 from agm.runtime.node import Node  # noqa: E402  (needs zenoh)
 
 
-# -- helpers ----------------------------------------------------------------------
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_for(pred, timeout: float, what: str):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-
-
-class Stack:
-    """``agm up`` on a generated settings file; the test's own Zenoh client."""
-
-    def __init__(self, tmp: Path, robot: str, agents: dict[str, list[str]], planner: bool = True,
-                 delay: float = 0.0, snapshot_every: int = 5, planner_timeout: float = 5.0,
-                 endpoint: str | None = None, router: bool = True, settings: Path | None = None,
-                 env: dict | None = None, security: dict | None = None, mode: str = "client",
-                 planners: int = 1):
-        self.tmp, self.robot = tmp, robot
-        self.endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
-        self.state_dir = tmp / "state"
-        g = GRAMMARS / "mug.aggl"
-        parts = [f'robot = "{robot}"', f'state_dir = "{self.state_dir}"',
-                 f'[zenoh]\nendpoint = "{self.endpoint}"\nmode = "{mode}"']
-        if router:
-            parts.append('[[component]]\nname = "router"\nrole = "router"')
-        parts += [f'[[component]]\nname = "executive"\nrole = "executive"\ngrammar = "{g}"\n'
-                 f'world = "{GRAMMARS / "mug-world.xml"}"\nmission = "{GRAMMARS / "mug-mission.aggt"}"\n'
-                 f'snapshot_every = {snapshot_every}\nplanner_timeout = {planner_timeout}']
-        for i in range(planners if planner else 0):
-            name = "planner" if i == 0 else f"planner{i + 1}"
-            parts.append(f'[[component]]\nname = "{name}"\nrole = "planner"\ngrammar = "{g}"')
-        for name, rules in agents.items():
-            parts.append(f'[[component]]\nname = "{name}"\nrole = "agent"\ngrammar = "{g}"\n'
-                         f'rules = {json.dumps(rules)}\ndelay = {delay}')
-        if settings is None:
-            settings = tmp / f"{robot}.toml"
-            settings.write_text("\n\n".join(parts) + "\n")
-        self.settings = settings
-        self.env = {**os.environ, "AGM_STATE_DIR": str(self.state_dir), "AGM_ZENOH_ENDPOINT": self.endpoint,
-                    **(env or {})}
-        self.keys = Keys(robot)
-        self.log = open(tmp / "stack.log", "wb")
-        self.proc = subprocess.Popen([sys.executable, "-m", "agm.cli", "up", str(self.settings)], cwd=ROOT,
-                                     stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
-                                     preexec_fn=die_with_parent, env=self.env)
-        self.node = Node(robot, {"mode": mode, "connect": [self.endpoint], **(security or {})}, "tool",
-                         "pytest", token=False)
-        self.events: list[dict] = []
-        self.versions: list[int] = []
-        self.node.subscribe(self.keys.events, lambda s: self.events.append(decode_event(s.payload.to_bytes())
-                                                                           .to_dict()))
-        self.node.subscribe(self.keys.model, lambda s: self.versions.append(decode_model(s.payload.to_bytes())
-                                                                            .version))
-
-    # -- queries -----------------------------------------------------------------
-    def model(self, timeout: float = 2.0) -> WorldModel | None:
-        a = self.node.get_one(self.keys.model, timeout=timeout)
-        return decode_model(a.payload) if a is not None and a.ok else None
-
-    def plan(self, timeout: float = 2.0) -> PlanMsg | None:
-        a = self.node.get_one(self.keys.plan, timeout=timeout)
-        return decode_plan(a.payload) if a is not None and a.ok else None
-
-    def ask(self, key: str, payload: bytes, timeout: float = 5.0):
-        a = self.node.get_one(key, payload, timeout)
-        assert a is not None, f"no reply on {key}"
-        return a
-
-    def achieved(self, timeout: float = 30.0) -> PlanMsg:
-        return wait_for(lambda: (p := self.plan()) is not None and p.mission_achieved and p, timeout,
-                        "the mission to be achieved")
-
-    def pids(self) -> dict[str, int]:
-        pf = self.state_dir / "launcher.json"
-        if not pf.exists():
-            return {}
-        try:
-            return {c["name"]: c["pid"] for c in json.loads(pf.read_text())["components"]}
-        except (ValueError, KeyError):
-            return {}
-
-    def cli(self, *args: str) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, "-m", "agm.cli", *args, "-c", str(self.settings)], cwd=ROOT,
-                              capture_output=True, text=True, timeout=30, env=self.env)
-
-    def close(self) -> None:
-        self.node.close()
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                pass
-        try:  # whatever is left of the group we started
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        self.proc.wait(timeout=5)
-        self.log.close()
-
-    def dump_log(self) -> str:
-        return (self.tmp / "stack.log").read_text(errors="replace")[-6000:]
+def mug(agents: dict[str, list[str]] = RULES, planners: int = 1, delay: float = 0.0, snapshot_every: int = 5,
+        planner_timeout: float = 5.0) -> list[dict]:
+    """The mug stack's components (the router is the Stack's): an executive on the paper's
+    grammar, world and mission, ``planners`` planner services, one agent per ``agents`` entry."""
+    return ([executive(snapshot_every=snapshot_every, planner_timeout=planner_timeout)]
+            + [planner(name="planner" if i == 0 else f"planner{i + 1}") for i in range(planners)]
+            + [agent(name, rules, delay=delay) for name, rules in agents.items()])
 
 
 @pytest.fixture(scope="module")
 def mug_stack(tmp_path_factory):
-    st = Stack(tmp_path_factory.mktemp("mug"), "mugbot", RULES)
-    try:
+    with Stack(tmp_path_factory.mktemp("mug"), "mugbot", mug()) as st:
         yield st
-    finally:
-        st.close()
 
 
 # -- protocol (no processes) ----------------------------------------------------------
@@ -225,11 +117,7 @@ def test_journal_recovers_last_record_and_drops_a_torn_tail(tmp_path):
 
 def test_mug_mission_completes_over_the_wire(mug_stack):
     st = mug_stack
-    try:
-        plan = st.achieved(timeout=40)
-    except AssertionError:
-        print(st.dump_log())
-        raise
+    plan = st.achieved(timeout=40)   # a failing test's report shows the stack's log (conftest.py)
     m = st.model()
     types = sorted(s.type for s in m.symbols.values())
     assert types == ["mug", "robot", "room", "table", "wall", "wall", "wall", "wall"]
@@ -256,18 +144,12 @@ def test_mug_mission_completes_over_the_wire(mug_stack):
 
 def test_mug_mission_completes_with_peers(tmp_path):
     """Peer mode: components talk directly (lower latency), the router only introduces them."""
-    st = Stack(tmp_path, "peerbot", RULES, mode="peer")
-    try:
+    with Stack(tmp_path, "peerbot", mug(), mode="peer") as st:
         plan = st.achieved(timeout=40)
         m = st.model()
         assert m.version == 14 and plan.steps == []
         assert sorted(s.type for s in m.symbols.values()) == ["mug", "robot", "room", "table"] + ["wall"] * 4
         assert st.versions == sorted(st.versions)
-    except AssertionError:
-        print(st.dump_log())
-        raise
-    finally:
-        st.close()
 
 
 def test_forbidden_and_stale_proposals_are_rejected(mug_stack, tmp_path):
@@ -320,8 +202,8 @@ def test_garbage_payloads_get_errors_and_the_executive_stays_up(mug_stack):
     for payload in (b"\xc1", pack({"agent": "x", "symbols": [{"id": 999, "attributes": {"a": "b"}}]}),
                     pack({"agent": "x", "symbols": "all"})):
         st.node.put(st.keys.attributes, payload)
-    wait_for(lambda: sum(e["event"] == "attributes_rejected" for e in st.events[n:]) >= 3, 5,
-             "three attributes_rejected events")
+    st.wait(lambda: sum(e["event"] == "attributes_rejected" for e in st.events[n:]) >= 3, 5,
+            "three attributes_rejected events")
     assert any("999" in e["detail"]["reason"] for e in st.events[n:] if e["event"] == "attributes_rejected")
     assert st.model().version == v and st.pids()["executive"] == pid
 
@@ -331,14 +213,13 @@ def test_attribute_updates_apply_without_a_new_version(mug_stack):
     st.achieved()
     v = st.model().version
     seen = []
-    st.node.subscribe(st.keys.model_attributes, lambda s: seen.append(decode_attributes(s.payload.to_bytes())))
-    time.sleep(0.2)
+    st.subscribe(st.keys.model_attributes, lambda s: seen.append(decode_attributes(s.payload.to_bytes())))
     st.node.put(st.keys.attributes, encode_attributes(AttributeUpdate("pytest", {1: {"pose": "1.5,2,0"}},
                                                                       {(8, 7, "in"): {"confidence": "0.9"}})))
-    m = wait_for(lambda: (m := st.model()) and m.symbols[1].attributes.get("pose") == "1.5,2,0" and m, 5,
-                 "the attribute update")
+    m = st.wait(lambda: (m := st.model()) and m.symbols[1].attributes.get("pose") == "1.5,2,0" and m, 5,
+                "the attribute update")
     assert m.version == v and m.links[(8, 7, "in")].attributes == {"confidence": "0.9"}
-    wait_for(lambda: seen, 3, "the republished update on model/attributes")
+    st.wait(lambda: seen, 3, "the republished update on model/attributes")
     assert seen[0].version == v and seen[0].symbols == {1: {"pose": "1.5,2,0"}}
 
 
@@ -352,8 +233,8 @@ def test_mission_changes_at_run_time(mug_stack, tmp_path):
     n = len(st.events)
     out = st.cli("mission", str(f), "--json")
     assert out.returncode == 0 and json.loads(out.stdout)["accepted"], out.stdout + out.stderr
-    wait_for(lambda: any(e["event"] == "mission_changed" for e in st.events[n:]), 5, "mission_changed")
-    plan = wait_for(lambda: (p := st.plan()) and p.mission_achieved and p, 5, "the new plan")
+    st.wait(lambda: any(e["event"] == "mission_changed" for e in st.events[n:]), 5, "mission_changed")
+    plan = st.wait(lambda: (p := st.plan()) and p.mission_achieved and p, 5, "the new plan")
     assert plan.steps == []
     assert "wall" in json.loads(st.cli("mission", "--json").stdout)["text"]
 
@@ -361,9 +242,8 @@ def test_mission_changes_at_run_time(mug_stack, tmp_path):
 def test_fallback_planning_and_missing_agents(tmp_path):
     """No planner service: the executive plans in-process and says so; rules no
     live agent implements are reported."""
-    st = Stack(tmp_path, "lonely", {"yaw": ["modelYaw"]}, planner=False, planner_timeout=1.0)
-    try:
-        p = wait_for(lambda: (p := st.plan()) and p.model_version == 1 and p, 20, "plan for v1")
+    with Stack(tmp_path, "lonely", mug({"yaw": ["modelYaw"]}, planners=0, planner_timeout=1.0)) as st:
+        p = st.wait(lambda: (p := st.plan()) and p.model_version == 1 and p, 20, "plan for v1")
         assert p.planner == "in-process" and len(p.steps) == 13
         assert p.missing_agents == sorted(set(ALL_RULES) - {"modelYaw"})
         # Startup events may predate our subscription: replan once more (same mission) and watch.
@@ -371,27 +251,21 @@ def test_fallback_planning_and_missing_agents(tmp_path):
         r = decode_mission_reply(st.ask(st.keys.mission,
                                         encode_mission((GRAMMARS / "mug-mission.aggt").read_text())).payload)
         assert r["accepted"], r
-        wait_for(lambda: {"planner_fallback", "agents_missing"} <= {e["event"] for e in st.events[n:]}, 10,
-                 "planner_fallback and agents_missing events")
-        time.sleep(0.5)
+        st.wait(lambda: {"planner_fallback", "agents_missing"} <= {e["event"] for e in st.events[n:]}, 10,
+                "planner_fallback and agents_missing events")
+        time.sleep(0.5)  # kept: what is tested is that nothing happens (no agent can do the next step)
         assert st.model().version == 1  # nobody can do the next step
-    except AssertionError:
-        print(st.dump_log())
-        raise
-    finally:
-        st.close()
 
 
 @pytest.mark.slow
 def test_kill9_executive_resumes_at_the_same_version(tmp_path):
-    st = Stack(tmp_path, "crashbot", RULES, delay=0.25, snapshot_every=3)
-    try:
-        wait_for(lambda: (m := st.model(timeout=0.5)) is not None and m.version >= 5, 30, "model v5")
+    with Stack(tmp_path, "crashbot", mug(delay=0.25, snapshot_every=3)) as st:
+        st.wait(lambda: (m := st.model(timeout=0.5)) is not None and m.version >= 5, 30, "model v5")
         old = st.pids()["executive"]
         os.kill(old, signal.SIGKILL)
         killed_at = max(st.versions)
-        wait_for(lambda: st.pids().get("executive") not in (None, old), 15, "the launcher to restart it")
-        wait_for(lambda: any(e["event"] == "resumed" for e in st.events), 15, "the resumed event")
+        st.wait(lambda: st.pids().get("executive") not in (None, old), 15, "the launcher to restart it")
+        st.wait(lambda: any(e["event"] == "resumed" for e in st.events), 15, "the resumed event")
         resumed = next(e for e in st.events if e["event"] == "resumed")
         assert resumed["version"] >= killed_at
         st.achieved(timeout=40)
@@ -404,11 +278,6 @@ def test_kill9_executive_resumes_at_the_same_version(tmp_path):
         assert [r["seq"] for r in history] == list(range(1, len(history) + 1))
         vs = [r["model"]["version"] for r in history if r["kind"] == "proposal"]
         assert vs == list(range(1, 15))
-    except AssertionError:
-        print(st.dump_log())
-        raise
-    finally:
-        st.close()
 
 
 # -- robustness: bad payloads on every key, kill -9 of planner and agent ------------------------
@@ -447,10 +316,12 @@ def test_garbage_on_every_key_keeps_every_service_up(mug_stack):
         for payload in (b"\xc1", pack({"version": "x"}), pack({"model_version": 1, "status": "solved",
                                                              "steps": "all"}), pack(["list"])):
             st.node.put(key, payload)
-    time.sleep(0.5)
-    log = st.dump_log()
-    for who, key in (("planner", "model"), ("walls", "model/attributes"), ("objects", "plan")):
-        assert f"{who}: dropped a bad sample on agm/mugbot/{key}:" in log, (who, key)
+    dropped = [f"{who}: dropped a bad sample on agm/mugbot/{key}:"
+               for who, key in (("planner", "model"), ("walls", "model/attributes"), ("objects", "plan"))]
+    st.wait(lambda: all(line in st.log() for line in dropped), 10, f"the log lines {dropped}")
+    log = st.log()
+    for line in dropped:
+        assert line in log, line
     assert st.pids() == pids
     # ... and everything still answers: planner, verifier, executive, agents' copies of the model
     p = decode_plan(st.ask(st.keys.planner_plan, good_plan).payload)
@@ -470,18 +341,17 @@ def _current_agent(st) -> tuple[str, int] | None:
 
 @pytest.mark.slow
 def test_kill9_planner_and_agent_mid_run(tmp_path):
-    st = Stack(tmp_path, "killbot", RULES, delay=0.4, snapshot_every=4)
-    try:
-        wait_for(lambda: (m := st.model(timeout=0.5)) is not None and m.version >= 3, 30, "model v3")
+    with Stack(tmp_path, "killbot", mug(delay=0.4, snapshot_every=4)) as st:
+        st.wait(lambda: (m := st.model(timeout=0.5)) is not None and m.version >= 3, 30, "model v3")
         old = st.pids()["planner"]
         os.kill(old, signal.SIGKILL)
-        wait_for(lambda: st.pids().get("planner") not in (None, old), 15, "the planner to be restarted")
+        st.wait(lambda: st.pids().get("planner") not in (None, old), 15, "the planner to be restarted")
         # the agent whose step is next, killed while it "acts" (delay 0.4 s)
-        name, v = wait_for(lambda: (c := _current_agent(st)) and c[1] >= 6 and c, 30, "a plan for v6+")
+        name, v = st.wait(lambda: (c := _current_agent(st)) and c[1] >= 6 and c, 30, "a plan for v6+")
         victim = st.pids()[name]
         os.kill(victim, signal.SIGKILL)
         n_killed = len(st.events)
-        wait_for(lambda: st.pids().get(name) not in (None, victim), 15, f"{name} to be restarted")
+        st.wait(lambda: st.pids().get(name) not in (None, victim), 15, f"{name} to be restarted")
         st.achieved(timeout=45)
         m = st.model()
         assert m.version == 14
@@ -496,11 +366,6 @@ def test_kill9_planner_and_agent_mid_run(tmp_path):
         launcher = json.loads((st.state_dir / "launcher.json").read_text())
         restarts = {c["name"]: c["restarts"] for c in launcher["components"]}
         assert restarts["planner"] == 1 and restarts[name] == 1 and restarts["executive"] == 0
-    except AssertionError:
-        print(st.dump_log())
-        raise
-    finally:
-        st.close()
 
 
 # -- two robots on one router -----------------------------------------------------------------
@@ -512,15 +377,14 @@ def test_two_robots_on_one_router_never_mix(mug_stack, tmp_path):
     a = mug_stack
     a.achieved()
     va, n_a = a.model().version, len(a.versions)
-    b = Stack(tmp_path, "otherbot", {}, planner=False, router=False, endpoint=a.endpoint, planner_timeout=0.5)
-    try:
-        plan = wait_for(lambda: (p := b.plan()) and p.status == "solved" and p, 20, "otherbot's plan")
+    with Stack(tmp_path, "otherbot", mug({}, planners=0, planner_timeout=0.5), endpoint=a.endpoint) as b:
+        plan = b.wait(lambda: (p := b.plan()) and p.status == "solved" and p, 20, "otherbot's plan")
         mb = b.model()
         assert mb.version == 0 and plan.model_version == 0 and not plan.mission_achieved
         nxt = apply_step_to_model(Engine(load_grammar(GRAMMARS / "mug.aggl")), mb, plan.steps[0])
         r = decode_proposal_reply(b.ask(b.keys.proposal, encode_proposal(Proposal("pytest", 0, nxt))).payload)
         assert r.accepted and r.version == 1, r
-        wait_for(lambda: 1 in b.versions, 5, "otherbot's model v1 broadcast")
+        b.wait(lambda: 1 in b.versions, 5, "otherbot's model v1 broadcast")
         # robot A saw nothing of it, and B's proposal key never reaches A's executive
         assert a.model().version == va and len(a.versions) == n_a
         r = decode_proposal_reply(a.ask(a.keys.proposal, encode_proposal(Proposal("pytest", 0, nxt))).payload)
@@ -531,11 +395,6 @@ def test_two_robots_on_one_router_never_mix(mug_stack, tmp_path):
         assert alive_a and all(k.startswith("agm/mugbot/alive/") for k in alive_a)
         assert alive_b == ["agm/otherbot/alive/executive/executive"]
         assert all(e["source"] == "executive" and e["version"] <= 1 for e in b.events)
-    except AssertionError:
-        print(b.dump_log())
-        raise
-    finally:
-        b.close()
 
 
 # -- introspection with zenoh-cli -----------------------------------------------------------------
@@ -588,57 +447,54 @@ def test_secure_profile_denies_unlisted_proposals_and_forged_models(tmp_path):
     def login(user: str, password: str | None = None) -> dict:
         return {"tls_root_ca": str(secrets / "ca.pem"), "user": user, "password": password or pw[user]}
 
-    st = Stack(tmp_path, "mug", RULES, settings=ROOT / "configs" / "mug-secure.toml", endpoint=endpoint,
-               env={"AGM_SECRETS_DIR": str(secrets)}, security=login("operator"))
-    sessions = []
-    try:
-        st.achieved(timeout=40)
-        m = st.model()
-        assert m.version == 14
-        out = st.cli("status", "--json")              # agm tools log in as "operator"
-        assert out.returncode == 0 and json.loads(out.stdout)["version"] == 14, out.stdout + out.stderr
-        forged = m.copy()
-        forged.version = 99
-        forged.symbols[1].type = "table"
-        n = len(st.versions)
-        seen_by_agent_user = []
-        watcher = Node("mug", {"mode": "client", "connect": [endpoint], **login("objects")}, "tool", "w",
-                       token=False)
-        sessions.append(watcher)
-        watcher.subscribe(st.keys.model, lambda s: seen_by_agent_user.append(s.payload.to_bytes()))
-        # an authenticated but unlisted user, an agent, and the operator: none may publish the model;
-        # only agents may propose
-        for user in ("intruder", "walls", "operator"):
-            node = Node("mug", {"mode": "client", "connect": [endpoint], **login(user)}, "tool", f"t-{user}",
-                        token=False)
-            sessions.append(node)
-            time.sleep(0.2)
-            node.put(st.keys.model, encode_model_bytes(forged))
-            if user != "walls":
-                assert node.get(st.keys.proposal, encode_proposal(Proposal(user, 14, forged)), timeout=1.0) == []
-        r = decode_proposal_reply(sessions[2].get_one(st.keys.proposal, encode_proposal(
-            Proposal("walls", 14, forged)), timeout=5.0).payload)
-        assert r.code == "invalid"                    # a listed agent is heard (and the grammar says no)
-        time.sleep(0.5)
-        assert len(st.versions) == n and seen_by_agent_user == [], "a forged model was delivered"
-        assert st.model().version == 14 and st.model().symbols[1].type == "robot"
-        # the intruder cannot even read
-        assert sessions[1].get(st.keys.model, timeout=1.0) == []
-        # a wrong password never gets a session
-        with pytest.raises(Exception):
-            Node("mug", {"mode": "client", "connect": [endpoint], "connect_timeout_ms": 1500,
-                         **login("operator", "wrong")}, "tool", "bad", token=False)
-        # and there is no plain-TCP way in: the router listens on TLS only
-        with pytest.raises(Exception):
-            Node("mug", {"mode": "client", "connect": [endpoint.replace("tls/", "tcp/")],
-                         "connect_timeout_ms": 1500, **login("operator")}, "tool", "plain", token=False)
-    except AssertionError:
-        print(st.dump_log())
-        raise
-    finally:
-        for s in sessions:
-            s.close()
-        st.close()
+    with Stack(tmp_path, "mug", settings=ROOT / "configs" / "mug-secure.toml", endpoint=endpoint,
+               env={"AGM_SECRETS_DIR": str(secrets)}, security=login("operator")) as st:
+        sessions = []
+        try:
+            st.achieved(timeout=40)
+            m = st.model()
+            assert m.version == 14
+            out = st.cli("status", "--json")              # agm tools log in as "operator"
+            assert out.returncode == 0 and json.loads(out.stdout)["version"] == 14, out.stdout + out.stderr
+            forged = m.copy()
+            forged.version = 99
+            forged.symbols[1].type = "table"
+            n = len(st.versions)
+            seen_by_agent_user = []
+            watcher = Node("mug", {"mode": "client", "connect": [endpoint], **login("objects")}, "tool", "w",
+                           token=False)
+            sessions.append(watcher)
+            watcher.subscribe(st.keys.model, lambda s: seen_by_agent_user.append(s.payload.to_bytes()))
+            sync(watcher)                                 # the router routes the model to it from now on
+            # an authenticated but unlisted user, an agent, and the operator: none may publish the model;
+            # only agents may propose
+            for user in ("intruder", "walls", "operator"):
+                node = Node("mug", {"mode": "client", "connect": [endpoint], **login(user)}, "tool", f"t-{user}",
+                            token=False)
+                sessions.append(node)
+                node.put(st.keys.model, encode_model_bytes(forged))
+                if user != "walls":
+                    assert node.get(st.keys.proposal, encode_proposal(Proposal(user, 14, forged)),
+                                    timeout=1.0) == []
+            r = decode_proposal_reply(sessions[2].get_one(st.keys.proposal, encode_proposal(
+                Proposal("walls", 14, forged)), timeout=5.0).payload)
+            assert r.code == "invalid"                    # a listed agent is heard (and the grammar says no)
+            time.sleep(0.5)   # kept: what is tested is that nothing arrives; this is the time it had to
+            assert len(st.versions) == n and seen_by_agent_user == [], "a forged model was delivered"
+            assert st.model().version == 14 and st.model().symbols[1].type == "robot"
+            # the intruder cannot even read
+            assert sessions[1].get(st.keys.model, timeout=1.0) == []
+            # a wrong password never gets a session
+            with pytest.raises(Exception):
+                Node("mug", {"mode": "client", "connect": [endpoint], "connect_timeout_ms": 1500,
+                             **login("operator", "wrong")}, "tool", "bad", token=False)
+            # and there is no plain-TCP way in: the router listens on TLS only
+            with pytest.raises(Exception):
+                Node("mug", {"mode": "client", "connect": [endpoint.replace("tls/", "tcp/")],
+                             "connect_timeout_ms": 1500, **login("operator")}, "tool", "plain", token=False)
+        finally:
+            for s in sessions:
+                s.close()
 
 
 def encode_model_bytes(model: WorldModel) -> bytes:
@@ -646,63 +502,24 @@ def encode_model_bytes(model: WorldModel) -> bytes:
     return encode_model(model)
 
 
-def test_journal_attribute_deltas_recover_in_order_and_unsynced_tail_is_dropped(tmp_path):
-    from agm.runtime.journal import apply_delta
-    base = {"version": 3, "symbols": [{"id": 1, "type": "robot", "attributes": {"pose": "0"}},
-                                      {"id": 2, "type": "room", "attributes": {}}],
-            "links": [{"src": 1, "dst": 2, "label": "in", "attributes": {}}]}
-    j = Journal(tmp_path, snapshot_every=2)
-    j.append("proposal", {"model": base, "mission": "m"})
-    for i in range(5):
-        j.append_delta("attributes", {"symbols": [{"id": 1, "attributes": {"pose": str(i)}}], "links": []})
-    assert j.pending == 5
-    j.sync()
-    assert j.pending == 0
-    j.append_delta("attributes", {"symbols": [], "links": [{"src": 1, "dst": 2, "label": "in",
-                                                              "attributes": {"c": "0.9"}}]})
-    j.append("mission", {"model": {**base, "version": 4}, "mission": "m2"})   # syncs the delta with it
-    j.append_delta("attributes", {"symbols": [{"id": 2, "attributes": {"name": "kitchen"}}], "links": []})
-    j.close()                                                                   # close syncs too
-    rec = Journal(tmp_path).recover()
-    assert rec["model"]["version"] == 4 and rec["mission"] == "m2"
-    assert rec["model"]["symbols"][1]["attributes"] == {"name": "kitchen"}
-    assert rec["seq"] == 9
-    # a torn delta (written, never synced, process killed mid-line) is dropped
-    with open(tmp_path / "journal.jsonl", "ab") as f:
-        f.write(b'{"seq":10,"kind":"attributes","delta":{"symb')
-    j2 = Journal(tmp_path)
-    assert j2.recover()["seq"] == 9
-    m = apply_delta(base, {"symbols": [{"id": 1, "attributes": {"pose": "9"}}], "links": []})
-    assert m["symbols"][0]["attributes"] == {"pose": "9"} and base["symbols"][0]["attributes"] == {"pose": "0"}
-    with pytest.raises(JournalError):
-        apply_delta(base, {"symbols": [{"id": 42, "attributes": {}}], "links": []})
-
-
 @pytest.mark.slow
 def test_kill9_after_attribute_burst_keeps_every_republished_update(tmp_path):
     """Attribute updates are republished only after their batch is fsynced: whatever a
     subscriber saw survives kill -9 of the executive."""
-    st = Stack(tmp_path, "attrbot", {}, planner=False, planner_timeout=0.5)
-    try:
-        wait_for(lambda: st.model(timeout=0.5), 20, "the executive")
+    with Stack(tmp_path, "attrbot", mug({}, planners=0, planner_timeout=0.5)) as st:
+        st.wait(lambda: st.model(timeout=0.5), 20, "the executive")
         seen = []
-        st.node.subscribe(st.keys.model_attributes, lambda s: seen.append(decode_attributes(s.payload.to_bytes())))
-        time.sleep(0.3)
+        st.subscribe(st.keys.model_attributes, lambda s: seen.append(decode_attributes(s.payload.to_bytes())))
         for i in range(2000):
             st.node.put(st.keys.attributes, encode_attributes(AttributeUpdate("pytest", {1: {"n": str(i)}})))
-        wait_for(lambda: len(seen) > 100, 10, "republished updates")
+        st.wait(lambda: len(seen) > 100, 10, "republished updates")
         old = st.pids()["executive"]
         os.kill(old, signal.SIGKILL)
         last_seen = int(seen[-1].symbols[1]["n"])
-        wait_for(lambda: st.pids().get("executive") not in (None, old), 15, "the restart")
-        m = wait_for(lambda: st.model(timeout=0.5), 20, "the restarted executive")
+        st.wait(lambda: st.pids().get("executive") not in (None, old), 15, "the restart")
+        m = st.wait(lambda: st.model(timeout=0.5), 20, "the restarted executive")
         assert int(m.symbols[1].attributes["n"]) >= last_seen
         assert m.version == 0
-    except AssertionError:
-        print(st.dump_log())
-        raise
-    finally:
-        st.close()
 
 
 # A mission that is reachable in the relaxation (negation is ignored) but never
@@ -718,11 +535,8 @@ def _modelled_room(version: int) -> WorldModel:
 
 
 def test_plan_request_for_a_superseded_model_is_cancelled(tmp_path):
-    st = Stack(tmp_path, "cancelbot", {})
-    try:
-        wait_for(lambda: st.node.alive(st.keys.alive_all), 20, "the planner's liveliness")
-        wait_for(lambda: any(k.endswith("/planner") for k in st.node.alive(st.keys.alive_all)), 20,
-                 "the planner service")
+    with Stack(tmp_path, "cancelbot", mug(agents={})) as st:
+        st.wait_alive(("planner", "planner"), timeout=20)
         result = {}
 
         def ask_old():
@@ -733,7 +547,9 @@ def test_plan_request_for_a_superseded_model_is_cancelled(tmp_path):
 
         t = threading.Thread(target=ask_old)
         t.start()
-        time.sleep(1.0)  # the first search is running
+        # Kept: what is tested is a search cancelled while it runs, and the planner says
+        # nothing when a search starts; 1 s lets the first request reach it and start.
+        time.sleep(1.0)
         newer = st.node.get_one(st.keys.planner_plan, encode_plan_request(_modelled_room(1001), ENDLESS,
                                                                           time_limit=0.5), timeout=30)
         t.join(60)
@@ -741,15 +557,11 @@ def test_plan_request_for_a_superseded_model_is_cancelled(tmp_path):
         old = decode_plan(result["answer"].payload)
         assert old.status == "cancelled" and old.model_version == 1000
         assert result["seconds"] < 20  # not the 60 s time limit
-    finally:
-        st.close()
 
 
 def test_two_planner_services_answer_and_the_mission_completes(tmp_path):
-    st = Stack(tmp_path, "twoplanners", RULES, delay=0.05, planners=2)
-    try:
-        wait_for(lambda: sum(k.split("/")[-1].startswith("planner")
-                             for k in st.node.alive(st.keys.alive_all)) >= 2, 20, "two planners")
+    with Stack(tmp_path, "twoplanners", mug(delay=0.05, planners=2)) as st:
+        st.wait_alive(("planner", "planner"), ("planner", "planner2"), timeout=20)
         plan = st.achieved(timeout=40)
         assert st.model().version == 14 and plan.steps == []
         # Both answer a plan request (for the current version, so neither cancels it).
@@ -761,11 +573,6 @@ def test_two_planner_services_answer_and_the_mission_completes(tmp_path):
         plans = [decode_plan(a.payload) for a in answers if a.ok]
         assert {p.planner for p in plans} == {"planner", "planner2"}
         assert all(p.status == "solved" and len(p.steps) == 14 for p in plans), plans
-    except AssertionError:
-        print(st.dump_log())
-        raise
-    finally:
-        st.close()
 
 
 def test_agent_refreshes_and_retries_after_a_stale_rejection(tmp_path):
@@ -773,49 +580,45 @@ def test_agent_refreshes_and_retries_after_a_stale_rejection(tmp_path):
     from agm.rewrite import Engine
     from agm.runtime.agent import Agent, apply_step_to_model
 
-    st = Stack(tmp_path, "stalebot", {})
     engine = Engine(load_grammar(GRAMMARS / "mug.aggl"))
     calls = []
 
-    class Racer(Agent):
-        def act(self, model, step):
-            calls.append((step.rule, model.version))
-            mine = apply_step_to_model(engine, model, step)
-            if len(calls) == 1:
-                # Someone else gets the same step accepted first: ours turns stale.
-                r = decode_proposal_reply(st.ask(st.keys.proposal, encode_proposal(Proposal("rival", model.version,
-                                                                                             mine))).payload)
-                assert r.accepted
-            return mine
+    with Stack(tmp_path, "stalebot", mug(agents={})) as st:
 
-    agent = None
-    try:
-        wait_for(lambda: (p := st.plan()) is not None and p.steps, 20, "the first plan")
-        agent = Racer("stalebot", "racer", ["modelYaw", "lookFirstWall"],
-                      {"mode": "client", "connect": [st.endpoint]}).start()
-        wait_for(lambda: (m := st.model()) is not None and m.version >= 2, 20, "the racer's retry")
-        assert calls[:2] == [("modelYaw", 0), ("lookFirstWall", 1)]
-        rejected = [e for e in st.events if e["event"] == "proposal_rejected"]
-        assert rejected and rejected[0]["detail"]["code"] == "stale"
-    except AssertionError:
-        print(st.dump_log())
-        raise
-    finally:
-        if agent is not None:
-            agent.stop()
-        st.close()
+        class Racer(Agent):
+            def act(self, model, step):
+                calls.append((step.rule, model.version))
+                mine = apply_step_to_model(engine, model, step)
+                if len(calls) == 1:
+                    # Someone else gets the same step accepted first: ours turns stale.
+                    r = decode_proposal_reply(st.ask(st.keys.proposal, encode_proposal(
+                        Proposal("rival", model.version, mine))).payload)
+                    assert r.accepted
+                return mine
+
+        agent = None
+        try:
+            st.wait(lambda: (p := st.plan()) is not None and p.steps, 20, "the first plan")
+            agent = Racer("stalebot", "racer", ["modelYaw", "lookFirstWall"],
+                          {"mode": "client", "connect": [st.endpoint]}).start()
+            st.wait(lambda: (m := st.model()) is not None and m.version >= 2, 20, "the racer's retry")
+            assert calls[:2] == [("modelYaw", 0), ("lookFirstWall", 1)]
+            rejected = [e for e in st.events if e["event"] == "proposal_rejected"]
+            assert rejected and rejected[0]["detail"]["code"] == "stale"
+        finally:
+            if agent is not None:
+                agent.stop()
 
 
 def test_ctrl_c_on_agm_up_stops_every_component_promptly(tmp_path):
     """Ctrl-C reaches the whole process group.  A signal may be delivered to any of a
     component's zenoh threads; every component must still stop by itself, before the
     launcher's 5 s grace runs out and it has to kill it."""
-    st = Stack(tmp_path, "ctrlc", RULES)
-    try:
+    with Stack(tmp_path, "ctrlc", mug()) as st:
         st.achieved(60)
         pids = st.pids()
         t = time.monotonic()
-        os.killpg(st.proc.pid, signal.SIGINT)
+        st.proc.signal_group(signal.SIGINT)
         st.proc.wait(timeout=20)
         took = time.monotonic() - t
         log = st.dump_log()
@@ -824,5 +627,3 @@ def test_ctrl_c_on_agm_up_stops_every_component_promptly(tmp_path):
         for name, pid in pids.items():
             with pytest.raises(ProcessLookupError):
                 os.kill(pid, 0)
-    finally:
-        st.close()

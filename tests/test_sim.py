@@ -3,11 +3,7 @@
 from __future__ import annotations
 
 import math
-import os
-import subprocess
 import sys
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,8 +11,6 @@ import pytest
 from agm.runtime.protocol import Keys, ProtocolError, pack, unpack
 from sim.layout import WALL_HEIGHT, make_layout, mug_table
 from agm.runtime.messages.body import decode_cloud, decode_command, decode_state, decode_truth, encode_cloud, encode_command
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 # -- layouts ---------------------------------------------------------------------------
@@ -60,6 +54,9 @@ def _world(sim, pts):
     return np.c_[x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1], pts[:, 2]]
 
 
+# Camera frames need SAPIEN's renderer, whose first frame in a process compiles shaders (7-12 s
+# here): the tests that render are slow (`make test` runs them; plain pytest does not).
+@pytest.mark.slow
 def test_depth_points_lie_on_the_rooms_surfaces(simulation):
     sim = simulation
     sim.head(0.0, math.radians(-10))
@@ -77,6 +74,7 @@ def test_depth_points_lie_on_the_rooms_surfaces(simulation):
     assert on_wall.mean() > 0.2
 
 
+@pytest.mark.slow
 def test_the_mug_is_seen_where_it_stands(simulation):
     sim = simulation
     mug = sim.layout.item("mug")
@@ -174,20 +172,19 @@ def test_command_validation():
 
 # -- the service over Zenoh --------------------------------------------------------------
 
+@pytest.mark.slow
 def test_sim_service_over_zenoh(tmp_path):
+    from harness import Proc, component, free_port, wait_for, write_settings
+
     from agm.runtime.config import component_spec
     from agm.runtime.node import Node
-    from tests.test_runtime import free_port, wait_for
 
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
-    settings = tmp_path / "sim.toml"
-    settings.write_text(f'robot = "simtest"\nstate_dir = "state"\n[zenoh]\nendpoint = "{endpoint}"\n'
-                        '[[component]]\nname = "sim"\nrole = "sim"\nseed = 2\nspeed = 0\nstream_hz = 5\n')
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    settings = write_settings(tmp_path / "sim.toml", "simtest",
+                              [component("sim", "sim", seed=2, speed=0, stream_hz=5)], endpoint)
     with Node("simtest", component_spec(endpoint, "router"), "router", "router") as router:
-        proc = subprocess.Popen([sys.executable, "-m", "services.sim", str(settings), "--name", "sim"], cwd=ROOT,
-                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        proc = Proc([sys.executable, "-m", "services.sim", str(settings), "--name", "sim"], tmp_path / "sim.log")
         try:
             k = Keys("simtest")
             streamed = []
@@ -211,7 +208,7 @@ def test_sim_service_over_zenoh(tmp_path):
             c2 = decode_cloud(router.get_one(k.sim_cloud, timeout=10).payload)
             assert c2.odometry[0] == pytest.approx(0.4) and c2.head[0] == pytest.approx(0.5)
         finally:
-            proc.terminate()
-            out = proc.communicate(timeout=20)[0].decode()
-        assert proc.returncode == 0, out
+            rc = proc.stop(grace=20)         # SIGTERM: the sim stops by itself
+            out = proc.output()
+        assert rc == 0, out
         assert "first render took" in out

@@ -1,5 +1,5 @@
 """The live view against a running stack (router, executive, webview over
-loopback Zenoh, started by ``agm up`` through test_runtime's Stack), read by
+loopback Zenoh, started by ``agm up`` through tests/harness.py's Stack), read by
 HTTP and by headless Chromium.  The browser test keeps its screenshot in
 build/artifacts/webview.png; it is skipped only when chromium, chromedriver
 or selenium are missing.
@@ -14,12 +14,12 @@ import urllib.error
 import urllib.request
 
 import pytest
-
-from test_runtime import GRAMMARS, ROOT, Stack, free_port, wait_for  # noqa: E402  (skips without zenoh)
+from harness import GRAMMARS, ROOT, Stack, component, executive, free_port
 
 from agm.aggl import load_grammar
-from agm.runtime.protocol import Proposal, decode_proposal_reply, encode_proposal
 from agm.rewrite import Engine, Step, apply_to_model
+
+pytest.importorskip("zenoh")
 
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 ARTIFACTS = ROOT / "build" / "artifacts"
@@ -42,50 +42,23 @@ def state(url: str) -> dict | None:
 
 @pytest.fixture(scope="module")
 def view_stack(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("webview")
     port = free_port()
-    settings = tmp / "view.toml"
-    settings.write_text(f'''robot = "viewbot"
-state_dir = "state"
-[zenoh]
-endpoint = "tcp/127.0.0.1:7447"
-[[component]]
-name = "router"
-role = "router"
-[[component]]
-name = "executive"
-role = "executive"
-grammar = "{GRAMMARS / 'mug.aggl'}"
-world = "{GRAMMARS / 'mug-world.xml'}"
-mission = "{GRAMMARS / 'mug-mission.aggt'}"
-planner_timeout = 0.5
-[[component]]
-name = "webview"
-role = "webview"
-port = {port}
-''')
-    st = Stack(tmp, "viewbot", {}, settings=settings)
-    st.url = f"http://127.0.0.1:{port}"
-    try:
-        wait_for(lambda: (s := state(st.url)) and s["version"] == 0 and s["plan"], 40,
-                 "the live view to show model v0 and its plan")
+    with Stack(tmp_path_factory.mktemp("webview"), "viewbot",
+               [executive(planner_timeout=0.5), component("webview", "webview", port=port)]) as st:
+        st.url = f"http://127.0.0.1:{port}"
+        st.wait(lambda: (s := state(st.url)) and s["version"] == 0 and s["plan"], 40,
+                "the live view to show model v0 and its plan")
         yield st
-    except BaseException:
-        print(st.dump_log())
-        raise
-    finally:
-        st.close()
 
 
 def propose(st: Stack, model, base_version: int):
-    a = st.ask(st.keys.proposal, encode_proposal(Proposal("tester", base_version, model)), timeout=10)
-    return decode_proposal_reply(a.payload)
+    return st.propose(model, base_version, agent="tester")
 
 
 def next_model(st: Stack, rule: str, params: dict, version: int):
     """The executive's model at ``version`` (it answers with a new model just
     after its reply), and that model after one rule application."""
-    m = wait_for(lambda: (m := st.model()) is not None and m.version == version and m, 10, f"model v{version}")
+    m = st.wait(lambda: (m := st.model()) is not None and m.version == version and m, 10, f"model v{version}")
     return m, apply_to_model(Engine.for_grammar(load_grammar(GRAMMARS / "mug.aggl")), m, Step(rule, params))
 
 
