@@ -1,6 +1,7 @@
 # One command to set up and run the main job, one to run the tests.
 #   make demo   create .venv, install, run the paper's experiment in the SAPIEN room (agm demo)
 #   make test   create .venv, install, run the whole test suite (what CI runs)
+#   make lint   ruff and mypy (make test runs it first)
 #   make test-fast  the default set, as plain `pytest` runs it: no slow tests (~2 min)
 #   make plan   plan the paper's mug mission (no simulation)
 #   make bench  run the benchmarks (native planner vs Fast Downward, verification, perception)
@@ -11,7 +12,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo plan test test-fast bench seeds corpus clean
+.PHONY: demo plan test test-fast lint bench seeds corpus clean
 
 $(STAMP): pyproject.toml tools/system-deps.sh
 	tools/system-deps.sh
@@ -28,8 +29,13 @@ plan: $(STAMP)
 
 # pyproject.toml's addopts deselect the slow tests (-m "not slow"); the -m "" given here comes
 # later on the command line and wins: every test runs.
-test: $(STAMP)
+test: lint
 	$(BIN)/python -m pytest -q -m ""
+
+# ruff on the whole tree, mypy --strict on the engine modules pyproject.toml lists
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -398,7 +398,7 @@ class RelaxedHeuristic:
         self.pre_of: list[list[int]] = [[] for _ in range(n)]
         self.n_pre = []
         self.free = []
-        for ai, (pre, add, cost) in enumerate(self.actions):
+        for ai, (pre, _add, _cost) in enumerate(self.actions):
             self.n_pre.append(len(pre))
             for f in pre:
                 self.pre_of[f].append(ai)

@@ -7,7 +7,7 @@ bound, so candidates come from the link index instead of a scan of the world.
 
 from __future__ import annotations
 
-from typing import Iterator
+from collections.abc import Iterator
 
 from . import formula as F
 from .grammar import Pattern, TypeHierarchy

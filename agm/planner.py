@@ -31,7 +31,6 @@ from .plans import PlanResult, Status, Step
 from .rewrite import Engine
 from .state import State
 
-
 MAX_NEW_SYMBOLS = 64  # default bound on world growth; the original AGM's was 5
 
 

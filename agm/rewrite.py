@@ -14,7 +14,7 @@ rule deleted are dropped.
 from __future__ import annotations
 
 import weakref
-from typing import Iterator
+from collections.abc import Iterator
 
 from . import formula as F
 from .grammar import ComboRule, Grammar, Rule
@@ -109,7 +109,9 @@ class CompiledRule:
 def grammar_fingerprint(grammar: Grammar) -> tuple:
     """What compiled structures depend on: the rules (by identity, with the
     fields read at compile time) and the type hierarchy."""
-    return (tuple((n, id(r), r.active, r.plan_cost, r.needs_activation, r.hierarchical) for n, r in grammar.rules.items()),
+    rules = tuple((n, id(r), r.active, r.plan_cost, r.needs_activation, r.hierarchical)
+                  for n, r in grammar.rules.items())
+    return (rules,
             id(grammar.types), tuple(grammar.types.parents.items()), grammar.types.declared)
 
 
@@ -125,7 +127,7 @@ class Engine:
         self.combos = {r.name: r for r in grammar.rules.values() if isinstance(r, ComboRule)}
 
     @classmethod
-    def for_grammar(cls, grammar: Grammar) -> "Engine":
+    def for_grammar(cls, grammar: Grammar) -> Engine:
         """The engine of ``grammar``, compiled once and reused while the
         grammar's rules and types stay the same."""
         fp = grammar_fingerprint(grammar)

@@ -16,7 +16,6 @@ from collections import defaultdict
 
 from .model import LinkKey, WorldModel, without_geometry
 
-
 _NO_ORIGIN: dict = {}
 _EMPTY: frozenset = frozenset()
 _new = object.__new__
@@ -48,7 +47,7 @@ class State:
         self._delta = None  # (parent, added links, removed links): build indexes from the parent's
 
     @classmethod
-    def from_model(cls, model: WorldModel, geometry: bool = False) -> "State":
+    def from_model(cls, model: WorldModel, geometry: bool = False) -> State:
         m = model if geometry else without_geometry(model)
         types = {s.id: s.type for s in m.symbols.values()}
         nid = max(model.symbols, default=0) + 1

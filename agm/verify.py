@@ -164,7 +164,8 @@ class Verifier:
                     self.grammar.types.is_a(t, cr.rule.lhs.nodes[n].type) for n in cr.rule.deleted)
                     for cr in self.rules):
                 problems.append(f"symbol {i} ({t}) is gone, but no rule deletes a '{t}'")
-        ptype = lambda st, i: prop.types.get(i) or cur.types.get(i)
+        def ptype(st, i):
+            return prop.types.get(i) or cur.types.get(i)
         for s, d, l in sorted(prop.links - cur.links):
             if not any(self._link_change(ts, l, td, create=True)
                        for ts in self._types_along(cur, prop, s) for td in self._types_along(cur, prop, d)):
@@ -288,10 +289,7 @@ def _moves_toward(old: State, new: State, prop: State, cr: CompiledRule, b: dict
     for k in new.links - old.links:
         if k not in pl:
             return False
-    for k in old.links - new.links:
-        if k in pl:
-            return False
-    return True
+    return all(k not in pl for k in old.links - new.links)
 
 
 def _describe(cur: State, prop: State) -> str:

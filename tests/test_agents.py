@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from conftest import GRAMMARS
 
 from agm.aggl import load_grammar
 from agm.model import WorldModel
@@ -15,8 +16,6 @@ from services.agents.distance import facing_wall, room_extent, wall_attributes
 from services.agents.paper import make_agent
 from services.agents.unknown import UnknownAgent, could_be_table, known, merge_obstacles
 from services.agents.yaw import room_yaw
-
-from conftest import GRAMMARS
 
 SIM_GRAMMAR = str(GRAMMARS / "mug-sim.aggl")
 

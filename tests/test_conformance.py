@@ -26,8 +26,8 @@ from pathlib import Path
 import pytest
 
 from agm.aggl import GrammarError
-from agm.model import ModelError
 from agm.mission import MissionError
+from agm.model import ModelError
 from agm.planner import plan
 from agm.problem import load_problem
 
@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DATA = json.loads((ROOT / "tests" / "conformance" / "original.json").read_text())
 DIVERGENCES = json.loads((ROOT / "tests" / "conformance" / "divergences.json").read_text())["cases"]
 sys.path.insert(0, str(ROOT / "tools"))
-from oracle import compare  # noqa: E402 - tools/ is not a package
+from oracle import compare
 
 CORPUS = ROOT.parent / "shared" / "agm-corpus"
 TIME_LIMIT = 20.0

@@ -4,12 +4,12 @@ documented reason; reference plans replay; missions are solved."""
 import sys
 
 import pytest
-
-from agm import GrammarError, load_grammar
 from conftest import CORPUS, ROOT, needs_corpus
 
+from agm import GrammarError, load_grammar
+
 sys.path.insert(0, str(ROOT / "tools"))
-import corpus as C  # noqa: E402
+import corpus as C
 
 pytestmark = [needs_corpus(), pytest.mark.corpus]
 

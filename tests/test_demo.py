@@ -89,6 +89,7 @@ def _room_model(truth: dict, mug_shift: float = 0.0, radius_shift: float = 0.0, 
     """The model a perfect robot would build of ``truth``, in its odometry frame,
     with the mug moved by ``mug_shift`` m, the table radius and the walls off by the others."""
     import math
+
     from agm.model import WorldModel
     sx, sy, syaw = truth["start"]
     c, s = math.cos(-syaw), math.sin(-syaw)
@@ -102,7 +103,8 @@ def _room_model(truth: dict, mug_shift: float = 0.0, radius_shift: float = 0.0, 
     m.add_symbol(2, "room")
     m.add_link(1, 2, "in")
     w2, d2 = lay["width"] / 2, lay["depth"] / 2
-    for k, ((nx, ny), dist) in enumerate((((-1, 0), w2 - sx), ((1, 0), w2 + sx), ((0, -1), d2 - sy), ((0, 1), d2 + sy))):
+    sides = (((-1, 0), w2 - sx), ((1, 0), w2 + sx), ((0, -1), d2 - sy), ((0, 1), d2 + sy))
+    for k, ((nx, ny), dist) in enumerate(sides):
         ox, oy = c * nx - s * ny, s * nx + c * ny
         m.add_symbol(3 + k, "wall", {"nx": str(ox), "ny": str(oy), "distance": str(dist + wall_shift)})
         m.add_link(2, 3 + k, "wall")

@@ -2,11 +2,11 @@
 missions, and errors that say where and what."""
 
 import pytest
-
-from agm import GrammarError, formula as F, parse_grammar, parse_mission
-from agm.aggl import load_grammar, mission_from_xml
-
 from conftest import grammar
+
+from agm import GrammarError, parse_grammar, parse_mission
+from agm import formula as F
+from agm.aggl import load_grammar, mission_from_xml
 
 MOVE = """
 move : active(3)
@@ -170,7 +170,8 @@ def test_include_relative_then_search_path(tmp_path):
     # An absolute path from another machine is found by name along the search path.
     other = tmp_path / "other.aggl"
     other.write_text("name=o\n===\ninclude(/home/someone/robot/etc/base.aggl)\n")
-    with pytest.raises(GrammarError, match=r"other.aggl:3:1: included file '/home/someone/robot/etc/base.aggl' not found"):
+    want = r"other.aggl:3:1: included file '/home/someone/robot/etc/base.aggl' not found"
+    with pytest.raises(GrammarError, match=want):
         load_grammar(other)
     assert "move" in load_grammar(other, [str(tmp_path / "lib")]).rules
 

@@ -7,7 +7,7 @@ import pytest
 pytest.importorskip("open3d")
 pytest.importorskip("scipy")
 
-from services.perception.fitting import (  # noqa: E402
+from services.perception.fitting import (
     Cylinder,
     Plane,
     Sphere,

@@ -13,12 +13,12 @@ from harness import Stack, component, wait_for
 pytest.importorskip("open3d")
 pytest.importorskip("scipy")
 
-from agm.runtime.protocol import MALFORMED, ProtocolError, pack, unpack  # noqa: E402
-from services.perception.scene import Percept, perceive  # noqa: E402
-from sim.synthetic import render, truth  # noqa: E402
-from agm.runtime.messages.body import decode_cloud, encode_cloud  # noqa: E402
-from agm.runtime.messages.percept import decode_percept, decode_scan, encode_percept, encode_scan  # noqa: E402
-from sim.layout import make_layout  # noqa: E402
+from agm.runtime.messages.body import decode_cloud, encode_cloud
+from agm.runtime.messages.percept import decode_percept, decode_scan, encode_percept, encode_scan
+from agm.runtime.protocol import MALFORMED, ProtocolError, pack, unpack
+from services.perception.scene import Percept, perceive
+from sim.layout import make_layout
+from sim.synthetic import render, truth
 
 NOISE = 0.002
 
@@ -349,8 +349,8 @@ def test_service_rejects_bad_clouds_and_stays_up(stack):
 
 def test_an_unanswered_cloud_get_is_retried_once_then_an_error():
     """The sim's first render can outlast one get: the service asks twice, then says why not."""
-    from agm.runtime.protocol import Keys
     from agm.runtime.node import Answer
+    from agm.runtime.protocol import Keys
     from services.perception.service import PerceptionService
 
     pts, cam, _ = _frame(make_layout(0), head=(-2.2, -0.3))

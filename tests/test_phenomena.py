@@ -23,13 +23,12 @@ from agm.aggl import load_grammar, load_mission
 from agm.model import WorldModel
 from agm.planner import plan
 from agm.plans import Step
-from agm.runtime.protocol import encode_verify_request
 from agm.rewrite import Engine
 from agm.runtime.agent import Agent
+from agm.runtime.protocol import encode_verify_request
 from agm.state import State
 from agm.verify import Verifier
 from agm.worldio import load_world
-
 
 
 def load(name: str, mission: str | None = None):

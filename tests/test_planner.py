@@ -3,17 +3,15 @@
 import threading
 
 import pytest
+from conftest import grammar
 
-from agm import parse_mission
-from agm.model import model_from_structure
-from agm import parse_grammar
+from agm import parse_grammar, parse_mission
 from agm.mission import MissionError
+from agm.model import model_from_structure
 from agm.planner import plan, replay
 from agm.plans import Status
 from agm.rewrite import Engine
 from agm.state import State
-
-from conftest import grammar
 
 PAPER_PLAN = ["modelYaw", "lookFirstWall", "modelWall", "lookNextWall", "modelWall", "lookNextWall", "modelWall",
               "lookNextWall", "modelLastWall", "detectObstacle", "approachObstacle", "modelTable",

@@ -8,14 +8,13 @@ import re
 import shutil
 
 import pytest
+from conftest import GRAMMARS, grammar
 
 from agm import parse_grammar, render
 from agm.cli import main
+from agm.planner import plan
 from agm.plans import format_plan
 from agm.problem import load_problem
-from agm.planner import plan
-
-from conftest import GRAMMARS, grammar
 
 pytestmark = pytest.mark.skipif(shutil.which("dot") is None, reason="graphviz's dot program is not installed")
 

@@ -1,12 +1,11 @@
 """Rewriting semantics (the paper's section 4.1), one rule at a time."""
 
+from conftest import grammar
+
+from agm import parse_grammar
 from agm.model import model_from_structure
 from agm.rewrite import Engine
 from agm.state import State
-
-from agm import parse_grammar
-
-from conftest import grammar
 
 
 def apply_all(g, types, links, rule):

@@ -19,16 +19,27 @@ import time
 from pathlib import Path
 
 import pytest
+from harness import GRAMMARS, ROOT, Stack, agent, executive, free_port, planner, sync
 
 from agm.model import WorldModel
-from agm.runtime.protocol import (AttributeUpdate, Keys, Proposal, ProtocolError, decode_attributes,
-                          decode_mission_reply, decode_plan, decode_proposal,
-                          decode_proposal_reply, encode_attributes, encode_mission, encode_plan_request,
-                          encode_proposal, pack)
 from agm.runtime.journal import Journal, JournalError
+from agm.runtime.protocol import (
+    AttributeUpdate,
+    Keys,
+    Proposal,
+    ProtocolError,
+    decode_attributes,
+    decode_mission_reply,
+    decode_plan,
+    decode_proposal,
+    decode_proposal_reply,
+    encode_attributes,
+    encode_mission,
+    encode_plan_request,
+    encode_proposal,
+    pack,
+)
 from agm.worldio import load_world
-
-from harness import GRAMMARS, ROOT, Stack, agent, executive, free_port, planner, sync
 
 RULES = {
     "navigator": ["modelYaw", "approachObstacle"],
@@ -38,7 +49,7 @@ RULES = {
 ALL_RULES = sorted(r for rs in RULES.values() for r in rs)
 
 zenoh = pytest.importorskip("zenoh")
-from agm.runtime.node import Node  # noqa: E402  (needs zenoh)
+from agm.runtime.node import Node
 
 
 def mug(agents: dict[str, list[str]] = RULES, planners: int = 1, delay: float = 0.0, snapshot_every: int = 5,
@@ -292,7 +303,7 @@ def test_garbage_on_every_key_keeps_every_service_up(mug_stack):
     """Planner queryables answer garbage with an error reply; garbage put on the keys the
     services subscribe to (model, model/attributes, plan, attributes) is dropped with a log
     line; every process keeps its pid and still answers."""
-    from agm.runtime.protocol import encode_plan_request, encode_verify_request, decode_plan, decode_agent_info
+    from agm.runtime.protocol import decode_agent_info, decode_plan, encode_plan_request, encode_verify_request
     st = mug_stack
     st.achieved()
     pids = st.pids()
@@ -485,11 +496,11 @@ def test_secure_profile_denies_unlisted_proposals_and_forged_models(tmp_path):
             # the intruder cannot even read
             assert sessions[1].get(st.keys.model, timeout=1.0) == []
             # a wrong password never gets a session
-            with pytest.raises(Exception):
+            with pytest.raises(Exception):  # noqa: B017 - zenoh raises its own untyped error
                 Node("mug", {"mode": "client", "connect": [endpoint], "connect_timeout_ms": 1500,
                              **login("operator", "wrong")}, "tool", "bad", token=False)
             # and there is no plain-TCP way in: the router listens on TLS only
-            with pytest.raises(Exception):
+            with pytest.raises(Exception):  # noqa: B017 - zenoh raises its own untyped error
                 Node("mug", {"mode": "client", "connect": [endpoint.replace("tls/", "tcp/")],
                              "connect_timeout_ms": 1500, **login("operator")}, "tool", "plain", token=False)
         finally:
@@ -624,6 +635,6 @@ def test_ctrl_c_on_agm_up_stops_every_component_promptly(tmp_path):
         log = st.dump_log()
         assert "did not stop" not in log, log
         assert "all components stopped" in log and took < 5.0, (took, log)
-        for name, pid in pids.items():
+        for _name, pid in pids.items():
             with pytest.raises(ProcessLookupError):
                 os.kill(pid, 0)

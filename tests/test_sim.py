@@ -8,10 +8,16 @@ import sys
 import numpy as np
 import pytest
 
+from agm.runtime.messages.body import (
+    decode_cloud,
+    decode_command,
+    decode_state,
+    decode_truth,
+    encode_cloud,
+    encode_command,
+)
 from agm.runtime.protocol import Keys, ProtocolError, pack, unpack
 from sim.layout import WALL_HEIGHT, make_layout, mug_table
-from agm.runtime.messages.body import decode_cloud, decode_command, decode_state, decode_truth, encode_cloud, encode_command
-
 
 # -- layouts ---------------------------------------------------------------------------
 
@@ -44,7 +50,7 @@ def test_layout_constraints():
 
 @pytest.fixture(scope="module")
 def simulation():
-    from sim.scene import Simulation   # SAPIEN: the first frame of the process takes seconds
+    from sim.scene import Simulation  # SAPIEN: the first frame of the process takes seconds
     return Simulation(make_layout(5))
 
 

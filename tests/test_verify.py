@@ -1,12 +1,12 @@
 """Verification of proposals: reachable by the grammar, or why not."""
 
+from conftest import grammar
+
 from agm.model import model_from_structure
 from agm.planner import plan
 from agm.rewrite import Engine
 from agm.state import State
 from agm.verify import Verifier
-
-from conftest import grammar
 
 
 def mug_state_after(g, w, m, n):

@@ -89,7 +89,7 @@ def browser():
     for exe in (CHROMIUM, CHROMEDRIVER):
         if not (os.access(exe, os.X_OK) or shutil.which(os.path.basename(exe))):
             pytest.skip(f"{exe} not found (Debian: apt-get install chromium chromium-driver)")
-    from tools.screenshot import browser as headless_chromium   # the same browser the README's tool uses
+    from tools.screenshot import browser as headless_chromium  # the same browser the README's tool uses
     d = headless_chromium(1400, 1000)
     d.set_page_load_timeout(20)
     try:

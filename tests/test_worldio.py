@@ -4,8 +4,17 @@ import msgpack
 import pytest
 
 from agm.model import ModelError, WorldModel, without_geometry
-from agm.worldio import (WorldFileError, load_world, save_world, world_from_json, world_from_msgpack,
-                         world_from_xml, world_to_json, world_to_msgpack, world_to_xml)
+from agm.worldio import (
+    WorldFileError,
+    load_world,
+    save_world,
+    world_from_json,
+    world_from_msgpack,
+    world_from_xml,
+    world_to_json,
+    world_to_msgpack,
+    world_to_xml,
+)
 
 XML = """<AGMModel>
 	<symbol id="1" type="robot" x="10" y="20">
