@@ -111,3 +111,12 @@ def test_the_engine_and_the_agm_command_load_without_heavy_libraries():
             "assert not loaded, loaded\n")
     r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_every_package_is_in_the_install():
+    """A non-editable install (the Docker image's `pip install .`) ships only the listed packages."""
+    import tomllib
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for top in ("agm", "services", "sim")
+             for p in (ROOT / top).rglob("__init__.py")}
+    assert found - listed == set(), "add to [tool.setuptools] packages: " + ", ".join(sorted(found - listed))
