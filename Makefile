@@ -4,7 +4,8 @@
 #   make lint   ruff and mypy (make test runs it first)
 #   make test-fast  the default set, as plain `pytest` runs it: no slow tests (~2 min)
 #   make plan   plan the paper's mug mission (no simulation)
-#   make bench  run the benchmarks (native planner vs Fast Downward, verification, perception)
+#   make bench  run every benchmark and write docs/benchmarks.md (planning vs Fast Downward, verification,
+#               runtime, perception)
 #   make seeds  the experiment over 20 rooms: success rate, mission time, fit errors
 
 PY ?= python3
@@ -41,8 +42,7 @@ test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/run.py
-	$(BIN)/python benchmarks/perception.py
+	$(BIN)/python benchmarks/report.py
 
 seeds: $(STAMP)
 	$(BIN)/python benchmarks/demo_seeds.py --seeds 20 --markdown docs/demo-seeds.md

@@ -29,7 +29,7 @@ HERE = str(ROOT / "benchmarks")
 # this file is "perception" too: the package must win, so the benchmarks folder goes last
 sys.path[:] = [str(ROOT)] + [p for p in sys.path if Path(p or ".").resolve() != Path(HERE)] + [HERE]
 
-from run import table
+from tables import table
 
 from services.perception.scene import perceive
 from sim.layout import make_layout

@@ -1,21 +1,34 @@
-"""Benchmarks: the native planner against Fast Downward on the project's own
-PDDL export, in the same run; verification; growth with world size.
+"""Benchmarks: what a planning request costs, native planner against Fast Downward in the same run.
 
-    python benchmarks/run.py [--quick] [--fd-time-limit S] [--markdown FILE]
+    python benchmarks/run.py [--quick] [--families rooms,tables,...] [--time-limit S] [--markdown FILE]
 
-Native times are in-process medians of repeated plan() calls (grammar
-compilation and heuristic construction included).  Fast Downward times are
-whole runs (translate + search, as a process), the baseline named in the
-issue.  Targets: mug plan <= 5 ms and >= 50x faster than Fast Downward;
-rooms-4 <= 1 s; verifying a one-step proposal <= 1 ms on a 200-symbol model.
+Every number is a fresh process (``--one``, below), so nothing is cached from an earlier
+request:
+
+- ``first request``: ``plan()`` in a new process, after the grammar, world and mission are
+  loaded (what ``agm plan`` or a freshly started planner service spends planning);
+- ``new version``: in that process, ``plan()`` again on a new model version (one more symbol,
+  so every per-model cache misses: what the planner service spends per accepted change);
+- ``warm``: the same model again (labelled extra; caches hit);
+- Fast Downward: ``solve()`` in a new process (the project's PDDL export, translate + search
+  as processes), ``astar(lmcut())`` and ``lama-first``, given the pool the native plan needs
+  (how often each creating rule fires in it), so no retry inflates its time.
+
+Runs are interleaved per instance (native optimal, native fast, FD optimal, FD lama-first), and
+the machine's load average is printed before and after.  Each family ends with a growth
+exponent: the slope of log(time) over log(size) across the sizes solved.
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
+import json
+import math
+import os
+import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -23,107 +36,186 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import scenarios
+from tables import fmt_s, table
 
-from agm.planner import plan
-from agm.rewrite import Engine
-from agm.state import State
-from agm.verify import Verifier
+# -- one measurement, in a fresh process ------------------------------------------------------
 
-
-def timed(fn, min_runs: int = 3, budget: float = 1.0):
-    times, out = [], None
-    t_end = time.perf_counter() + budget
-    while len(times) < min_runs or (time.perf_counter() < t_end and len(times) < 200):
+def one(family: str, size: int, backend: str, mode: str, time_limit: float, pool: str | None) -> dict:
+    t_load = time.perf_counter()
+    g, w, m = scenarios.build(family, size)
+    out: dict = {"symbols": len(w.symbols), "load_s": time.perf_counter() - t_load}
+    if backend == "native":
+        from agm.planner import plan
+        c0, t0 = time.process_time(), time.perf_counter()
+        res = plan(g, w, m, mode=mode, time_limit=time_limit)
+        out.update(first_s=time.perf_counter() - t0, first_cpu_s=time.process_time() - c0)
+        if res.solved and out["first_s"] < EXTRAS_UNDER:
+            out.update(_extras(g, w, m, mode, time_limit))
+        created = Counter(s.rule for s in res.steps if g.rules[s.rule].created) if res.solved else {}
+        out["pool"] = dict(created)
+    else:
+        from agm.fastdownward import solve
         t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-        if times[-1] > budget:
-            break
-    return statistics.median(times), out
+        res = solve(g, w, m, mode=mode, time_limit=time_limit, pool=json.loads(pool) if pool else None)
+        out["first_s"] = time.perf_counter() - t0
+    out.update(status=str(res.status), steps=len(res.steps), cost=res.cost if res.solved else None)
+    return out
 
 
-def fmt_s(s: float | None) -> str:
-    if s is None:
+EXTRAS_UNDER = 10.0   # seconds: slower first requests skip the new-version and warm runs
+
+
+def _extras(g, w, m, mode: str, time_limit: float) -> dict:
+    """The same process planning a new model version (one more symbol), then the same model again."""
+    from agm.planner import plan
+    out = {}
+    newer = w.copy()
+    newer.add_symbol(newer.next_id(), "obstacle" if "obstacle" in g.types.parents else "robot")
+    newer.version += 1
+    t0 = time.perf_counter()
+    plan(g, newer, m, mode=mode, time_limit=time_limit)
+    out["new_version_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    plan(g, w, m, mode=mode, time_limit=time_limit)
+    out["warm_s"] = time.perf_counter() - t0
+    return out
+
+
+def fresh(family: str, size: int, backend: str, mode: str, time_limit: float, pool: dict | None = None) -> dict:
+    cmd = [sys.executable, __file__, "--one", family, str(size), backend, mode, str(time_limit)]
+    if pool:
+        cmd.append(json.dumps(pool))
+    t0 = time.perf_counter()
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=3 * time_limit + 60)
+    except subprocess.TimeoutExpired:
+        return {"status": "killed", "process_s": time.perf_counter() - t0}
+    if r.returncode != 0:
+        return {"status": f"error: {r.stderr.strip().splitlines()[-1:]}", "process_s": time.perf_counter() - t0}
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    d["process_s"] = time.perf_counter() - t0
+    return d
+
+
+# -- the report ---------------------------------------------------------------------------------
+
+def outcome(d: dict) -> str:
+    return f"{d['steps']}/{d['cost']:g}" if d.get("cost") is not None else d["status"]
+
+
+def ratio(fd: dict, native: dict) -> str:
+    if native.get("cost") is None or fd.get("cost") is None:
         return "-"
-    return f"{s * 1000:.2f} ms" if s < 1 else f"{s:.2f} s"
+    return f"{fd['first_s'] / native['first_s']:.2g}x"
 
 
-def table(headers, rows) -> str:
-    widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(headers)]
-    line = "| " + " | ".join(str(h).ljust(w) for h, w in zip(headers, widths)) + " |"
-    sep = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
-    body = ["| " + " | ".join(str(c).ljust(w) for c, w in zip(r, widths)) + " |" for r in rows]
-    return "\n".join([line, sep, *body])
+def exponent(points: list[tuple[int, float]]) -> str:
+    pts = [(math.log(n), math.log(t)) for n, t in points if t and t > 0]
+    if len(pts) < 2:
+        return "-"
+    mx, my = sum(x for x, _ in pts) / len(pts), sum(y for _, y in pts) / len(pts)
+    den = sum((x - mx) ** 2 for x, _ in pts)
+    return f"{sum((x - mx) * (y - my) for x, y in pts) / den:.1f}" if den else "-"
 
 
 def planning(args) -> str:
-    from agm.fastdownward import solve
-
-    rows = []
-    for name, (g, w, m) in scenarios.planning_cases():
-        if args.quick and name not in ("mug (paper)", "rooms-2", "world+40 rooms"):
-            continue
-        row = [name, len(w.symbols)]
-        for mode in ("optimal", "fast"):
-            t, res = timed(lambda: plan(g, w, m, mode=mode, time_limit=args.native_time_limit),
-                           budget=args.native_time_limit)
-            row += [f"{len(res.steps)}/{res.cost:g}" if res.solved else res.status.value, fmt_s(t)]
-        fd = solve(g, w, m, mode="optimal", time_limit=args.fd_time_limit)
-        native_t = _parse(row[3])
-        row += [f"{len(fd.steps)}/{fd.cost:g}" if fd.solved else fd.status.value, fmt_s(fd.seconds),
-                f"{fd.seconds / native_t:.0f}x" if fd.solved and native_t else "-", fd.pool]
-        rows.append(row)
-        print(f"  {name}: done", file=sys.stderr, flush=True)
-    return table(["problem", "symbols", "native optimal steps/cost", "time", "native fast steps/cost", "time",
-                  "FD optimal (lmcut) steps/cost", "FD whole run", "FD / native optimal", "FD pool"], rows)
-
-
-def _parse(text: str) -> float | None:
-    if text.endswith(" ms"):
-        return float(text[:-3]) / 1000
-    if text.endswith(" s"):
-        return float(text[:-2])
-    return None
+    lines = []
+    for family in args.families:
+        sizes = scenarios.QUICK[family] if args.quick else scenarios.FAMILIES[family][0]
+        rows, growth = [], {k: [] for k in ("opt", "fast", "fdopt", "lama")}
+        for n in sizes:
+            opt = fresh(family, n, "native", "optimal", args.time_limit)
+            fast = fresh(family, n, "native", "fast", args.time_limit)
+            pool = opt.get("pool") or fast.get("pool") or None
+            fdo = fresh(family, n, "fd", "optimal", args.time_limit, pool)
+            lama = fresh(family, n, "fd", "fast", args.time_limit, pool)
+            for k, d in (("opt", opt), ("fast", fast), ("fdopt", fdo), ("lama", lama)):
+                if d.get("cost") is not None:
+                    growth[k].append((n, d["first_s"]))
+            rows.append([f"{family}-{n}", opt.get("symbols", "-"),
+                         outcome(opt), fmt_s(opt.get("first_s")), fmt_s(opt.get("new_version_s")),
+                         fmt_s(opt.get("warm_s")),
+                         outcome(fast), fmt_s(fast.get("first_s")),
+                         outcome(fdo), fmt_s(fdo.get("first_s")), ratio(fdo, opt),
+                         outcome(lama), fmt_s(lama.get("first_s")), ratio(lama, fast)])
+            print(f"  {family}-{n}: done", file=sys.stderr, flush=True)
+        rows.append(["growth exponent", "", "", exponent(growth["opt"]), "", "", "", exponent(growth["fast"]),
+                     "", exponent(growth["fdopt"]), "", "", exponent(growth["lama"]), ""])
+        lines += [f"### {family}", "", table(
+            ["instance", "symbols", "native optimal steps/cost", "first request", "new version", "warm (extra)",
+             "native fast steps/cost", "first request", "FD lmcut steps/cost", "whole run", "FD ÷ native",
+             "lama-first steps/cost", "whole run", "lama ÷ native fast"], rows), ""]
+    return "\n".join(lines)
 
 
 def verification(args) -> str:
+    """One-step proposals on new model versions (CPU), and each family's whole plan as one proposal."""
+    from agm.planner import plan
+    from agm.rewrite import Engine
+    from agm.state import State
+    from agm.verify import Verifier
+
     rows = []
-    for extra in (0, 40, 100):
-        g, w, m = scenarios.bigger_world(extra)
+    for symbols in (200, 10000):
+        g, w, m = scenarios.world_of(symbols)
         res = plan(g, w, m)
-        eng = Engine(g)
-        v = Verifier(g, eng)
-        st = State.from_model(w)
-        states = [st]
+        eng, v = Engine(g), Verifier(g)
+        states = [State.from_model(w)]
         for s in res.steps:
             states.append(eng.apply_step(states[-1], s))
-        models = [s.to_model() for s in states]
-        one, whole = [], []
-        for _ in range(1 if args.quick else 5):
-            for a, b in zip(models, models[1:]):
-                t0 = time.perf_counter()
-                out = v.verify(a, b)
-                one.append(time.perf_counter() - t0)
-                assert out.valid
-            t0 = time.perf_counter()
-            assert v.verify(models[0], models[-1]).valid
-            whole.append(time.perf_counter() - t0)
-        one.sort()
-        rows.append([len(w.symbols), fmt_s(statistics.median(one)), fmt_s(one[int(len(one) * 0.99) - 1]),
-                     fmt_s(statistics.median(whole))])
-    return table(["model symbols", "one-step proposal p50", "p99", "whole 14-step proposal p50"], rows)
+        cpu = []
+        for a, b in zip(states, states[1:]):
+            ma, mb = a.to_model(), b.to_model()   # new objects: nothing cached per model
+            c0 = time.process_time()
+            ok = v.verify(ma, mb).valid
+            cpu.append(time.process_time() - c0)
+            assert ok
+        cpu.sort()
+        rows.append([len(w.symbols), fmt_s(cpu[len(cpu) // 2]), fmt_s(cpu[-1])])
+    out = [table(["model symbols", "one-step proposal CPU p50", "max"], rows), ""]
+    whole = []
+    for family in args.families:
+        n = (scenarios.QUICK[family] if args.quick else scenarios.FAMILIES[family][0])[1]
+        g, w, m = scenarios.build(family, n)
+        res = plan(g, w, m, mode="fast", time_limit=args.time_limit)
+        if not res.solved:
+            continue
+        eng = Engine(g)
+        st = State.from_model(w)
+        for s in res.steps:
+            st = eng.apply_step(st, s)
+        t0 = time.perf_counter()
+        r = Verifier(g).verify(w, st.to_model(), time_limit=args.verify_limit)
+        took = time.perf_counter() - t0
+        whole.append([f"{family}-{n}", len(res.steps), "accepted" if r.valid else f"rejected: {r.reason[:60]}",
+                      fmt_s(took), f"{took / args.verify_limit:.0%} of the limit"])
+    out += [table(["whole plan as one proposal", "steps", "verdict", "time", "time ÷ limit"], whole), ""]
+    return "\n".join(out)
+
+
+def load() -> str:
+    one, five, fifteen = os.getloadavg()
+    return f"load average {one:.2f} / {five:.2f} / {fifteen:.2f} on {os.cpu_count()} cores"
 
 
 def main(argv=None) -> int:
+    if argv is None and len(sys.argv) > 1 and sys.argv[1] == "--one":
+        a = sys.argv[2:]
+        print(json.dumps(one(a[0], int(a[1]), a[2], a[3], float(a[4]), a[5] if len(a) > 5 else None)))
+        return 0
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--quick", action="store_true", help="a few problems only")
-    ap.add_argument("--fd-time-limit", type=float, default=60.0)
-    ap.add_argument("--native-time-limit", type=float, default=60.0)
+    ap.add_argument("--quick", action="store_true", help="the smaller sizes of each family")
+    ap.add_argument("--families", default=",".join(scenarios.FAMILIES),
+                    help=f"comma-separated, from {', '.join(scenarios.FAMILIES)}")
+    ap.add_argument("--time-limit", type=float, default=60.0, help="seconds per planning run (default 60)")
+    ap.add_argument("--verify-limit", type=float, default=1.0, help="verification time limit (default 1 s)")
     ap.add_argument("--markdown", help="also write the tables to this file")
     args = ap.parse_args(argv)
-    out = ["## Planning: native vs Fast Downward (same run, same machine)", "", planning(args), "",
-           "## Verification (in-process, structure only)", "", verification(args), ""]
-    text = "\n".join(out)
+    args.families = [f for f in args.families.split(",") if f]
+    before = load()
+    text = "\n".join(["## Planning: a request's cost, native vs Fast Downward (fresh processes, same run)", "",
+                      f"Before: {before}.", "", planning(args),
+                      "## Verification", "", verification(args), f"After: {load()}.", ""])
     print(text)
     if args.markdown:
         Path(args.markdown).write_text(text)

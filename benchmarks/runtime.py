@@ -29,6 +29,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from tables import table
 
 from agm.aggl import load_grammar
 from agm.rewrite import Engine
@@ -201,6 +204,7 @@ def main() -> int:
     ap.add_argument("--agents", default="1,4,16")
     ap.add_argument("--mode", choices=["client", "peer"], default="client",
                     help="zenoh mode of every component but the router (peers talk directly)")
+    ap.add_argument("--markdown", help="also write the tables to this file")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="agm-bench-") as d:
         ps = Procs(Path(d), args.mode)
@@ -216,15 +220,20 @@ def main() -> int:
         finally:
             node.close()
             ps.close()
-    print(f"\nproposal -> accepted broadcast, one-step mug proposals ({r['n']} samples, planner-service verify)")
-    print(f"{'':24}{'p50 ms':>10}{'p90 ms':>10}{'p99 ms':>10}{'max ms':>10}")
-    for name, xs in (("reply", r["reply"]), ("model broadcast", r["bcast"])):
-        print(f"{name:24}{pct(xs, 50):>10.2f}{pct(xs, 90):>10.2f}{pct(xs, 99):>10.2f}{max(xs):>10.2f}")
-    print("\nattribute updates over Zenoh (journaled + fsynced in batches, then republished)")
-    print(f"{'agents':>8}{'sent':>10}{'applied':>10}{'seconds':>10}{'updates/s':>12}")
-    for t in tput:
-        print(f"{t['agents']:>8}{t['sent']:>10}{t['applied']:>10}{t['seconds']:>10.2f}{t['rate']:>12.0f}")
-    print("\ntargets: broadcast p50 <= 3 ms; >= 5,000 updates/s")
+    one, five, fifteen = os.getloadavg()
+    rows = [[name, *(f"{pct(xs, q):.2f}" for q in (50, 90, 99)), f"{max(xs):.2f}"]
+            for name, xs in (("reply", r["reply"]), ("model broadcast", r["bcast"]))]
+    text = "\n".join([
+        f"### Proposal -> accepted broadcast ({r['n']} one-step mug proposals, planner-service verify, "
+        f"{args.mode} mode; load average {one:.2f} / {five:.2f} / {fifteen:.2f} on {os.cpu_count()} cores)", "",
+        table(["", "p50 ms", "p90 ms", "p99 ms", "max ms"], rows), "",
+        "### Attribute updates over Zenoh (journaled + fsynced in batches, then republished)", "",
+        table(["agents", "sent", "applied", "seconds", "updates/s"],
+              [[x["agents"], x["sent"], x["applied"], f"{x['seconds']:.2f}", f"{x['rate']:.0f}"] for x in tput]),
+        "", "Targets: broadcast p50 <= 3 ms; >= 5,000 updates/s; applied = sent.", ""])
+    print(text)
+    if args.markdown:
+        Path(args.markdown).write_text(text)
     return 0
 
 

@@ -7,6 +7,15 @@
   ``mug-rooms.aggl``): model every room, find a mug in the last.
 - ``world+S``: the paper's mission in a world that also holds S other,
   already modelled rooms (5 symbols each): how time grows with world size.
+
+Families for growth (``FAMILIES``: name -> sizes and a builder), each a line of
+docs/benchmarks.md with its growth exponent:
+
+- ``rooms``: K unmodelled rooms (above), K = 1..6.
+- ``tables``: the paper's room, with N distinct tables in it, each holding a mug.
+- ``every-room``: K unmodelled rooms, a table holding a mug in every one.
+- ``unknowns``: the room modelled, N unknown obstacles (``obstacles-N``).
+- ``world``: the paper's mission in a world of S symbols (already modelled rooms).
 """
 
 from __future__ import annotations
@@ -74,6 +83,37 @@ def bigger_world(extra_rooms: int):
     for _ in range(extra_rooms):
         add_modelled_room(w)
     return g, w, m
+
+
+def tables(n: int):
+    g, w, _ = paper()
+    body = " ".join(f"t{i}:table m{i}:mug t{i}->2(in) m{i}->t{i}(in)" for i in range(n))
+    return g, w, parse_mission(f"{{ 1:robot 2:room 1->2(in) {body} }}", f"tables-{n}")
+
+
+def every_room(k: int):
+    g, w, _ = rooms(k)
+    body = " ".join(f"{2 + i}:room t{i}:table m{i}:mug t{i}->{2 + i}(in) m{i}->t{i}(in)" for i in range(k))
+    return g, w, parse_mission(f"{{ 1:robot {body} }}", f"every-room-{k}")
+
+
+def world_of(symbols: int):
+    """The paper's mission in a world of about ``symbols`` symbols."""
+    return bigger_world(max(0, (symbols - 2) // 5))
+
+
+FAMILIES = {
+    "rooms": ((1, 2, 3, 4, 5, 6), rooms),
+    "tables": ((1, 2, 3, 4, 5), tables),
+    "every-room": ((1, 2, 3, 4), every_room),
+    "unknowns": ((8, 32, 64, 128), obstacles),
+    "world": ((500, 2000, 10000), world_of),
+}
+QUICK = {"rooms": (1, 2, 3), "tables": (1, 2), "every-room": (1, 2), "unknowns": (8, 32), "world": (500, 2000)}
+
+
+def build(family: str, size: int):
+    return FAMILIES[family][1](size)
 
 
 def planning_cases():
