@@ -14,6 +14,11 @@ from typing import Any
 
 LinkKey = tuple[int, int, str]  # (src, dst, label)
 
+# Symbol ids and model versions stay below 2**62, so that every id a plan creates
+# (counting up from the largest) and every later version still fits the wire's
+# 64-bit integers.
+MAX_ID = 2**62 - 1
+
 # Geometric links: the original AGM keeps poses as "RT" links; symbols reachable
 # only through them are geometry, not knowledge, and are left out of planning.
 GEOMETRIC_LABELS = frozenset({"RT"})
@@ -54,6 +59,8 @@ class WorldModel:
     def add_symbol(self, id: int, type: str, attributes: dict[str, str] | None = None) -> Symbol:
         if not isinstance(id, int) or isinstance(id, bool):
             raise ModelError(f"symbol id must be an integer, got {id!r}")
+        if not 0 <= id <= MAX_ID:
+            raise ModelError(f"symbol id {id} is out of range (0 .. 2**62 - 1)")
         if id in self.symbols:
             raise ModelError(f"duplicate symbol id {id}")
         if not type:
@@ -159,6 +166,8 @@ class WorldModel:
         version = data.get("version", 0)
         if not isinstance(version, int) or isinstance(version, bool):
             raise ModelError(f"{where}.version: expected an integer, got {version!r}")
+        if not 0 <= version <= MAX_ID:
+            raise ModelError(f"{where}.version: {version} is out of range (0 .. 2**62 - 1)")
         m = cls(version)
         symbols = data.get("symbols", [])
         links = data.get("links", [])

@@ -157,6 +157,8 @@ def world_from_json(text: str, source: str = "<string>") -> WorldModel:
         data = json.loads(text)
     except json.JSONDecodeError as e:
         raise WorldFileError(f"{source}:{e.lineno}:{e.colno}: malformed JSON: {e.msg}") from None
+    except RecursionError:
+        raise WorldFileError(f"{source}: JSON nested too deeply to be a world model") from None
     try:
         return WorldModel.from_dict(data, where=source)
     except ModelError as e:

@@ -17,7 +17,8 @@ started outlives the test, whether the test passed or not.  A stack left open
 anyway (an error in a fixture's setup, a test that forgot) is killed when the
 session ends (``kill_leftovers``, called from conftest.py).  When the block ends
 with an exception the tail of the stack's log is printed, so a failing test's
-report shows what the components said.
+report shows what the components said (and conftest.py adds the log of every stack
+still open, a module-scoped one say, to a failing test's report).
 
 - ``free_port()``: a TCP port free on 127.0.0.1 now.
 - ``wait_for(predicate, timeout, what)``: polls ``predicate`` until it returns a
@@ -32,9 +33,9 @@ report shows what the components said.
 - ``Client``: the test's Zenoh session (a ``tool`` node): ``model()``, ``plan()``,
   ``ask()``, ``propose()``, ``alive()``, ``wait_alive()``, ``sync()``, and what it
   heard: ``events``, ``versions`` (of published models) and ``plans``.
-- ``Stack(Client)``: ``agm up`` plus a client; ``pids()``, ``cli()``, ``log()``,
-  ``wait_up()``, ``achieved()``, ``wait()`` (wait_for that gives up at once, with
-  the log, when the launcher has died).
+- ``Stack(Client)``: ``agm up`` plus a client; ``pids()``, ``launcher_state()``,
+  ``cli()``, ``log()``, ``wait_up()``, ``achieved()``, ``wait()`` (wait_for that gives
+  up at once, with the log, when the launcher has died), ``proc`` (its Proc).
 """
 
 from __future__ import annotations
@@ -393,18 +394,21 @@ class Stack(Client):
             _STACKS.add(self)
 
     # -- the processes --------------------------------------------------------------------
-    def pids(self) -> dict[str, int]:
-        """Each component's current pid, from the launcher's pid file ({} until written)."""
-        try:
-            return {c["name"]: c["pid"] for c in json.loads(self.settings_pid_file().read_text())["components"]}
-        except (OSError, ValueError, KeyError):
-            return {}
+    @property
+    def pid_file(self) -> Path:
+        """The launcher's pid file (agm/runtime/launcher.py)."""
+        return self.state_dir / "launcher.json"
 
     def launcher_state(self) -> dict:
-        return json.loads(self.settings_pid_file().read_text())
+        """The pid file's contents: each component's name, role, pid and restarts."""
+        return json.loads(self.pid_file.read_text())
 
-    def settings_pid_file(self) -> Path:
-        return self.state_dir / "launcher.json"
+    def pids(self) -> dict[str, int]:
+        """Each component's current pid ({} until the pid file is written)."""
+        try:
+            return {c["name"]: c["pid"] for c in self.launcher_state()["components"]}
+        except (OSError, ValueError, KeyError):
+            return {}
 
     def components(self) -> list[dict]:
         """The settings file's components (as the launcher reads them)."""

@@ -68,3 +68,27 @@ def test_a_newer_model_cancels_the_search_in_flight():
     t.join(timeout=20)
     assert not t.is_alive(), "the search was not cancelled"
     assert out["msg"].status is Status.CANCELLED and core.jobs == {}
+
+
+def test_a_request_claiming_a_far_future_version_cannot_cancel_later_real_requests():
+    """A forged request (unsecured profile) for version 2**62 must not make the planner
+    cancel every real request after it."""
+    p = load_problem(GRAMMARS / "mug.aggl", GRAMMARS / "mug-world.xml")
+    core = PlannerCore(p.grammar, "planner")
+    mission = (GRAMMARS / "mug-mission.aggt").read_text()
+    core.model_seen(3)                                  # the executive's broadcast
+    forged = p.world.copy()
+    forged.version = 2**62
+    core.plan(forged, mission)
+    real = p.world.copy()
+    real.version = 4                                    # the executive's next version
+    assert core.plan(real, mission).status is Status.SOLVED
+    assert core.latest == 4
+
+
+def test_a_time_limit_that_is_not_a_positive_number_is_an_error_not_an_endless_search():
+    p = load_problem(GRAMMARS / "mug.aggl", GRAMMARS / "mug-world.xml")
+    core = PlannerCore(p.grammar, "planner")
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        msg = core.plan(p.world, (GRAMMARS / "mug-mission.aggt").read_text(), time_limit=bad)
+        assert msg.status is Status.ERROR and "time_limit" in msg.message, bad

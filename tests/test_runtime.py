@@ -374,7 +374,7 @@ def test_kill9_planner_and_agent_mid_run(tmp_path):
         assert any(e["event"] == "proposal_accepted" and e["detail"]["agent"] == name for e in later), later
         # the restarted planner serves plans again (not the executive's fallback)
         assert any(e["event"] == "plan" and e["detail"]["planner"] == "planner" for e in later)
-        launcher = json.loads((st.state_dir / "launcher.json").read_text())
+        launcher = st.launcher_state()
         restarts = {c["name"]: c["restarts"] for c in launcher["components"]}
         assert restarts["planner"] == 1 and restarts[name] == 1 and restarts["executive"] == 0
 
@@ -549,10 +549,12 @@ def test_plan_request_for_a_superseded_model_is_cancelled(tmp_path):
     with Stack(tmp_path, "cancelbot", mug(agents={})) as st:
         st.wait_alive(("planner", "planner"), timeout=20)
         result = {}
+        # versions one and two past the broadcast one: a request is trusted only one step ahead
+        current = st.model().version
 
         def ask_old():
             t0 = time.monotonic()
-            a = st.node.get_one(st.keys.planner_plan, encode_plan_request(_modelled_room(1000), ENDLESS,
+            a = st.node.get_one(st.keys.planner_plan, encode_plan_request(_modelled_room(current + 1), ENDLESS,
                                                                             time_limit=60), timeout=90)
             result["answer"], result["seconds"] = a, time.monotonic() - t0
 
@@ -561,12 +563,12 @@ def test_plan_request_for_a_superseded_model_is_cancelled(tmp_path):
         # Kept: what is tested is a search cancelled while it runs, and the planner says
         # nothing when a search starts; 1 s lets the first request reach it and start.
         time.sleep(1.0)
-        newer = st.node.get_one(st.keys.planner_plan, encode_plan_request(_modelled_room(1001), ENDLESS,
+        newer = st.node.get_one(st.keys.planner_plan, encode_plan_request(_modelled_room(current + 2), ENDLESS,
                                                                           time_limit=0.5), timeout=30)
         t.join(60)
         assert newer is not None and decode_plan(newer.payload).status == "timeout"
         old = decode_plan(result["answer"].payload)
-        assert old.status == "cancelled" and old.model_version == 1000
+        assert old.status == "cancelled" and old.model_version == current + 1
         assert result["seconds"] < 20  # not the 60 s time limit
 
 

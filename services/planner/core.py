@@ -3,11 +3,18 @@ protocol messages out, and the rule that a request for a model version older
 than the newest one seen is cancelled (its search gets a threading.Event that
 is set as soon as a newer version is seen, by a model broadcast or a newer
 request).  services/planner/service.py wires it to Zenoh.
+
+Requests are not trusted to say what is current: a request may move the
+newest version only one past the newest version known (broadcast or asked
+for; the executive may ask for a plan before its broadcast arrives here), so a
+request claiming a version far ahead cannot cancel every later real one.  A time limit that is not a
+positive finite number is an error reply, not an endless search.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import threading
 
 from agm.aggl import GrammarError
@@ -31,9 +38,13 @@ class PlannerCore:
         self.latest = -1                          # newest model version seen
         self.jobs: dict[int, list[threading.Event]] = {}
 
-    def model_seen(self, version: int) -> None:
-        """A model version exists: cancel every search for an older one."""
+    def model_seen(self, version: int, broadcast: bool = True) -> None:
+        """A model version exists (a broadcast, or a request: ``broadcast``
+        False, trusted up to one past the newest version known): cancel every
+        search for an older one."""
         with self.lock:
+            if not broadcast:
+                version = min(version, self.latest + 1)
             self.latest = max(self.latest, version)
             for v in [v for v in self.jobs if v < self.latest]:
                 for ev in self.jobs.pop(v):
@@ -45,7 +56,11 @@ class PlannerCore:
         """Plan ``mission_text`` from ``model``; cancelled when a newer model
         version is seen before or during the search; a bad mission is an
         ``error`` reply naming why."""
-        self.model_seen(model.version)
+        if time_limit is not None and not (math.isfinite(time_limit) and time_limit > 0):
+            return PlanMsg(Status.ERROR, message=f"time_limit must be a positive number of seconds, "
+                                                 f"got {time_limit!r}", model_version=model.version,
+                           planner=self.name)
+        self.model_seen(model.version, broadcast=False)
         cancel = threading.Event()
         with self.lock:
             if model.version < self.latest:
