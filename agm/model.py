@@ -219,6 +219,28 @@ def _attrs(value: object, at: str) -> dict[str, str]:
     return out
 
 
+def rebase_attributes(proposed: WorldModel, base: WorldModel, current: WorldModel) -> WorldModel:
+    """``proposed`` (built on ``base``) with the attribute changes ``current`` made since
+    ``base`` kept: a three-way merge per attribute of every symbol and link the three
+    share.  Where the proposal left an attribute as it was in ``base``, ``current``'s value
+    wins (an attribute update the proposer had not seen, a pose say); where the proposal
+    changed it, the proposal's value wins.  Structure is the proposal's."""
+    out = proposed.copy()
+
+    def merge(p: dict[str, str], b: dict[str, str], c: dict[str, str]) -> None:
+        for k in c.keys() | b.keys():
+            if p.get(k) == b.get(k) and k in c:
+                p[k] = c[k]
+
+    for sid, s in out.symbols.items():
+        if sid in base.symbols and sid in current.symbols:
+            merge(s.attributes, base.symbols[sid].attributes, current.symbols[sid].attributes)
+    for key, link in out.links.items():
+        if key in base.links and key in current.links:
+            merge(link.attributes, base.links[key].attributes, current.links[key].attributes)
+    return out
+
+
 def without_geometry(model: WorldModel) -> WorldModel:
     """Drop geometric (RT) links and the symbols reachable only through them.
 

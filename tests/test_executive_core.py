@@ -126,3 +126,20 @@ def test_an_agent_acts_once_on_its_first_step_of_the_plan_for_the_model_it_holds
     older = model.copy()
     older.version = model.version - 1
     assert not view.see_model(older) and view.model.version == model.version
+
+
+def test_attribute_updates_survive_a_proposal_built_before_them(setup):
+    """An agent's proposal carries the model as it saw it; a pose another agent updated
+    meanwhile must not be overwritten by the older value (issue 10: the robot lost its pose)."""
+    _, core, _, first, proposed, _ = setup
+    robot = next(i for i, s in core.model.symbols.items() if s.type == "robot")
+    core.update_attributes(AttributeUpdate("body", {robot: {"pose": "1 2 3", "name": "robby"}}))
+    proposed.symbols[robot].attributes["name"] = "mugbot"      # the proposer's own change wins
+    d = core.propose(Proposal("yaw", core.version, proposed))
+    assert d.reply.code == ACCEPTED
+    assert core.model.symbols[robot].attributes == {**proposed.symbols[robot].attributes, "pose": "1 2 3",
+                                                    "name": "mugbot"}
+    core.update_attributes(AttributeUpdate("body", {robot: {"pose": "4 5 6"}}))
+    stale_view = core.structural.copy()          # what an agent saw at this version
+    assert core.model.symbols[robot].attributes["pose"] == "4 5 6"
+    assert stale_view.symbols[robot].attributes["pose"] == "1 2 3"

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from agm.aggl import GrammarError
 from agm.grammar import Grammar, Mission
 from agm.mission import MissionError
-from agm.model import WorldModel
+from agm.model import WorldModel, rebase_attributes
 from agm.runtime.journal import Journal
 from agm.runtime.planning import load_mission_text
 from agm.runtime.protocol import ACCEPTED, INVALID, STALE, AttributeUpdate, Proposal, ProposalReply, ProtocolError
@@ -72,6 +72,9 @@ class ExecutiveCore:
             self._write("init")
             log.info("fresh start in %s at model v%d", journal.dir, self.model.version)
         self.mission: Mission = load_mission_text(grammar, self.model, self.mission_text)
+        # The model as of its last structural change: the base a proposal was built on,
+        # so that attribute updates since then survive it (rebase_attributes).
+        self.structural = self.model.copy()
 
     @property
     def version(self) -> int:
@@ -106,7 +109,7 @@ class ExecutiveCore:
             return Decision(ProposalReply(False, self.version, f"rejected by the grammar ({verdict.via}): "
                                                                f"{verdict.reason}", INVALID), p.agent,
                             seconds=seconds)
-        new = p.model.copy()
+        new = rebase_attributes(p.model, self.structural, self.model)
         new.version = self.version + 1
         previous, self.model = self.model, new
         try:
@@ -114,6 +117,7 @@ class ExecutiveCore:
         except OSError:
             self.model = previous
             raise
+        self.structural = new.copy()
         return Decision(ProposalReply(True, self.version, f"verified ({verdict.via})", ACCEPTED), p.agent,
                         verdict.rules, seconds)
 
