@@ -48,6 +48,7 @@ import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
+from typing import Any, TypedDict
 
 from .grammar import Grammar, Mission
 from .mission import Goal, pose
@@ -68,6 +69,25 @@ class FastDownwardError(RuntimeError):
     """Fast Downward failed (crash, out of memory, input error)."""
 
 
+# A plan as Fast Downward writes it: (action name, arguments) per step.
+PddlPlan = list[tuple[str, list[str]]]
+
+
+class Phases(TypedDict, total=False):
+    """Wall times of an attempt's Fast Downward processes, those that ran."""
+    translate_s: float
+    search_s: float
+
+
+class Attempt(Phases):
+    """One Fast Downward run of ``solve`` (``FDResult.attempts``)."""
+    pool: int
+    instances: dict[str, int]
+    status: str
+    seconds: float
+    search: str
+
+
 @dataclass
 class FDResult(PlanResult):
     """A PlanResult with what Fast Downward adds: the pool of the final attempt,
@@ -76,10 +96,10 @@ class FDResult(PlanResult):
     pool: int = 0              # pool size of the final attempt
     search: str = ""           # Fast Downward search configuration of the final attempt
     pddl_cost: int | None = None  # the plan cost Fast Downward reports (scaled)
-    attempts: list[dict] = field(default_factory=list)
+    attempts: list[Attempt] = field(default_factory=list)
     task: PddlTask | None = field(default=None, repr=False)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {**super().to_dict(), "pool": self.pool, "search": self.search, "attempts": list(self.attempts)}
 
 
@@ -151,7 +171,7 @@ def sas_features(path: str) -> tuple[bool, bool]:
     return cond, axioms
 
 
-def _parse_plan(path: str) -> tuple[list[tuple[str, list[str]]], int | None]:
+def _parse_plan(path: str) -> tuple[PddlPlan, int | None]:
     acts, cost = [], None
     with open(path) as f:
         for line in f:
@@ -168,7 +188,7 @@ def _parse_plan(path: str) -> tuple[list[tuple[str, list[str]]], int | None]:
 
 
 def _attempt(task: PddlTask, mode: str, deadline: float | None, keep_dir: str | None, search: str | None,
-             phases: dict):
+             phases: Phases) -> tuple[Status, PddlPlan, int | None, str, str, float]:
     """One Fast Downward run: (status, plan actions, pddl cost, search config, message, seconds);
     ``phases`` receives the translator's and the search's wall times."""
     fd = find_fast_downward()
@@ -187,7 +207,7 @@ def _attempt(task: PddlTask, mode: str, deadline: float | None, keep_dir: str | 
                 os.remove(p)
         dp, pp = task.write(wd)
 
-        def left():
+        def left() -> float | None:
             return None if deadline is None else max(0.1, deadline - time.perf_counter())
 
         if deadline is not None and time.perf_counter() >= deadline:
@@ -267,9 +287,9 @@ def solve(grammar: Grammar, world: WorldModel | State, mission: Mission | Goal, 
         task = compile_pddl(grammar, start, goal.mission, pool)
     except UnsupportedFeature as e:
         return FDResult(Status.UNSUPPORTED, seconds=time.perf_counter() - t0, message=str(e))
-    attempts = []
+    attempts: list[Attempt] = []
     while True:
-        phases: dict = {}
+        phases: Phases = {}
         status, acts, pcost, label, msg, secs = _attempt(task, mode, deadline, keep_dir, search, phases)
         attempts.append({"pool": task.pool, "instances": dict(task.instances), "status": status.value,
                          "seconds": secs, **phases, "search": label})
@@ -310,7 +330,7 @@ def _replay_step(engine: Engine, state: State, step: Step) -> State:
     return engine.apply_step(state, step)
 
 
-def _check(grammar: Grammar, start: State, goal: Goal, task: PddlTask, acts, steps: list[Step],
+def _check(grammar: Grammar, start: State, goal: Goal, task: PddlTask, acts: PddlPlan, steps: list[Step],
            pcost: int | None) -> float:
     """Replay the mapped plan natively; return its cost."""
     engine = Engine(grammar)

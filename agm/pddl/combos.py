@@ -13,6 +13,7 @@ combo's own ``activates`` applies at ``end-C``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 from ..grammar import ComboPart, ComboRule, Grammar
 from .actions import Action
@@ -20,9 +21,15 @@ from .conditions import Atom, Condition, Forall, Not
 from .formulas import Formulas
 from .names import sanitise
 from .rules import encode_rule
+from .select import plain_rule
 from .task import ActionInfo
 
 IDLE = Atom("idle")
+
+_T = TypeVar("_T")
+
+# How a part binds one of its classes: (class, the part's variable, already bound).
+Binding = tuple[int, str, bool]
 
 
 @dataclass
@@ -39,8 +46,8 @@ class _Classes:
         for i, eq in enumerate(c.where):
             for ref in eq:
                 self.of[ref] = i  # a reference in two lines: the later wins, as in agm.rewrite
-        self.touches = [{self.of[(p.alias, v)] for v in grammar.rules[p.rule].variables if (p.alias, v) in self.of}
-                        for p in c.parts]
+        self.touches = [{self.of[(p.alias, v)] for v in plain_rule(grammar, p.rule).variables
+                         if (p.alias, v) in self.of} for p in c.parts]
         # Whether a class is bound before part k: 'no', 'yes' (an earlier
         # mandatory part binds it) or 'maybe' (only optional ones do).
         self.status: list[dict[int, str]] = []
@@ -69,15 +76,15 @@ class ComboEncoder:
         self.classes = cl = _Classes(c, grammar)
         n = len(c.parts)
         self.at = [self._pred(("at", k), f"at-{k}") for k in range(n + 1)]
-        self.guard = all(p.optional for p in c.parts)  # else a mandatory part guarantees one was applied
-        self.applied = self._pred(("applied",), "applied") if self.guard else None
+        # None when a mandatory part guarantees that one was applied (no guard needed)
+        self.applied = self._pred(("applied",), "applied") if all(p.optional for p in c.parts) else None
         self.bound = {i: self._pred(("bound", i), f"bound-{i}") for i in sorted(cl.maybe)}
         self.bind = {i: self._pred(("bind", i), f"bind-{i}") for i in sorted(cl.read)}
 
-    def _pred(self, key: tuple, suffix: str) -> str:
+    def _pred(self, key: tuple[str | int, ...], suffix: str) -> str:
         return self.preds.get(("C", self.c.name, *key), f"{self.cname}-{suffix}", raw=True)
 
-    def _act(self, key: tuple, text: str) -> str:
+    def _act(self, key: tuple[str | int, ...], text: str) -> str:
         return self.acts.get((key[0], self.c.name, *key[1:]), text, raw=True)
 
     def encode(self) -> ComboActions:
@@ -91,22 +98,22 @@ class ComboEncoder:
         return out
 
     def _declarations(self) -> list[Atom]:
-        out = [Atom(p) for p in self.at] + ([Atom(self.applied)] if self.guard else [])
+        out = [Atom(p) for p in self.at] + ([Atom(self.applied)] if self.applied is not None else [])
         return out + [Atom(p) for p in self.bound.values()] + [Atom(p, ("?x",)) for p in self.bind.values()]
 
     def _begin(self) -> Action:
         c = self.c
-        pre = [IDLE]
+        pre: list[Condition] = [IDLE]
         if c.needs_activation:
             pre.append(Atom(self.formulas.vocab.activated_pred[c.name]))
         return Action(self._act(("B",), f"begin-{self.cname}"), ActionInfo("combo-begin", c.name, []), [], pre,
                       [Not(IDLE), Atom(self.at[0])], self.cost)
 
-    def _variants(self, k: int, part: ComboPart) -> list[list[tuple[int, str, bool]]]:
+    def _variants(self, k: int, part: ComboPart) -> list[list[Binding]]:
         """The ways part k can bind its classes: (class, variable, already
         bound) for each; none when two of its variables share a class (one
         symbol: the part never applies)."""
-        r = self.grammar.rules[part.rule]
+        r = plain_rule(self.grammar, part.rule)
         mine: dict[int, list[str]] = {}
         for v in r.variables:
             if (part.alias, v) in self.classes.of:
@@ -114,9 +121,9 @@ class ComboEncoder:
         if not all(len(vs) == 1 for vs in mine.values()):
             return []
         status = self.classes.status[k]
-        options = []
+        options: list[list[Binding]] = []
         for i, (v,) in mine.items():
-            opts = []
+            opts: list[Binding] = []
             if status[i] != "no" and v not in r.created:  # a created symbol is new
                 opts.append((i, v, True))
             if status[i] != "yes":
@@ -125,7 +132,7 @@ class ComboEncoder:
         return _product(options)
 
     def _part(self, k: int, part: ComboPart) -> list[Action]:
-        r = self.grammar.rules[part.rule]
+        r = plain_rule(self.grammar, part.rule)
         alias = sanitise(part.alias)
         variants = self._variants(k, part)
         out = []
@@ -133,7 +140,7 @@ class ComboEncoder:
             body = encode_rule(r, self.formulas, check_dormant=False)
             pre = [Atom(self.at[k]), *body.pre]
             eff = [*body.eff, Not(Atom(self.at[k])), Atom(self.at[k + 1])]
-            if self.guard:
+            if self.applied is not None:
                 eff.append(Atom(self.applied))
             self._bind_classes(k, variant, dict(body.params), pre, eff)
             suffix = f"-{alias}" + (f"-v{vi + 1}" if len(variants) > 1 else "")
@@ -142,7 +149,8 @@ class ComboEncoder:
             out.append(Action(name, info, body.params, pre, eff, 0))
         return out
 
-    def _bind_classes(self, k: int, variant, P: dict[str, str], pre: list[Condition], eff: list[Condition]) -> None:
+    def _bind_classes(self, k: int, variant: list[Binding], P: dict[str, str], pre: list[Condition],
+                      eff: list[Condition]) -> None:
         """A bound class is read (``bind-I``); an unbound one is bound here
         for the later parts that touch it."""
         later = self.classes.later(k)
@@ -164,8 +172,9 @@ class ComboEncoder:
 
     def _end(self) -> Action:
         c, n = self.c, len(self.c.parts)
-        pre = [Atom(self.at[n])] + ([Atom(self.applied)] if self.guard else [])
-        eff: list[Condition] = [Not(Atom(self.at[n])), IDLE] + ([Not(Atom(self.applied))] if self.guard else [])
+        applied = [] if self.applied is None else [Atom(self.applied)]
+        pre: list[Condition] = [Atom(self.at[n]), *applied]
+        eff: list[Condition] = [Not(Atom(self.at[n])), IDLE, *(Not(a) for a in applied)]
         eff += [Not(Atom(self.bound[i])) for i in sorted(self.classes.maybe)]
         eff += [Forall(("?x",), Not(Atom(self.bind[i], ("?x",)))) for i in sorted(self.classes.read)]
         activated = self.formulas.vocab.activated_pred
@@ -177,8 +186,8 @@ def encode_combo(c: ComboRule, cost: float, formulas: Formulas, grammar: Grammar
     return ComboEncoder(c, cost, formulas, grammar).encode()
 
 
-def _product(options: list[list]) -> list[list]:
-    out = [[]]
+def _product(options: list[list[_T]]) -> list[list[_T]]:
+    out: list[list[_T]] = [[]]
     for opts in options:
         out = [o + [x] for o in out for x in opts]
     return out

@@ -10,7 +10,7 @@ from ..model import WorldModel
 from ..state import State
 from .actions import Action
 from .combos import IDLE, encode_combo
-from .conditions import Atom, Condition
+from .conditions import TRUE, Atom, Condition
 from .costs import Costs, costs
 from .formulas import Formulas
 from .goal import ACHIEVED, encode_mission
@@ -67,7 +67,7 @@ class Encoded:
     formulas: Formulas
     actions: list[Action] = field(default_factory=list)
     predicates: list[Atom] = field(default_factory=list)  # the combos' own
-    goal: Condition | None = None
+    goal: Condition = TRUE  # the mission's, set once the actions are encoded
     idle: bool = False      # the combo lock is used
     achieve: bool = False   # the goal is the achieve-mission action's
 

@@ -10,7 +10,9 @@ double negation); ``TRUE`` is the empty ``and``, ``FALSE`` the empty ``or``.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,20 +82,20 @@ FALSE: Condition = Or()
 _ATOMIC = (Atom, Eq, Increase)
 
 
-def conj(items) -> Condition:
+def conj(items: Iterable[Condition]) -> Condition:
     """The conjunction of ``items``, nested conjunctions flattened, duplicates dropped."""
-    flat: list = []
+    flat: list[Condition] = []
     for it in items:
         flat.extend(it.args if isinstance(it, And) else (it,))
     flat = list(dict.fromkeys(flat))
     return flat[0] if len(flat) == 1 else And(tuple(flat))
 
 
-def disj(items) -> Condition:
-    items = list(dict.fromkeys(items))
-    if TRUE in items:
+def disj(items: Iterable[Condition]) -> Condition:
+    unique = list(dict.fromkeys(items))
+    if TRUE in unique:
         return TRUE
-    return items[0] if len(items) == 1 else Or(tuple(items))
+    return unique[0] if len(unique) == 1 else Or(tuple(unique))
 
 
 def negate(e: Condition) -> Condition:
@@ -126,26 +128,26 @@ def substitute(e: Condition, mapping: dict[str, str]) -> Condition:
 
 # -- simplification by what the precondition decides ------------------------------
 
-def simplify(e: Condition, true: set, false: set) -> Condition:
+def simplify(e: Condition, true: set[Condition], false: set[Condition]) -> Condition:
     """Simplify a condition knowing literals that hold (``true``) or do not
     (``false``) whenever it is evaluated: the action's precondition."""
     return _SIMPLIFY.get(type(e), _as_is)(e, true, false)
 
 
-def _as_is(e, true, false):
+def _as_is(e: Condition, true: set[Condition], false: set[Condition]) -> Condition:
     return e
 
 
-def _atom(e, true, false):
+def _atom(e: Atom | Eq | Increase, true: set[Condition], false: set[Condition]) -> Condition:
     return TRUE if e in true else FALSE if e in false else e
 
 
-def _not(e, true, false):
+def _not(e: Not, true: set[Condition], false: set[Condition]) -> Condition:
     r = simplify(e.arg, true, false)
     return FALSE if r == TRUE else TRUE if r == FALSE else negate(r)
 
 
-def _and(e, true, false):
+def _and(e: And, true: set[Condition], false: set[Condition]) -> Condition:
     parts = [simplify(x, true, false) for x in e.args]
     if FALSE in parts:
         return FALSE
@@ -153,7 +155,7 @@ def _and(e, true, false):
     return conj(parts) if parts else TRUE
 
 
-def _or(e, true, false):
+def _or(e: Or, true: set[Condition], false: set[Condition]) -> Condition:
     parts = [simplify(x, true, false) for x in e.args]
     if TRUE in parts:
         return TRUE
@@ -161,7 +163,7 @@ def _or(e, true, false):
     return disj(parts) if parts else FALSE
 
 
-def _imply(e, true, false):
+def _imply(e: Imply, true: set[Condition], false: set[Condition]) -> Condition:
     a, b = simplify(e.cond, true, false), simplify(e.then, true, false)
     if a == FALSE or b == TRUE:
         return TRUE
@@ -170,16 +172,19 @@ def _imply(e, true, false):
     return Imply(a, b) if b != FALSE else negate(a)
 
 
-def _quantified(e, true, false):
+def _quantified(e: Forall | Exists, true: set[Condition], false: set[Condition]) -> Condition:
     body = simplify(e.body, true, false)
     return body if body in (TRUE, FALSE) else type(e)(e.vars, body)
 
 
-_SIMPLIFY = {Atom: _atom, Eq: _atom, Increase: _atom, Not: _not, And: _and, Or: _or, Imply: _imply,
-             Forall: _quantified, Exists: _quantified}
+# Each handler takes the condition type it is keyed by; the table holds them all,
+# so their first parameter is Any here.
+_SIMPLIFY: dict[type[Condition], Callable[[Any, set[Condition], set[Condition]], Condition]] = {
+    Atom: _atom, Eq: _atom, Increase: _atom, Not: _not, And: _and, Or: _or, Imply: _imply, Forall: _quantified,
+    Exists: _quantified}
 
 
-def simplify_effect(e: Condition, true: set, false: set) -> Condition | None:
+def simplify_effect(e: Condition, true: set[Condition], false: set[Condition]) -> Condition | None:
     """Simplify the conditions of an effect; None when it never applies."""
     if isinstance(e, And):
         parts = [x for x in (simplify_effect(a, true, false) for a in e.args) if x is not None]
@@ -192,7 +197,7 @@ def simplify_effect(e: Condition, true: set, false: set) -> Condition | None:
     return e
 
 
-def _simplify_when(e: When, true: set, false: set) -> Condition | None:
+def _simplify_when(e: When, true: set[Condition], false: set[Condition]) -> Condition | None:
     c = simplify(e.cond, true, false)
     if c == FALSE:
         return None

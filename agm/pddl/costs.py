@@ -13,9 +13,11 @@ carries the cost, the rest is free.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from fractions import Fraction
 
+from ..grammar import ComboRule, Rule
 from .select import Selection
 
 MAX_SCALE = 10 ** 6
@@ -32,13 +34,14 @@ class Costs:
 
 
 def costs(sel: Selection) -> Costs:
-    of = {r.name: r.plan_cost for r in [*sel.rules, *sel.combos]}
+    planning: list[Rule | ComboRule] = [*sel.rules, *sel.combos]
+    of = {r.name: r.plan_cost for r in planning}
     values = set(of.values())
     action_costs = len(values) > 1 or bool(sel.combos)
     return Costs(of, action_costs, cost_scale(values) if action_costs else 1)
 
 
-def cost_scale(values) -> int:
+def cost_scale(values: Iterable[float]) -> int:
     den = 1
     for v in values:
         fr = Fraction(v).limit_denominator(MAX_SCALE)

@@ -55,18 +55,19 @@ class RuleEffects:
         self._flatten(f, self.scope, (), (), out, ctx)
         return out
 
-    def _flatten(self, f, scope: Scope, qvars: tuple, conds: tuple, out: list, ctx: str) -> None:
-        if isinstance(f, F.Not) and isinstance(f.arg, F.LinkAtom) or isinstance(f, F.LinkAtom):
-            a = f.arg if isinstance(f, F.Not) else f
+    def _flatten(self, f: F.Formula, scope: Scope, qvars: tuple[tuple[str, str], ...], conds: tuple[Condition, ...],
+                 out: list[LinkLiteral], ctx: str) -> None:
+        a = f.arg if isinstance(f, F.Not) else f
+        if isinstance(a, F.LinkAtom):  # a link atom or a negated one
             out.append(LinkLiteral(qvars, conds, isinstance(f, F.LinkAtom), a.label, self.formulas.term(a.src, scope),
                                    self.formulas.term(a.dst, scope)))
         elif isinstance(f, F.And):
             for a in f.args:
                 self._flatten(a, scope, qvars, conds, out, ctx)
         elif isinstance(f, F.Forall):
-            inner, terms = scope.quantify(f.vars)
-            domains = tuple(self.domain(q.of, q.name) for q in terms)
-            self._flatten(f.body, inner, (*qvars, *((q.name, q.of) for q in terms)), (*conds, *domains), out, ctx)
+            inner, fresh = scope.quantify(f.vars)
+            domains = tuple(self.domain(t, q) for q, t in fresh)
+            self._flatten(f.body, inner, (*qvars, *fresh), (*conds, *domains), out, ctx)
         elif isinstance(f, F.When):
             c = self.formulas.condition(f.cond, scope, ctx)
             self._flatten(f.effect, scope, qvars, (*conds, c), out, ctx)
@@ -98,7 +99,7 @@ class RuleEffects:
         created = set(self.rule.created)
         shared = {q for q, _ in add.qvars}
         subst: dict[str, str] = {}
-        checks = []
+        checks: list[Condition] = []
         for ta, td in ((add.src, later.src), (add.dst, later.dst)):
             if td.kind == QUANTIFIED and td.name not in shared:
                 if td.name in subst and subst[td.name] != ta.name:
@@ -120,7 +121,7 @@ class RuleEffects:
         RHS-created link (s, d), or None if it never does."""
         created = self.rule.created
         subst: dict[str, str] = {}
-        checks = []
+        checks: list[Condition] = []
         for term, var in ((deletion.src, s), (deletion.dst, d)):
             pvar = self.params[var]
             if term.kind == VAR:
@@ -169,7 +170,7 @@ class RuleEffects:
 
     def grouped(self, literals: list[LinkLiteral]) -> list[Condition]:
         """The literals as effects, one per (universal variables, conditions)."""
-        groups: dict[tuple, list] = {}
+        groups: dict[tuple[tuple[str, ...], tuple[Condition, ...]], list[Condition]] = {}
         for e in literals:
             guards = self._guards(e)
             if guards is None:
@@ -201,12 +202,14 @@ class RuleEffects:
             if t.kind == CONSTANT and t.of in self.vocab.alive:
                 out.append(Atom("alive", (t.name,)))
             for dv in r.deleted:
-                if t.kind == CONSTANT or self.vocab.overlap(t.of, r.lhs.nodes[dv].type):
+                # a constant (``of``: its id), or a quantified variable (``of``: its type)
+                if isinstance(t.of, int) or self.vocab.overlap(t.of, r.lhs.nodes[dv].type):
                     out.append(Not(Eq(t.name, P[dv])))
         return out
 
 
-def _deleting(conds: tuple, subst: dict[str, str], rest: tuple, checks: list) -> Condition:
+def _deleting(conds: tuple[Condition, ...], subst: dict[str, str], rest: tuple[str, ...],
+              checks: list[Condition]) -> Condition:
     """``conds`` with the deletion's variables bound by ``subst``, the others
     (``rest``) existential, and ``checks`` on top."""
     cond = substitute(conj(list(conds)), subst) if conds else TRUE
@@ -215,7 +218,7 @@ def _deleting(conds: tuple, subst: dict[str, str], rest: tuple, checks: list) ->
     return conj([*checks, cond]) if checks or cond != TRUE else TRUE
 
 
-def _not_an_effect(f, ctx: str) -> str:
+def _not_an_effect(f: F.Formula, ctx: str) -> str:
     if isinstance(f, F.Not):
         return f"{ctx}: effects can only negate link atoms, found {F.to_text(f)}"
     if isinstance(f, F.Retype):

@@ -9,9 +9,10 @@ requires its type predicate, so a deleted symbol is never matched again.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from itertools import count
+from typing import Any
 
 from .. import formula as F
 from ..grammar import is_int
@@ -41,15 +42,15 @@ class Scope:
         self.env = env
         self._numbers = numbers if numbers is not None else count(1)  # shared by the nested scopes
 
-    def quantify(self, qvars) -> tuple[Scope, list[Term]]:
+    def quantify(self, qvars: Iterable[tuple[str, str]]) -> tuple[Scope, list[tuple[str, str]]]:
         """A scope in which the ``(name, type)`` pairs ``qvars`` are bound to
-        fresh variables, and those variables."""
+        fresh variables, and those variables as (PDDL name, type) pairs."""
         env = dict(self.env)
-        terms = []
+        fresh = []
         for v, t in qvars:
             env[v] = Term(QUANTIFIED, f"?{sanitise(v)}-{next(self._numbers)}", t)
-            terms.append(env[v])
-        return Scope(env, self._numbers), terms
+            fresh.append((env[v].name, t))
+        return Scope(env, self._numbers), fresh
 
 
 class Formulas:
@@ -95,10 +96,10 @@ class Formulas:
         return disj([self.condition(a, scope, ctx) for a in f.args]) if f.args else FALSE
 
     def _quantified(self, f: F.Forall | F.Exists, scope: Scope, ctx: str) -> Condition:
-        inner, terms = scope.quantify(f.vars)
-        types = [Atom(self.vocab.type_pred[q.of], (q.name,)) for q in terms]
+        inner, qvars = scope.quantify(f.vars)
+        types = [Atom(self.vocab.type_pred[t], (q,)) for q, t in qvars]
         body = self.condition(f.body, inner, ctx)
-        names = tuple(q.name for q in terms)
+        names = tuple(q for q, _ in qvars)
         if isinstance(f, F.Forall):
             return Forall(names, Imply(conj(types), body))
         return Exists(names, conj([*types, body]))
@@ -108,6 +109,8 @@ class Formulas:
         return Imply(self.condition(f.cond, scope, ctx), self.condition(f.effect, scope, ctx))
 
 
-_CONDITIONS = {F.LinkAtom: Formulas._link, F.Eq: Formulas._eq, F.Not: Formulas._not, F.And: Formulas._and,
-               F.Or: Formulas._or, F.Forall: Formulas._quantified, F.Exists: Formulas._quantified,
-               F.When: Formulas._when}
+# Each handler takes the formula type it is keyed by; the table holds them all,
+# so their formula parameter is Any here.
+_CONDITIONS: dict[type[F.Formula], Callable[[Formulas, Any, Scope, str], Condition]] = {
+    F.LinkAtom: Formulas._link, F.Eq: Formulas._eq, F.Not: Formulas._not, F.And: Formulas._and, F.Or: Formulas._or,
+    F.Forall: Formulas._quantified, F.Exists: Formulas._quantified, F.When: Formulas._when}

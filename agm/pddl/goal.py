@@ -28,7 +28,7 @@ def encode_mission(m: Mission, formulas: Formulas, idle: bool) -> tuple[Action |
     params = [(v, "?" + names.get(v, v)) for v in m.variables]
     env = {v: Term(VAR, pv, v) for v, pv in params}
     env.update({c: formulas.constant(sid) for c, sid in m.constants.items()})
-    pre = [Atom("idle")] if idle else []
+    pre: list[Condition] = [Atom("idle")] if idle else []
     pre += _pattern(m, {n: t.name for n, t in env.items()}, formulas)
     if m.precondition is not None:
         c = formulas.condition(m.precondition, Scope(env), "mission precondition")

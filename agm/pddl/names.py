@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Hashable, Iterable
 
 _UNSAFE = re.compile(r"[^a-z0-9_]")
 
@@ -15,11 +16,11 @@ class Names:
     """One PDDL namespace: lower-case, sanitised, unique names; a clash gets a
     ``_2`` suffix."""
 
-    def __init__(self, reserved=()):
-        self.by_key: dict = {}
+    def __init__(self, reserved: Iterable[str] = ()):
+        self.by_key: dict[Hashable, str] = {}
         self.used: set[str] = set(reserved)
 
-    def get(self, key, text: str, prefix: str = "", raw: bool = False) -> str:
+    def get(self, key: Hashable, text: str, prefix: str = "", raw: bool = False) -> str:
         """``raw``: ``text`` is already a safe name (internal names, which
         contain '-' and so never clash with sanitised grammar names)."""
         if key in self.by_key:

@@ -31,6 +31,7 @@ from itertools import pairwise
 from ..grammar import Grammar, Rule
 from .conditions import Atom, Condition, Forall, Not, When
 from .names import Names, sanitise
+from .select import plain_rule
 
 
 @dataclass(frozen=True)
@@ -72,10 +73,10 @@ def take_instance(names: PoolNames, created: list[str]) -> tuple[list[Condition]
     """Precondition and effects by which a rule takes its next free instance
     for its created parameters ``created``."""
     first = created[0]
-    pre = [Atom(names.free, (first,))]
+    pre: list[Condition] = [Atom(names.free, (first,))]
     if len(created) > 1:
         pre.append(Atom(names.slot, tuple(created)))
-    eff = [Not(Atom(names.free, (first,))),
+    eff: list[Condition] = [Not(Atom(names.free, (first,))),
            Forall(("?pool-next",), When(Atom(names.succ, (first, "?pool-next")), Atom(names.free, ("?pool-next",))))]
     return pre, eff
 
@@ -104,7 +105,7 @@ def pool_objects(grammar: Grammar, pools: dict[str, PoolNames], sizes: dict[str,
     for name, n in sizes.items():
         p = pools[name]
         vn = Names()
-        cvars = [vn.get(v, v) for v in grammar.rules[name].created]
+        cvars = [vn.get(v, v) for v in plain_rule(grammar, name).created]
         firsts = []
         for k in range(1, n + 1):
             inst = [f"{p.objects}-{k}-{v}" for v in cvars]

@@ -33,14 +33,27 @@ activate.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import Literal
 
 from .. import formula as F
-from ..grammar import Rule
-from .select import Selection
+from ..grammar import PatternNode, Rule
+from .select import Selection, plain_rule
 
-Fact = tuple
-Producer = tuple  # (rule name, how, detail)
+TypeFact = tuple[Literal["T"], str]              # some symbol of this concrete type
+LinkFact = tuple[Literal["L"], str, str, str]    # some link: label, src type, dst type
+ActivationFact = tuple[Literal["A"], str]        # the rule is activated
+Fact = TypeFact | LinkFact | ActivationFact
+Producer = (tuple[str, Literal["create", "retype"], str]  # (rule name, how, the created or retyped variable)
+            | tuple[str, Literal["move"], LinkFact]       # the link fact a retyping copies
+            | tuple[str, Literal["link", "activate"], None])
+Produced = tuple[Fact, float, Producer]
+# RelaxedPlan's goals: k symbols of a type, a link (with, for a mission link,
+# whether it must be made), an activation.
+TypeGoal = tuple[Literal["T"], str, int]
+MissionLinkGoal = tuple[Literal["L"], str, str, str, bool]
+Goal = TypeGoal | LinkFact | MissionLinkGoal | ActivationFact
 _EPS = 1e-9
 _MAX_ROUNDS = 10000
 
@@ -65,8 +78,8 @@ def relaxed_analysis(sel: Selection) -> RelaxedAnalysis:
     if not reachable:
         return RelaxedAnalysis(False, {}, reach.cost, reach.applicable)
     firings = RelaxedPlan(sel, reach).firings()
-    rules = sel.grammar.rules
-    instances = {name: n for name, n in firings.items() if rules[name].created and name in reach.applicable}
+    instances = {name: n for name, n in firings.items()
+                 if plain_rule(sel.grammar, name).created and name in reach.applicable}
     return RelaxedAnalysis(True, instances, reach.cost, reach.applicable)
 
 
@@ -83,7 +96,7 @@ class Reachability:
             self.cost[("L", l, start.types[s], start.types[d])] = 0.0
         self.world = set(self.cost)
         self.best: dict[Fact, tuple[float, Producer]] = {}
-        self.links_by_label: dict[str, set] = {}
+        self.links_by_label: dict[str, set[LinkFact]] = {}
         for f in self.cost:
             if f[0] == "L":
                 self.links_by_label.setdefault(f[1], set()).add(f)
@@ -94,7 +107,7 @@ class Reachability:
         cost = self.cost
         return sorted((c for c in self.th.descendants(t) if ("T", c) in cost), key=lambda c: (cost[("T", c)], c))
 
-    def links_matching(self, label: str, ts: str, td: str) -> list[Fact]:
+    def links_matching(self, label: str, ts: str, td: str) -> list[LinkFact]:
         ds, dd = self.th.descendants(ts), self.th.descendants(td)
         return sorted((f for f in self.links_by_label.get(label, ()) if f[2] in ds and f[3] in dd),
                       key=lambda f: (self.cost[f], f))
@@ -104,12 +117,12 @@ class Reachability:
         while changed and rounds < _MAX_ROUNDS:
             rounds += 1
             all_types = sorted(f[1] for f in self.cost if f[0] == "T")
-            produced: list[tuple[Fact, float, Producer]] = []
+            produced: list[Produced] = []
             for r in self.rules:
                 produced += self._fire(r, all_types)
             changed = self._record(produced)
 
-    def _record(self, produced) -> bool:
+    def _record(self, produced: list[Produced]) -> bool:
         changed = False
         for f, c, how in produced:
             if c < self.best.get(f, (math.inf,))[0] - _EPS:
@@ -142,7 +155,7 @@ class Reachability:
             pre_cost = max(pre_cost, self.cost[("A", r.name)])
         return cands, pre_cost
 
-    def _fire(self, r: Rule, all_types: list[str]) -> list[tuple[Fact, float, Producer]]:
+    def _fire(self, r: Rule, all_types: list[str]) -> list[Produced]:
         """What applying ``r`` produces, with costs (nothing if it does not apply)."""
         matched = self._match(r)
         if matched is None:
@@ -151,25 +164,25 @@ class Reachability:
         self.applicable.add(r.name)
         base = pre_cost + r.plan_cost
 
-        def post_types(v):
+        def post_types(v: str) -> list[str]:
             if v in r.created or v in r.retyped:
                 return [r.rhs.nodes[v].type]
             return cands[v]
 
-        out = [(("T", r.rhs.nodes[v].type), base, (r.name, "create", v)) for v in r.created]
+        out: list[Produced] = [(("T", r.rhs.nodes[v].type), base, (r.name, "create", v)) for v in r.created]
         for v, new_t in r.retyped.items():
             out.append((("T", new_t), base, (r.name, "retype", v)))
             out += self._moved_links(r, cands[v], new_t, pre_cost)
         for s, d, l in r.links_created:
             out += [(("L", l, a, b), base, (r.name, "link", None)) for a in post_types(s) for b in post_types(d)]
         if r.effect is not None:
-            out += [(f, base, (r.name, "link", None)) for f in self._effect_links(r, post_types, all_types)]
+            out += [(f, base, (r.name, "link", None)) for f in self._effect_links(r, r.effect, post_types, all_types)]
         out += [(("A", a), base, (r.name, "activate", None)) for a in r.activates]
         return out
 
-    def _moved_links(self, r: Rule, old_types: list[str], new_t: str, pre_cost: float) -> list:
+    def _moved_links(self, r: Rule, old_types: list[str], new_t: str, pre_cost: float) -> list[Produced]:
         """Retyping copies every link fact of the old types to the new one."""
-        out = []
+        out: list[Produced] = []
         for f in [f for f in self.cost if f[0] == "L"]:
             c = max(pre_cost, self.cost[f]) + r.plan_cost
             if f[2] in old_types:
@@ -178,14 +191,15 @@ class Reachability:
                 out.append((("L", f[1], f[2], new_t), c, (r.name, "move", f)))
         return out
 
-    def _effect_links(self, r: Rule, post_types, all_types: list[str]) -> list[Fact]:
-        """Link facts the positive atoms of ``r``'s effect may add."""
-        qtypes = F.quantified_types(r.effect)
-        out = []
-        for atom, positive in F.link_atoms(r.effect):
+    def _effect_links(self, r: Rule, effect: F.Formula, post_types: Callable[[str], list[str]],
+                      all_types: list[str]) -> list[LinkFact]:
+        """Link facts the positive atoms of ``effect``, ``r``'s, may add."""
+        qtypes = F.quantified_types(effect)
+        out: list[LinkFact] = []
+        for atom, positive in F.link_atoms(effect):
             if not positive:
                 continue
-            ends = []
+            ends: list[list[str]] = []
             for t in (atom.src, atom.dst):
                 if t in r.rhs.nodes:
                     ends.append(post_types(t))
@@ -209,8 +223,8 @@ class RelaxedPlan:
         for t in sel.start.types.values():
             self.world_count[t] = self.world_count.get(t, 0) + 1
         self.fired: dict[str, int] = {}
-        self.todo: list[tuple] = []
-        self.seen: set[tuple] = set()
+        self.todo: list[Goal] = []
+        self.seen: set[Goal] = set()
 
     def firings(self) -> dict[str, int]:
         m = self.sel.mission
@@ -219,7 +233,7 @@ class RelaxedPlan:
         # constants and to neighbours of the right types) must be made: its link
         # goals are pursued even where the world has a link of the same types.
         fresh = {v for v in m.variables if not world_can_play(self.sel, v)}
-        self.todo = _type_goals(nodes.values())
+        self.todo = [*_type_goals(nodes.values())]
         self.todo += [("L", l.label, nodes[l.src].type, nodes[l.dst].type, l.src in fresh or l.dst in fresh)
                       for l in m.pattern.positive]
         while self.todo:
@@ -237,7 +251,7 @@ class RelaxedPlan:
 
     def _use(self, name: str, times: int = 1) -> None:
         self.fired[name] = max(self.fired.get(name, 0), times)
-        r = self.sel.grammar.rules[name]
+        r = plain_rule(self.sel.grammar, name)
         self.todo += _type_goals(r.lhs.nodes.values())
         self.todo += [("L", l.label, r.lhs.nodes[l.src].type, r.lhs.nodes[l.dst].type) for l in r.lhs.positive]
         if r.needs_activation and name not in self.reach.free_parts:
@@ -250,29 +264,30 @@ class RelaxedPlan:
         made = sorted((best[("T", c)][0], c) for c in desc if ("T", c) in best)
         if need <= 0 or not made:
             return
-        name, how, v = best[("T", made[0][1])][1]
-        r = self.sel.grammar.rules[name]
-        if how == "create":
+        producer = best[("T", made[0][1])][1]
+        name = producer[0]
+        r = plain_rule(self.sel.grammar, name)
+        if producer[1] == "create":
             per = sum(1 for u in r.created if r.rhs.nodes[u].type in desc)
             self._use(name, -(-need // per))
-        else:  # retyped: the symbols had the node's LHS type before
+        elif producer[1] == "retype":  # the symbols had the node's LHS type before
             self._use(name, need)
-            self.todo.append(("T", r.lhs.nodes[v].type, need))
+            self.todo.append(("T", r.lhs.nodes[producer[2]].type, need))
 
-    def _link_goal(self, goal: tuple) -> None:
+    def _link_goal(self, goal: LinkFact | MissionLinkGoal) -> None:
         best = self.reach.best
         cands = self.reach.links_matching(goal[1], goal[2], goal[3])
         made = sorted((best[f][0], f) for f in cands if f in best)
         forced = len(goal) > 4 and goal[4]
         if (not forced and any(f in self.reach.world for f in cands)) or not made:
             return
-        name, how, src = best[made[0][1]][1]
-        self._use(name)
-        if how == "move":
-            self.todo.append(src)
+        producer = best[made[0][1]][1]
+        self._use(producer[0])
+        if producer[1] == "move":
+            self.todo.append(producer[2])
 
 
-def _type_goals(pattern_nodes) -> list[tuple]:
+def _type_goals(pattern_nodes: Iterable[PatternNode]) -> list[TypeGoal]:
     count: dict[str, int] = {}
     for n in pattern_nodes:
         count[n.type] = count.get(n.type, 0) + 1
@@ -287,7 +302,7 @@ def world_can_play(sel: Selection, var: str) -> bool:
     nodes, consts = m.pattern.nodes, m.constants
     links = [l for l in m.pattern.positive if var in (l.src, l.dst)]
 
-    def ends(name, sym_of_var):
+    def ends(name: str, sym_of_var: int) -> list[int]:
         if name == var:
             return [sym_of_var]
         if name in consts:
@@ -295,7 +310,7 @@ def world_can_play(sel: Selection, var: str) -> bool:
         ok = th.descendants(nodes[name].type)
         return [i for i, t in st.types.items() if t in ok]
 
-    def plays(s):
+    def plays(s: int) -> bool:
         return all(any((a, b, l.label) in st.links for a in ends(l.src, s) for b in ends(l.dst, s))
                    for l in links)
 

@@ -24,6 +24,7 @@ from .conditions import TRUE, And, Atom, Condition, Eq, Forall, Not, conj, is_li
 from .effects import RuleEffects
 from .formulas import VAR, Formulas, Scope, Term
 from .names import Names
+from .vocabulary import Vocabulary
 
 
 def encode_rule(r: Rule, formulas: Formulas, check_dormant: bool = True) -> Body:
@@ -74,11 +75,11 @@ def _match(r: Rule, P: dict[str, str], formulas: Formulas) -> list[Condition]:
     return pre
 
 
-def _created_types(r: Rule, P: dict[str, str], vocab) -> list[Condition]:
+def _created_types(r: Rule, P: dict[str, str], vocab: Vocabulary) -> list[Condition]:
     return [Atom(vocab.type_pred[t], (P[v],)) for v in r.created for t in sorted(vocab.preds_of(r.rhs.nodes[v].type))]
 
 
-def _retypes(r: Rule, P: dict[str, str], vocab) -> list[Condition]:
+def _retypes(r: Rule, P: dict[str, str], vocab: Vocabulary) -> list[Condition]:
     out: list[Condition] = []
     for v, new in r.retyped.items():
         old = r.lhs.nodes[v].type
@@ -88,7 +89,7 @@ def _retypes(r: Rule, P: dict[str, str], vocab) -> list[Condition]:
     return out
 
 
-def _deletions(r: Rule, P: dict[str, str], vocab) -> list[Condition]:
+def _deletions(r: Rule, P: dict[str, str], vocab: Vocabulary) -> list[Condition]:
     """Every type predicate and every link touching a deleted symbol."""
     out: list[Condition] = []
     for v in r.deleted:
@@ -116,11 +117,11 @@ def _link_effects(r: Rule, P: dict[str, str], formulas: Formulas, scope: Scope, 
 
 def _simplified(pre: list[Condition], eff: list[Condition]) -> list[Condition]:
     """Effects with the conditions the precondition decides removed."""
-    true = {p for p in pre if is_literal(p) and not isinstance(p, Not)}
+    true: set[Condition] = {p for p in pre if is_literal(p) and not isinstance(p, Not)}
     false = {p.arg for p in pre if is_literal(p) and isinstance(p, Not)}
     out: list[Condition] = []
     for e in eff:
-        e = simplify_effect(e, true, false)
-        if e is not None:
-            out.extend(e.args if isinstance(e, And) else [e])
+        s = simplify_effect(e, true, false)
+        if s is not None:
+            out.extend(s.args if isinstance(s, And) else [s])
     return out

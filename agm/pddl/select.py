@@ -58,16 +58,24 @@ def select(grammar: Grammar, world: WorldModel | State, mission: Mission) -> Sel
     chosen = _activated_closure(grammar, active)
     rules = [r for r in active if r.name in chosen and isinstance(r, Rule)]
     combos = [r for r in active if r.name in chosen and isinstance(r, ComboRule)]
-    for c in combos:
-        for p in c.parts:
-            if not isinstance(grammar.rules.get(p.rule), Rule):
-                raise UnsupportedFeature(f"combo rule '{c.name}': part '{p.alias}' is not a plain rule")
     plain = {r.name: r for r in rules}
     for c in combos:
         for p in c.parts:
-            plain.setdefault(p.rule, grammar.rules[p.rule])
+            part = grammar.rules.get(p.rule)
+            if not isinstance(part, Rule):
+                raise UnsupportedFeature(f"combo rule '{c.name}': part '{p.alias}' is not a plain rule")
+            plain.setdefault(p.rule, part)
     dormant = frozenset(n for n in chosen if grammar.rules[n].needs_activation)
     return Selection(grammar, mission, start, rules, combos, dormant, list(plain.values()))
+
+
+def plain_rule(grammar: Grammar, name: str) -> Rule:
+    """The plain rule ``name``: the rules whose bodies are compiled (``plain``)
+    are, for ``select`` refuses a combo whose part is not."""
+    r = grammar.rules[name]
+    if not isinstance(r, Rule):
+        raise UnsupportedFeature(f"'{name}' is not a plain rule")
+    return r
 
 
 def _check_cost(r: Rule | ComboRule) -> None:
@@ -80,7 +88,7 @@ def _check_cost(r: Rule | ComboRule) -> None:
                                  f"finite and non-negative")
 
 
-def _activated_closure(grammar: Grammar, active: list) -> set[str]:
+def _activated_closure(grammar: Grammar, active: list[Rule | ComboRule]) -> set[str]:
     """The active rules that can plan: those needing no activation, and
     those some rule of the closure activates."""
     chosen = {r.name for r in active if not r.needs_activation}

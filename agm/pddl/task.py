@@ -56,7 +56,7 @@ class PddlTask:
             mapper.step(name, args)
         return mapper.steps
 
-    def write(self, directory) -> tuple[str, str]:
+    def write(self, directory: str | os.PathLike[str]) -> tuple[str, str]:
         d = os.fspath(directory)
         dp, pp = os.path.join(d, "domain.pddl"), os.path.join(d, "problem.pddl")
         with open(dp, "w") as f:
@@ -85,16 +85,19 @@ class _PlanMapper:
         if len(args) != len(info.params):
             raise ValueError(f"action {name} has {len(args)} arguments, expected {len(info.params)}")
         binding = self._bind(name, info, [a.lower() for a in args])
+        rule = info.rule
+        if rule is None:  # the mission's action (kind goal): no step
+            return
         if info.kind == "rule":
-            self.steps.append(Step(info.rule, binding, self.task.hierarchical.get(info.rule, False)))
+            self.steps.append(Step(rule, binding, self.task.hierarchical.get(rule, False)))
         elif info.kind == "combo-begin":
-            self.combo_params, self.combo_name = {}, info.rule
+            self.combo_params, self.combo_name = {}, rule
         elif info.kind == "combo-part":
-            assert self.combo_params is not None and self.combo_name == info.rule
+            assert self.combo_params is not None and self.combo_name == rule
             self.combo_params.update({f"{info.alias}.{v}": s for v, s in binding.items()})
         elif info.kind == "combo-end":
-            assert self.combo_params is not None and self.combo_name == info.rule
-            self.steps.append(Step(info.rule, self.combo_params, self.task.combos.get(info.rule, False)))
+            assert self.combo_params is not None and self.combo_name == rule
+            self.steps.append(Step(rule, self.combo_params, self.task.combos.get(rule, False)))
             self.combo_params = self.combo_name = None
 
     def _bind(self, name: str, info: ActionInfo, args: list[str]) -> dict[str, int]:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import re
 
 from .. import formula as F
-from ..grammar import is_int
+from ..grammar import ComboRule, Rule, is_int
 from . import pool
 from .errors import UnsupportedFeature
 from .names import Names
@@ -41,26 +41,27 @@ class Vocabulary:
         self.type_pred = {t: self.predicate_names.get(("T", t), t, "is-") for t in sorted(pattern_types)}
         self.link_pred = {l: self.predicate_names.get(("L", l), l, "link-") for l in sorted(labels)}
         self.action_names = Names(reserved={"achieve-mission"})
-        self.action_name = {r.name: self.action_names.get(("R", r.name), r.name) for r in [*sel.rules, *sel.combos]}
+        planning: list[Rule | ComboRule] = [*sel.rules, *sel.combos]
+        self.action_name = {r.name: self.action_names.get(("R", r.name), r.name) for r in planning}
         self.activated_pred = {n: self.predicate_names.get(("A", n), n, "activated-") for n in sorted(sel.dormant)}
         self.pools = pool.name_pools(sel.plain, self.predicate_names)
 
     # -- which type predicates a symbol carries -------------------------------------
     def types_of(self, pattern_type: str) -> set[str]:
         """Type predicates a symbol matching ``pattern_type`` may carry."""
-        out = set()
+        out: set[str] = set()
         for t in self.th.descendants(pattern_type):
             out |= self.th.ancestors(t)
         return out & self.pattern_types
 
-    def surely_of(self, pattern_type: str) -> set[str]:
+    def surely_of(self, pattern_type: str) -> frozenset[str]:
         """Type predicates every symbol matching ``pattern_type`` carries."""
-        out = None
+        out: frozenset[str] | None = None
         for t in self.th.descendants(pattern_type):
             out = self.preds_of(t) if out is None else out & self.preds_of(t)
-        return out or set()
+        return out or frozenset()
 
-    def preds_of(self, concrete: str) -> set[str]:
+    def preds_of(self, concrete: str) -> frozenset[str]:
         """Type predicates true for a symbol of concrete type ``concrete``."""
         return self.th.ancestors(concrete) & self.pattern_types
 
@@ -74,7 +75,7 @@ def obj(sid: int) -> str:
     return f"s{sid}" if sid >= 0 else f"sn{-sid}"
 
 
-def natural(name: str):
+def natural(name: str) -> tuple[str, int]:
     """Sort key: ``s2`` before ``s10``."""
     m = re.match(r"([a-z]+)(\d+)$", name)
     return (m.group(1), int(m.group(2))) if m else (name, 0)
@@ -83,7 +84,7 @@ def natural(name: str):
 def world_objects(sel: Selection, vocab: Vocabulary, constants: set[int]) -> dict[str, int]:
     """World symbols that can matter: they carry a type predicate or are
     named by a formula or the mission (``constants``)."""
-    objects = {}
+    objects: dict[str, int] = {}
     for sid, typ in sorted(sel.start.types.items()):
         if vocab.preds_of(typ) or sid in constants:
             objects[obj(sid)] = sid
@@ -97,7 +98,7 @@ def _read(sel: Selection) -> tuple[set[str], set[str], set[int]]:
     types: set[str] = set()
     labels: set[str] = set()
     consts: set[int] = set()
-    formulas = []
+    formulas: list[F.Formula] = []
     for r in sel.plain:
         types.update(n.type for n in r.lhs.nodes.values())
         for p in (r.lhs, r.rhs):

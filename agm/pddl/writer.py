@@ -3,7 +3,9 @@ over lines, the requirements the actions use, the domain and the problem."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from .actions import Action
 from .conditions import TRUE, And, Atom, Condition, Eq, Exists, Forall, Imply, Increase, Not, Or, When, conj, is_literal
@@ -13,6 +15,9 @@ _REQ_ORDER = [":strips", ":negative-preconditions", ":equality", ":disjunctive-p
               ":existential-preconditions", ":universal-preconditions", ":conditional-effects",
               ":action-costs"]
 
+# The conditions that are not atomic: pretty() may break them over lines.
+_Compound = Not | And | Or | Imply | Forall | Exists | When
+
 
 # -- conditions ---------------------------------------------------------------------
 
@@ -21,19 +26,21 @@ def render(e: Condition) -> str:
     return _RENDER[type(e)](e)
 
 
-def _connective(head: str):
-    def text(e) -> str:
+def _connective(head: str) -> Callable[[And | Or], str]:
+    def text(e: And | Or) -> str:
         return "(" + " ".join([head, *map(render, e.args)]) + ")"
     return text
 
 
-def _quantifier(head: str):
-    def text(e) -> str:
+def _quantifier(head: str) -> Callable[[Forall | Exists], str]:
+    def text(e: Forall | Exists) -> str:
         return f"({head} ({' '.join(e.vars)}) {render(e.body)})"
     return text
 
 
-_RENDER = {
+# Each renderer takes the condition type it is keyed by; the table holds them all,
+# so their parameter is Any here.
+_RENDER: dict[type[Condition], Callable[[Any], str]] = {
     Atom: lambda e: "(" + " ".join((e.pred, *e.args)) + ")",
     Eq: lambda e: f"(= {e.a} {e.b})",
     Not: lambda e: f"(not {render(e.arg)})",
@@ -47,7 +54,7 @@ _RENDER = {
 }
 
 
-def _head_and_parts(e: Condition) -> tuple[str, list[Condition]]:
+def _head_and_parts(e: _Compound) -> tuple[str, list[Condition]]:
     """A connective's first line (without the parenthesis) and the
     conditions that go one a line below it."""
     if isinstance(e, (And, Or)):
@@ -74,7 +81,7 @@ def pretty(e: Condition, indent: int = 0, width: int = WIDTH) -> str:
 
 # -- requirements ----------------------------------------------------------------
 
-def _goal_requirements(e: Condition, req: set) -> None:
+def _goal_requirements(e: Condition, req: set[str]) -> None:
     if isinstance(e, Not):
         inner = e.arg
         if is_literal(inner):
@@ -94,7 +101,7 @@ def _goal_requirements(e: Condition, req: set) -> None:
         req.add(":equality")
 
 
-def _effect_requirements(e: Condition, req: set) -> None:
+def _effect_requirements(e: Condition, req: set[str]) -> None:
     if isinstance(e, And):
         for x in e.args:
             _effect_requirements(x, req)
