@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Iterable
 from functools import lru_cache
 from pathlib import Path
+from typing import NotRequired, TypedDict
 
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
@@ -59,7 +61,7 @@ _TERMINAL_NAMES = {
 }
 
 
-def _expected(names) -> str:
+def _expected(names: Iterable[str]) -> str:
     shown = sorted({_TERMINAL_NAMES.get(n, n.lower().strip("_")) for n in names})
     return ", ".join(shown)
 
@@ -94,7 +96,7 @@ def _split_header(text: str) -> tuple[dict[str, str], str]:
     return props, "\n" * body_start + "\n".join(lines[body_start:])
 
 
-def _parse_tree(text: str, source: str, start: str = "start") -> Tree:
+def _parse_tree(text: str, source: str, start: str = "start") -> Tree[Token]:
     try:
         return _parser().parse(text, start=start)
     except UnexpectedToken as e:
@@ -112,6 +114,33 @@ def _parse_tree(text: str, source: str, start: str = "start") -> Tree:
                                                            getattr(e, "column", 0))) from None
 
 
+_Branch = Token | Tree[Token]   # a child in a parse tree
+
+
+def _subtree(b: _Branch) -> Tree[Token]:
+    """A child that aggl.lark makes a subtree (a rule's match), not a token."""
+    assert isinstance(b, Tree), f"expected a subtree, got {b!r}"
+    return b
+
+
+def _token(b: _Branch) -> Token:
+    """A child that aggl.lark makes a token (a terminal), not a subtree."""
+    assert isinstance(b, Token), f"expected a token, got {b!r}"
+    return b
+
+
+class _Head(TypedDict):
+    """A rule's head, as ``_Builder.head`` reads it."""
+    active: bool
+    cost: float
+    success: float
+    hierarchical: bool
+    dormant: bool
+    activates: tuple[str, ...]
+    name: NotRequired[str]
+    loc: NotRequired[Location]
+
+
 class _Builder:
     """Turns the lark tree into the grammar model, checking meaning as it goes."""
 
@@ -120,23 +149,24 @@ class _Builder:
         self.source = source
         self.warnings: list[str] = []
 
-    def loc(self, item) -> Location:
+    def loc(self, item: _Branch) -> Location:
         meta = getattr(item, "meta", None)
         if meta is not None and not getattr(meta, "empty", True):
             return Location(self.source, meta.line, meta.column)
-        if isinstance(item, Token):
-            return Location(self.source, item.line, item.column)
+        if isinstance(item, Token) and item.line is not None:   # the lexer sets both
+            return Location(self.source, item.line, item.column or 0)
         return Location(self.source, 0)
 
     # -- types --------------------------------------------------------------
-    def types(self, tree: Tree | None) -> TypeHierarchy:
+    def types(self, tree: Tree[Token] | None) -> TypeHierarchy:
         if tree is None:
             return TypeHierarchy(declared=False)
         th = TypeHierarchy(declared=True)
-        decls = []
-        for decl in tree.children:
-            names = [str(t) for t in decl.children[0].children]
-            parents = tuple(str(t) for t in decl.children[1].children) if len(decl.children) > 1 else ()
+        decls: list[tuple[list[str], tuple[str, ...], Tree[Token]]] = []
+        for d in tree.children:
+            decl = _subtree(d)
+            names = [str(t) for t in _subtree(decl.children[0]).children]
+            parents = tuple(str(t) for t in _subtree(decl.children[1]).children) if len(decl.children) > 1 else ()
             decls.append((names, parents, decl))
         for names, parents, _ in decls:
             for n in names:
@@ -148,20 +178,21 @@ class _Builder:
         return th
 
     # -- graphs -------------------------------------------------------------
-    def graph(self, tree: Tree, what: str) -> Pattern:
+    def graph(self, tree: Tree[Token], what: str) -> Pattern:
         p = Pattern()
-        seen_links = set()
-        for item in tree.children:
+        seen_links: set[tuple[str, str, str, bool]] = set()
+        items = [_subtree(c) for c in tree.children]   # node and link
+        for item in items:
             if item.data == "node":
                 name, typ = str(item.children[0]), str(item.children[1])
-                pos = None
+                pos: tuple[float, float] | None = None
                 if len(item.children) > 2:
-                    c = item.children[2].children
-                    pos = (float(c[0]), float(c[1]))
+                    c = _subtree(item.children[2]).children
+                    pos = (float(_token(c[0])), float(_token(c[1])))
                 if name in p.nodes:
                     raise GrammarError(f"node '{name}' declared twice in the {what}", self.loc(item))
                 p.nodes[name] = PatternNode(name, typ, pos)
-        for item in tree.children:
+        for item in items:
             if item.data == "link":
                 src, dst, label = (str(c) for c in item.children[:3])
                 negated = len(item.children) > 3
@@ -179,16 +210,16 @@ class _Builder:
         return p
 
     # -- formulas -----------------------------------------------------------
-    def formula_block(self, tree: Tree | None, what: str) -> F.Formula | None:
+    def formula_block(self, tree: Tree[Token] | None, what: str) -> F.Formula | None:
         if tree is None:
             return None
-        parts = []
+        parts: list[F.Formula] = []
         for item in tree.children:
             if isinstance(item, Token) and item.type == "RPAR":
                 # The original parser ignored unbalanced ')' here; real files have them.
                 self.warnings.append(f"{self.loc(item)}: ignored unbalanced ')' in {what}")
                 continue
-            parts.append(self.sexpr(item))
+            parts.append(self.sexpr(_subtree(item)))
         if not parts:
             return None
         if len(parts) > 1:
@@ -196,7 +227,7 @@ class _Builder:
                                  f"but the original AGM reads only the first; wrap them in (and ...)")
         return parts[0] if len(parts) == 1 else F.And(tuple(parts))
 
-    def sexpr(self, tree: Tree) -> F.Formula:
+    def sexpr(self, tree: Tree[Token]) -> F.Formula:
         items = [c for c in tree.children if not (isinstance(c, Token) and c.type in ("LPAR", "RPAR"))]
         where = self.loc(tree)
         if not items:
@@ -213,7 +244,7 @@ class _Builder:
                 raise GrammarError("'not' takes exactly one formula", where)
             return F.Not(self.sexpr(self._need_tree(args[0], op)))
         if op in ("forall", "exists"):
-            vars_ = []
+            vars_: list[tuple[str, str]] = []
             for a in args[:-1]:
                 if isinstance(a, Tree) or ":" not in str(a):
                     raise GrammarError(f"'{op}' variables are written name:type, found {a}", where)
@@ -245,19 +276,22 @@ class _Builder:
             raise GrammarError(f"link atom '({op} ...)' takes two terms, source and destination", where)
         return F.LinkAtom(op, str(args[0]), str(args[1]))
 
-    def _need_tree(self, a, op):
+    def _need_tree(self, a: _Branch, op: str) -> Tree[Token]:
         if not isinstance(a, Tree):
             raise GrammarError(f"'{op}' expects formulas, found term '{a}'", self.loc(a))
         return a
 
     # -- rules --------------------------------------------------------------
-    def head(self, tree: Tree) -> dict:
-        h = {"active": True, "cost": 1.0, "success": 1.0, "hierarchical": False, "dormant": False,
-             "activates": ()}
+    def head(self, tree: Tree[Token]) -> _Head:
+        h: _Head = {"active": True, "cost": 1.0, "success": 1.0, "hierarchical": False, "dormant": False,
+                    "activates": ()}
         for c in tree.children:
             if isinstance(c, Tree) and c.data == "prefix":
-                tok = c.children[0]
-                h[tok.type.lower()] = True
+                prefix = _token(c.children[0]).type   # HIERARCHICAL or DORMANT
+                if prefix == "HIERARCHICAL":
+                    h["hierarchical"] = True
+                elif prefix == "DORMANT":
+                    h["dormant"] = True
             elif isinstance(c, Token) and c.type == "NAME":
                 h["name"] = str(c)
                 h["loc"] = self.loc(c)
@@ -266,7 +300,7 @@ class _Builder:
             elif isinstance(c, Token) and c.type == "NUMBER":
                 h["cost"] = float(c)
             elif isinstance(c, Tree) and c.data == "success":
-                p = float(c.children[0])
+                p = float(_token(c.children[0]))
                 if not 0 < p <= 1:
                     raise GrammarError(f"success probability must be in (0, 1], got {p}", self.loc(c))
                 h["success"] = p
@@ -280,12 +314,13 @@ class _Builder:
             raise GrammarError(f"rule cost must not be negative, got {h['cost']}", h["loc"])
         return h
 
-    def rule(self, tree: Tree) -> Rule:
-        h = self.head(tree.children[0])
-        lhs = self.graph(tree.children[1], f"left-hand side of '{h['name']}'")
-        rhs = self.graph(tree.children[2], f"right-hand side of '{h['name']}'")
-        pre = eff = None
-        for c in tree.children[3:]:
+    def rule(self, tree: Tree[Token]) -> Rule:
+        h = self.head(_subtree(tree.children[0]))
+        lhs = self.graph(_subtree(tree.children[1]), f"left-hand side of '{h['name']}'")
+        rhs = self.graph(_subtree(tree.children[2]), f"right-hand side of '{h['name']}'")
+        pre: F.Formula | None = None
+        eff: F.Formula | None = None
+        for c in map(_subtree, tree.children[3:]):   # precondition and effect
             if c.data == "precondition":
                 pre = self.formula_block(c, f"precondition of '{h['name']}'")
             else:
@@ -295,15 +330,16 @@ class _Builder:
                     activates=h["activates"], precondition=pre, effect=eff, location=h["loc"],
                     semantics=self.semantics)
 
-    def combo(self, tree: Tree) -> ComboRule:
-        h = self.head(tree.children[0])
-        parts, where = [], []
-        for c in tree.children[1:]:
+    def combo(self, tree: Tree[Token]) -> ComboRule:
+        h = self.head(_subtree(tree.children[0]))
+        parts: list[ComboPart] = []
+        where: list[list[tuple[str, str]]] = []
+        for c in map(_subtree, tree.children[1:]):   # combo_part and equality
             if c.data == "combo_part":
                 toks = c.children
                 parts.append(ComboPart(str(toks[0]), str(toks[1]), len(toks) > 2))
             elif c.data == "equality":
-                where.append([(str(r.children[0]), str(r.children[1])) for r in c.children])
+                where.append([(str(r.children[0]), str(r.children[1])) for r in map(_subtree, c.children)])
         aliases = [p.alias for p in parts]
         if len(set(aliases)) != len(aliases):
             raise GrammarError(f"combo rule '{h['name']}' uses an alias twice", h["loc"])
@@ -332,14 +368,14 @@ def parse_grammar(text: str, source: str = "<string>", search_path: list[str] | 
         if isinstance(item, Tree) and item.data == "types_section":
             continue
         if isinstance(item, Tree) and item.data == "include":
-            tok = item.children[0]
+            tok = _token(item.children[0])
+            here = b.loc(tok)
             target = str(tok)[str(tok).index("(") + 1:-1].strip()
-            path = _resolve_include(target, source, search_path or [], Location(source, tok.line, tok.column))
+            path = _resolve_include(target, source, search_path or [], here)
             if str(path) in _seen:
-                raise GrammarError(f"include cycle through {path}", Location(source, tok.line, tok.column))
+                raise GrammarError(f"include cycle through {path}", here)
             inc = load_grammar(path, search_path, _seen + (source,))
             warnings += inc.warnings
-            here = Location(source, tok.line, tok.column)
             for name, r in inc.rules.items():
                 if name in rules:
                     _same_or_fail(rules[name], r, f"included at {here}")
@@ -352,6 +388,7 @@ def parse_grammar(text: str, source: str = "<string>", search_path: list[str] | 
             if inc.types.declared:
                 types.declared = True
             continue
+        item = _subtree(item)   # a rule or a combo
         r = b.rule(item) if item.data == "rule" else b.combo(item)
         if r.name in rules:
             first = rules[r.name]
@@ -366,7 +403,7 @@ def parse_grammar(text: str, source: str = "<string>", search_path: list[str] | 
     return g
 
 
-def _same_or_fail(first, again, how: str = "") -> None:
+def _same_or_fail(first: Rule | ComboRule, again: Rule | ComboRule, how: str = "") -> None:
     """A rule defined twice must be the same word for word (then the repeat is
     ignored, with a warning); a different redefinition is an error naming both."""
     if dataclasses.replace(first, location=None) != dataclasses.replace(again, location=None):
@@ -390,13 +427,14 @@ def check_grammar(g: Grammar) -> None:
     """Checks that make a grammar unusable (as opposed to lint warnings)."""
     for r in g.rules.values():
         if isinstance(r, ComboRule):
+            aliases: dict[str, Rule] = {}
             for part in r.parts:
                 sub = g.rules.get(part.rule)
                 if sub is None:
                     raise GrammarError(f"combo rule '{r.name}' uses unknown rule '{part.rule}'", r.location)
                 if isinstance(sub, ComboRule):
                     raise GrammarError(f"combo rule '{r.name}' nests combo rule '{part.rule}'", r.location)
-            aliases = {p.alias: g.rules[p.rule] for p in r.parts}
+                aliases[part.alias] = sub
             for eq in r.where:
                 for alias, var in eq:
                     if alias not in aliases:
@@ -456,7 +494,7 @@ def _not_an_effect(f: F.Formula) -> F.Formula | None:
     return f
 
 
-def load_grammar(path: str | os.PathLike, search_path: list[str] | None = None,
+def load_grammar(path: str | os.PathLike[str], search_path: list[str] | None = None,
                  _seen: tuple[str, ...] = ()) -> Grammar:
     p = Path(path)
     try:
@@ -476,8 +514,8 @@ def parse_mission(text: str, source: str = "<string>") -> Mission:
     props, body = _split_header(text)
     tree = _parse_tree(body, source, start="mission")
     b = _Builder(source)
-    pattern = b.graph(tree.children[0], "mission")
-    pre = b.formula_block(tree.children[1], "mission precondition") if len(tree.children) > 1 else None
+    pattern = b.graph(_subtree(tree.children[0]), "mission")
+    pre = b.formula_block(_subtree(tree.children[1]), "mission precondition") if len(tree.children) > 1 else None
     return Mission(pattern=pattern, precondition=pre, source=source)
 
 
@@ -514,7 +552,7 @@ def mission_from_xml(text: str, source: str = "<string>") -> Mission:
     return Mission(pattern=p, source=source)
 
 
-def load_mission(path: str | os.PathLike) -> Mission:
+def load_mission(path: str | os.PathLike[str]) -> Mission:
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8", errors="replace")

@@ -17,9 +17,35 @@ import argparse
 import json
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 from .planner import MAX_NEW_SYMBOLS
+
+if TYPE_CHECKING:   # imported where used, so that `agm plan` loads neither zenoh nor graphviz
+    import graphviz
+
+    from .grammar import Mission
+    from .model import WorldModel
+    from .plans import PlanResult
+    from .problem import Problem
+
+
+class _Subcommands(Protocol):
+    """What ``add_subparsers`` returns, as the commands below use it."""
+
+    def add_parser(self, name: str, *, help: str | None = ...,
+                   description: str | None = ...) -> argparse.ArgumentParser: ...
+
+
+class _Closing(Protocol):
+    def close(self) -> None: ...
+
+
+# The runtime's Node, which this module names only inside the commands (the engine
+# imports nothing of agm.runtime at module level: tests/test_layers.py).
+_Node = TypeVar("_Node", bound=_Closing)
 
 EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT, EXIT_UNSOLVABLE, EXIT_TIMEOUT, EXIT_UNSUPPORTED = 0, 1, 2, 3, 4, 5
 EXIT_BOUND = 6
@@ -29,7 +55,7 @@ STATUS_EXIT = {"solved": EXIT_OK, "unsolvable": EXIT_UNSOLVABLE, "timeout": EXIT
                "cancelled": EXIT_TIMEOUT, "unsupported": EXIT_UNSUPPORTED, "bound reached": EXIT_BOUND}
 
 
-def _print_json(obj) -> None:
+def _print_json(obj: object) -> None:
     print(json.dumps(obj, indent=2))
 
 
@@ -39,22 +65,29 @@ def _warn(warnings: list[str], quiet: bool) -> None:
             print(f"warning: {w}", file=sys.stderr)
 
 
-def cmd_plan(args) -> int:
+def _mission(pb: Problem) -> Mission:
+    """The mission of a command that takes a MISSION argument (load_problem loads
+    none for an empty one)."""
+    if pb.mission is None:
+        from .aggl import GrammarError
+        raise GrammarError("no mission: the MISSION argument is empty")
+    return pb.mission
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
     from .planner import plan
     from .problem import load_problem
 
     pb = load_problem(args.grammar, args.world, args.mission, args.include)
     _warn(pb.warnings, args.json)
+    res: PlanResult
     if args.backend == "fd":
         from .fastdownward import solve
-        res = solve(pb.grammar, pb.world, pb.mission, mode=args.mode, time_limit=args.time_limit)
-        status, steps, cost, seconds, message = (res.status, res.steps, res.cost, res.seconds,
-                                                  getattr(res, "message", ""))
-        status = getattr(status, "value", status)
+        res = solve(pb.grammar, pb.world, _mission(pb), mode=args.mode, time_limit=args.time_limit)
     else:
-        res = plan(pb.grammar, pb.world, pb.mission, mode=args.mode, time_limit=args.time_limit,
+        res = plan(pb.grammar, pb.world, _mission(pb), mode=args.mode, time_limit=args.time_limit,
                    max_new_symbols=args.max_new_symbols)
-        status, steps, cost, seconds, message = res.status.value, res.steps, res.cost, res.seconds, res.message
+    status, steps, cost, seconds, message = res.status.value, res.steps, res.cost, res.seconds, res.message
     if args.json:
         _print_json({"status": status, "plan": [s.to_dict() for s in steps], "cost": cost, "seconds": seconds,
                      "backend": args.backend, "mode": args.mode, "message": message})
@@ -68,7 +101,7 @@ def cmd_plan(args) -> int:
     return STATUS_EXIT.get(status, EXIT_INTERNAL)
 
 
-def cmd_verify(args) -> int:
+def cmd_verify(args: argparse.Namespace) -> int:
     from .aggl import load_grammar
     from .problem import align_types
     from .verify import Verifier
@@ -91,13 +124,13 @@ def cmd_verify(args) -> int:
     return EXIT_OK if res.valid else EXIT_INVALID
 
 
-def cmd_pddl(args) -> int:
+def cmd_pddl(args: argparse.Namespace) -> int:
     from .pddl import compile_pddl
     from .problem import load_problem
 
     pb = load_problem(args.grammar, args.world, args.mission, args.include)
     _warn(pb.warnings, False)
-    task = compile_pddl(pb.grammar, pb.world, pb.mission, pool=args.pool)
+    task = compile_pddl(pb.grammar, pb.world, _mission(pb), pool=args.pool)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     (out / "domain.pddl").write_text(task.domain)
@@ -106,14 +139,15 @@ def cmd_pddl(args) -> int:
     return EXIT_OK
 
 
-def cmd_check(args) -> int:
+def cmd_check(args: argparse.Namespace) -> int:
     from .aggl import load_grammar, load_mission
     from .lint import check
     from .problem import align_types, check_world_types
     from .worldio import load_world
 
     g = load_grammar(args.grammar, args.include)
-    world = mission = None
+    world: WorldModel | None = None
+    mission: Mission | None = None
     warnings = list(g.warnings)
     if args.mission:
         mission = load_mission(args.mission)
@@ -136,14 +170,14 @@ def cmd_check(args) -> int:
 
 # -- pictures (agm.render) -----------------------------------------------------------
 
-def cmd_render(args) -> int:
+def cmd_render(args: argparse.Namespace) -> int:
     try:
         from . import render
     except ImportError as e:
         print(f"error: agm render needs the graphviz package ({e}); pip install graphviz", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        graph, status = _render_graph(render, args)
+        graph, status = _render_graph(args)
         if graph is None:
             return status
         if args.output:
@@ -156,8 +190,11 @@ def cmd_render(args) -> int:
         return EXIT_BAD_INPUT
 
 
-def _render_graph(render, args):
+def _render_graph(args: argparse.Namespace) -> tuple[graphviz.Digraph | None, int]:
     """(graph, 0), or (None, exit code) when a plan could not be made."""
+    from . import render
+    from .grammar import Grammar, Mission
+
     if args.output:
         render.format_for(args.output)  # an unknown extension fails before any work
     if not args.plan:
@@ -165,16 +202,16 @@ def _render_graph(render, args):
             raise render.RenderError("give one GRAMMAR, WORLD or MISSION file (or --plan GRAMMAR WORLD MISSION|PLAN)")
         kind, obj = render.load_any(args.files[0], args.include)
         if args.rule:
-            if kind != "grammar":
+            if not isinstance(obj, Grammar):   # kind != "grammar"
                 raise render.RenderError(f"--rule needs a grammar; {args.files[0]} is a {kind}")
             if args.rule not in obj.rules:
                 raise render.RenderError(f"{args.files[0]}: no rule named {args.rule!r} "
                                          f"(rules: {', '.join(obj.rules)})")
             return render.rule_graph(obj.rules[args.rule], args.editor_layout), EXIT_OK
-        if kind == "grammar":
+        if isinstance(obj, Grammar):   # kind == "grammar"
             _warn(obj.warnings, False)
             return render.grammar_graph(obj), EXIT_OK
-        if kind == "mission":
+        if isinstance(obj, Mission):   # kind == "mission"
             return render.mission_graph(obj, args.editor_layout), EXIT_OK
         return render.model_graph(obj), EXIT_OK
     if len(args.files) != 3:
@@ -194,7 +231,7 @@ def _render_graph(render, args):
         pb = load_problem(grammar_path, world_path, third, args.include)
         _warn(pb.warnings, False)
         g, world = pb.grammar, pb.world
-        res = plan(g, world, pb.mission, mode=args.mode, time_limit=args.time_limit)
+        res = plan(g, world, _mission(pb), mode=args.mode, time_limit=args.time_limit)
         if not res.solved:
             print(f"no plan ({res.status.value}): {res.message}", file=sys.stderr)
             return None, STATUS_EXIT.get(res.status.value, EXIT_INTERNAL)
@@ -203,7 +240,7 @@ def _render_graph(render, args):
     return render.plan_graph(g, world, steps, title, columns=args.columns), EXIT_OK
 
 
-def _add_render_command(sub) -> None:
+def _add_render_command(sub: _Subcommands) -> None:
     sp = sub.add_parser("render", help="draw a grammar, world, mission or plan (graphviz)",
                         description="Draw GRAMMAR (every rule as LHS => RHS), WORLD or MISSION; with --plan, "
                                     "the models a plan goes through. The file kind is told by loading it. "
@@ -225,17 +262,18 @@ def _add_render_command(sub) -> None:
 
 # -- the loop over Zenoh (agm.runtime) ---------------------------------------------
 
-def _connect(args):
-    """(node, pid_file) from --config, or --robot/--connect."""
+def _connect(args: argparse.Namespace,
+             tool_node: Callable[[str, str, dict[str, Any]], _Node]) -> tuple[_Node, Path | None]:
+    """(node, pid_file) from --config, or --robot/--connect; ``tool_node`` is
+    agm.runtime.tools'."""
     import os
 
     from .runtime.settings import DEFAULT_ENDPOINT, load_settings
-    from .runtime.tools import tool_node
 
     config = args.config or os.environ.get("AGM_CONFIG")
-    pid_file = None
+    pid_file: Path | None = None
     robot, endpoint = args.robot, args.connect
-    security = {}
+    security: dict[str, Any] = {}
     if config:
         st = load_settings(config)
         robot, endpoint, pid_file = robot or st.robot, endpoint or st.endpoint, st.pid_file
@@ -245,10 +283,11 @@ def _connect(args):
     return tool_node(robot, endpoint or DEFAULT_ENDPOINT, security), pid_file
 
 
-def _runtime(args, fn) -> int:
+def _runtime(args: argparse.Namespace, fn: Callable[[_Node, Path | None], int],
+             tool_node: Callable[[str, str, dict[str, Any]], _Node]) -> int:
     from .runtime.tools import ToolError
 
-    node, pid_file = _connect(args)
+    node, pid_file = _connect(args, tool_node)
     try:
         return fn(node, pid_file)
     except ToolError as e:
@@ -258,15 +297,16 @@ def _runtime(args, fn) -> int:
         node.close()
 
 
-def cmd_up(args) -> int:
+def cmd_up(args: argparse.Namespace) -> int:
     from .runtime.launcher import up
     return up(args.settings)
 
 
-def cmd_status(args) -> int:
+def cmd_status(args: argparse.Namespace) -> int:
     from .runtime import tools
+    from .runtime.node import Node
 
-    def run(node, pid_file):
+    def run(node: Node, pid_file: Path | None) -> int:
         st = tools.status(node, pid_file)
         if args.json:
             _print_json(st)
@@ -275,15 +315,16 @@ def cmd_status(args) -> int:
             for c in st["components"]:
                 print(f"  {c['name']:<16} {c['role']:<10} pid {c['pid']}  {'alive' if c['alive'] else 'DEAD'}")
         return EXIT_OK
-    return _runtime(args, run)
+    return _runtime(args, run, tools.tool_node)
 
 
-def cmd_model(args) -> int:
+def cmd_model(args: argparse.Namespace) -> int:
     from .model import WorldModel
     from .runtime import tools
+    from .runtime.node import Node
     from .worldio import world_to_xml
 
-    def run(node, _pid):
+    def run(node: Node, _pid: Path | None) -> int:
         m = tools.get_model(node)
         if args.json:
             _print_json(m)
@@ -291,13 +332,14 @@ def cmd_model(args) -> int:
             print(f"<!-- version {m['version']} -->")
             print(world_to_xml(WorldModel.from_dict(m)), end="")
         return EXIT_OK
-    return _runtime(args, run)
+    return _runtime(args, run, tools.tool_node)
 
 
-def cmd_plan_show(args) -> int:
+def cmd_plan_show(args: argparse.Namespace) -> int:
     from .runtime import tools
+    from .runtime.node import Node
 
-    def run(node, _pid):
+    def run(node: Node, _pid: Path | None) -> int:
         p = tools.get_plan(node)
         if args.json:
             _print_json(p)
@@ -309,37 +351,40 @@ def cmd_plan_show(args) -> int:
                 inner = ", ".join(f"'{k}': '{v}'" for k, v in sorted(s["params"].items()))
                 print(f"{s['rule']}@{{{inner}}}")
         return EXIT_OK
-    return _runtime(args, run)
+    return _runtime(args, run, tools.tool_node)
 
 
-def cmd_watch(args) -> int:
+def cmd_watch(args: argparse.Namespace) -> int:
     from .runtime import tools
+    from .runtime.node import Node
 
-    def run(node, _pid):
-        show = (lambda e: print(json.dumps(e), flush=True)) if args.json else \
+    def run(node: Node, _pid: Path | None) -> int:
+        show: Callable[[dict[str, Any]], None] = (lambda e: print(json.dumps(e), flush=True)) if args.json else \
             (lambda e: print(tools.format_event(e), flush=True))
         tools.watch(node, show, args.count, args.timeout)
         return EXIT_OK
-    return _runtime(args, run)
+    return _runtime(args, run, tools.tool_node)
 
 
-def cmd_propose(args) -> int:
+def cmd_propose(args: argparse.Namespace) -> int:
     from .runtime import tools
+    from .runtime.node import Node
 
-    def run(node, _pid):
+    def run(node: Node, _pid: Path | None) -> int:
         r = tools.propose(node, args.file, args.base_version, args.agent)
         if args.json:
             _print_json(r)
         else:
             print(f"{r['code']}: {r['reason']} (model v{r['version']})")
         return EXIT_OK if r["accepted"] else EXIT_INVALID
-    return _runtime(args, run)
+    return _runtime(args, run, tools.tool_node)
 
 
-def cmd_mission(args) -> int:
+def cmd_mission(args: argparse.Namespace) -> int:
     from .runtime import tools
+    from .runtime.node import Node
 
-    def run(node, _pid):
+    def run(node: Node, _pid: Path | None) -> int:
         r = tools.mission(node, args.file)
         if args.json:
             _print_json(r)
@@ -348,15 +393,15 @@ def cmd_mission(args) -> int:
         else:
             print("mission set" if r["accepted"] else f"mission rejected: {r['reason']}")
         return EXIT_OK if r.get("accepted", True) else EXIT_INVALID
-    return _runtime(args, run)
+    return _runtime(args, run, tools.tool_node)
 
 
-def cmd_demo(args) -> int:
+def cmd_demo(args: argparse.Namespace) -> int:
     from services.demo import run as demo
     return demo.main(args)
 
 
-def _add_runtime_commands(sub) -> None:
+def _add_runtime_commands(sub: _Subcommands) -> None:
     from services.demo.run import add_arguments as demo_arguments
     sp = sub.add_parser("demo", help="the paper's experiment in the SAPIEN room, start to mission, with a report")
     demo_arguments(sp)
@@ -366,7 +411,7 @@ def _add_runtime_commands(sub) -> None:
     sp.add_argument("settings")
     sp.set_defaults(func=cmd_up)
 
-    def conn(sp):
+    def conn(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
         sp.add_argument("-c", "--config", help="settings file (default: $AGM_CONFIG)")
         sp.add_argument("--robot", help="robot name (overrides the settings file)")
         sp.add_argument("--connect", metavar="ENDPOINT", help="zenoh router, e.g. tcp/127.0.0.1:7447")
@@ -408,7 +453,7 @@ def build_parser() -> argparse.ArgumentParser:
                                        "70 internal error")
     sub = p.add_subparsers(dest="command", required=True)
 
-    def common(sp):
+    def common(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
         sp.add_argument("-I", "--include", action="append", default=[], metavar="DIR",
                         help="directory searched for include(...) files (repeatable)")
         return sp
@@ -467,16 +512,19 @@ def main(argv: list[str] | None = None) -> int:
     if hasattr(signal, "SIGPIPE"):
         signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `agm plan ... | head` ends quietly
     try:
-        return args.func(args)
+        rc: int = args.func(args)   # a cmd_* function, by set_defaults
+        return rc
     except (GrammarError, ModelError, MissionError, PlanFileError) as e:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Exception as e:  # noqa: BLE001 - sort expected failures from bugs
+        unsupported: tuple[type[Exception], ...]
         try:
             from .pddl import UnsupportedFeature
+            unsupported = (UnsupportedFeature,)
         except ImportError:  # pragma: no cover
-            UnsupportedFeature = ()
-        if UnsupportedFeature and isinstance(e, UnsupportedFeature):
+            unsupported = ()
+        if unsupported and isinstance(e, unsupported):
             print(f"unsupported: {e}", file=sys.stderr)
             return EXIT_UNSUPPORTED
         import traceback

@@ -24,18 +24,38 @@ import copy
 import heapq
 import weakref
 from collections import defaultdict
+from collections.abc import Collection
 from math import inf
+from typing import TYPE_CHECKING, Literal
 
 from . import formula as F
-from .grammar import ComboRule, Grammar, Mission, Pattern, Rule
-from .lmcut import adders_of, lmcut
-from .state import State
+from .grammar import ComboRule, Grammar, Mission, Pattern, PatternLink, Rule
+from .lmcut import Action, adders_of, lmcut
+from .model import LinkKey
+from .state import Origin, State
 
-Fact = tuple
-_NONE: dict = {}
+if TYPE_CHECKING:
+    from .rewrite import Fingerprint
+
+# A node's grounding: (abstract label, type).
+Ground = tuple[str, str]
+# A rule's grounding, as ``_ground_rule`` keys it: (rule, sorted (node, grounding)).
+GroundingKey = tuple[str, tuple[tuple[str, Ground], ...]]
+# Facts of the relaxed task: ("T", label, type), ("L", label, link label, label),
+# the goal, and a marker that a grounding retyped a type-labelled node.
+TypeFact = tuple[Literal["T"], str, str]
+LinkFact = tuple[Literal["L"], str, str, str]
+Fact = TypeFact | LinkFact | tuple[Literal["GOAL"]] | tuple[Literal["RETYPED"], GroundingKey]
+# ``_seen_actions``: rule groundings and ("transfer", marker, fact, derived fact).
+SeenKey = GroundingKey | tuple[str, Fact, Fact, Fact]
+MissionKey = tuple[tuple[tuple[str, str], ...], tuple[tuple[str, str, str, bool], ...]]
+# RelaxedHeuristic.cached: (id(grammar), its fingerprint, mission, initial types,
+# initial links, active_only, distinct, hierarchical).
+BuildKey = tuple[int, "Fingerprint", MissionKey, frozenset[tuple[int, str]], frozenset[LinkKey], bool, str, bool]
+_NONE: dict[int, Origin] = {}
 
 
-_BUILT: dict[tuple, tuple] = {}  # see RelaxedHeuristic.cached
+_BUILT: dict[BuildKey, tuple[weakref.ref[Grammar], RelaxedHeuristic]] = {}  # see RelaxedHeuristic.cached
 RECENT_COUNTS = 2048  # abstract counts kept for recently generated states (a bounded cache)
 ORIGIN_LIMIT = 5000  # "auto": largest relaxed task with origin labels before falling back to types
 FINE_LIMIT = 400  # "auto" keeps every symbol distinct while the relaxed task has at most this many actions
@@ -45,7 +65,7 @@ class _TooBig(Exception):
     pass
 
 
-def _mission_key(mission: Mission) -> tuple:
+def _mission_key(mission: Mission) -> MissionKey:
     p = mission.pattern
     return (tuple((n, node.type) for n, node in p.nodes.items()),
             tuple((l.src, l.dst, l.label, l.negated) for l in p.links))
@@ -54,16 +74,17 @@ def _mission_key(mission: Mission) -> tuple:
 class RelaxedHeuristic:
     @classmethod
     def cached(cls, grammar: Grammar, mission: Mission, initial: State, active_only: bool = True,
-               distinct: str = "constants", hierarchical: bool = True):
+               distinct: str = "constants", hierarchical: bool = True) -> RelaxedHeuristic:
         """A heuristic equal to ``RelaxedHeuristic(grammar, mission, initial,
         active_only, distinct)``, reusing the relaxed task built for an earlier
         call on the same grammar (unchanged), mission and initial structure.
         The returned object is private to the caller (its per-search state is
         its own); the relaxed task and the cache of values are shared."""
         from .rewrite import grammar_fingerprint
-        key = (id(grammar), grammar_fingerprint(grammar), _mission_key(mission),
-               frozenset(initial.types.items()), initial.links, active_only, distinct, hierarchical)
+        key: BuildKey = (id(grammar), grammar_fingerprint(grammar), _mission_key(mission),
+                         frozenset(initial.types.items()), initial.links, active_only, distinct, hierarchical)
         hit = _BUILT.get(key)
+        proto: RelaxedHeuristic
         if hit is not None and hit[0]() is grammar:
             proto = hit[1]
         else:
@@ -112,8 +133,8 @@ class RelaxedHeuristic:
         self.th = grammar.types
         self.consts = consts
         self.fact_id: dict[Fact, int] = {}
-        self.actions: list[tuple[list[int], list[int], float]] = []
-        self._seen_actions: set = set()
+        self.actions: list[Action] = []
+        self._seen_actions: set[SeenKey] = set()
         rules: list[tuple[Rule, float]] = []
         for r in grammar.rules.values():
             if (active_only and not r.active) or (r.hierarchical and not self.hierarchical):
@@ -121,7 +142,10 @@ class RelaxedHeuristic:
             if isinstance(r, ComboRule):
                 # A combo's parts are applied together for the combo's cost;
                 # costing each part zero keeps the estimate admissible.
-                rules += [(grammar.rules[p.rule], 0.0) for p in r.parts]
+                for p in r.parts:
+                    part = grammar.rules[p.rule]
+                    assert isinstance(part, Rule)  # check_grammar rejects nested combos
+                    rules.append((part, 0.0))
             else:
                 rules.append((r, r.plan_cost))
         # Reachable facts, with join indexes, grown to a fixpoint.
@@ -132,7 +156,7 @@ class RelaxedHeuristic:
         self.inc: dict[tuple[str, str], set[str]] = defaultdict(set)
         for f in self.abstract_facts(initial):
             self._add_reach(f)
-        retypes = []
+        retypes: list[tuple[Fact, str, str]] = []
         changed = True
         while changed:
             n_before = len(self.reach)
@@ -149,13 +173,13 @@ class RelaxedHeuristic:
             raise _TooBig
         self._index()
         self.n_facts = len(self.fact_id)
-        self._cmax: dict[frozenset, float] = {}
-        self._cadd: dict[frozenset, float] = {}
-        self._clm: dict[frozenset, float] = {}
-        self._adders = None
-        self._olabels: dict[tuple, str] = {}
-        self._recent: dict[int, tuple] = {}
-        self._pc_state = None  # the state whose abstract counts are in _pc
+        self._cmax: dict[frozenset[int], float] = {}
+        self._cadd: dict[frozenset[int], float] = {}
+        self._clm: dict[frozenset[int], float] = {}
+        self._adders: list[list[int]] | None = None
+        self._olabels: dict[Origin, str] = {}
+        self._recent: dict[int, tuple[State, dict[int, int]]] = {}
+        self._pc_state: State | None = None  # the state whose abstract counts are in _pc
         self._pc: dict[int, int] = {}
 
     # -- facts ----------------------------------------------------------------
@@ -172,7 +196,7 @@ class RelaxedHeuristic:
                 return self._origin_label(o)
         return typ
 
-    def _origin_label(self, o: tuple) -> str:
+    def _origin_label(self, o: Origin) -> str:
         lb = self._olabels.get(o)
         if lb is None:
             consts = self.consts
@@ -191,7 +215,7 @@ class RelaxedHeuristic:
     def abstract_facts(self, state: State) -> set[Fact]:
         types = state.types
         lab = self._labels(state)
-        out = {("T", lab[i], t) for i, t in types.items()}
+        out: set[Fact] = {("T", lab[i], t) for i, t in types.items()}
         out |= {("L", lab[s], l, lab[d]) for s, d, l in state.links}
         return out
 
@@ -214,18 +238,20 @@ class RelaxedHeuristic:
             self.inc[(f[3], f[2])].add(f[1])
 
     # -- lifted grounding -------------------------------------------------
-    def _order(self, p: Pattern, fixed: set[str]) -> list[tuple[str, tuple | None]]:
-        adj = defaultdict(list)
+    def _order(self, p: Pattern, fixed: set[str]) -> list[tuple[str, tuple[str, str, bool] | None]]:
+        """Nodes in grounding order, each with (bound node, label, node is dst) it is reached through, or None."""
+        adj: defaultdict[str, list[PatternLink]] = defaultdict(list)
         for l in p.positive:
             adj[l.src].append(l)
             adj[l.dst].append(l)
-        order, placed = [], set()
+        order: list[tuple[str, tuple[str, str, bool] | None]] = []
+        placed: set[str] = set()
         remaining = list(p.nodes)
         while remaining:
             linked = [n for n in remaining if any((l.src in placed) or (l.dst in placed) for l in adj[n])]
             pool = [n for n in remaining if n in fixed] or linked or remaining
             n = pool[0]
-            via = None
+            via: tuple[str, str, bool] | None = None
             for l in adj[n]:
                 if l.src in placed and l.dst == n:
                     via = (l.src, l.label, True)
@@ -238,16 +264,16 @@ class RelaxedHeuristic:
             remaining.remove(n)
         return order
 
-    def _groundings(self, p: Pattern, fixed: dict[str, str] | None = None):
+    def _groundings(self, p: Pattern, fixed: dict[str, str] | None = None) -> list[dict[str, Ground]]:
         """Assignments node -> (label, type) whose facts are all reachable."""
         fixed = fixed or {}
         order = self._order(p, set(fixed))
         links = p.positive
         th = self.th
-        out = []
-        sigma: dict[str, tuple[str, str]] = {}
+        out: list[dict[str, Ground]] = []
+        sigma: dict[str, Ground] = {}
 
-        def rec(i: int):
+        def rec(i: int) -> None:
             if i == len(order):
                 out.append(dict(sigma))
                 if self._limit is not None and len(out) > self._limit:
@@ -255,6 +281,7 @@ class RelaxedHeuristic:
                 return
             n, via = order[i]
             allowed = th.descendants(p.nodes[n].type)
+            labels: Collection[str]
             if n in fixed:
                 labels = {fixed[n]}
             elif via is not None:
@@ -278,25 +305,25 @@ class RelaxedHeuristic:
         rec(0)
         return out
 
-    def _pattern_facts(self, p: Pattern, sigma: dict[str, tuple[str, str]]) -> list[int]:
+    def _pattern_facts(self, p: Pattern, sigma: dict[str, Ground]) -> list[int]:
         pre = {self._fact(("T", sigma[n][0], sigma[n][1])) for n in p.nodes}
         pre |= {self._fact(("L", sigma[l.src][0], l.label, sigma[l.dst][0])) for l in p.positive}
         return sorted(pre)
 
-    def _ground_rule(self, r: Rule, cost: float, retypes: list) -> None:
+    def _ground_rule(self, r: Rule, cost: float, retypes: list[tuple[Fact, str, str]]) -> None:
         for sigma in self._groundings(r.lhs):
-            key = (r.name, tuple(sorted(sigma.items())))
+            key: GroundingKey = (r.name, tuple(sorted(sigma.items())))
             if key in self._seen_actions:
                 continue
             self._seen_actions.add(key)
             pre = self._pattern_facts(r.lhs, sigma)
-            tau: dict[str, tuple[str, str]] = {}
+            tau: dict[str, Ground] = {}
             # Retyping a non-constant symbol moves its links to another type
             # node: zero-cost transfer actions enabled by this marker fact, so
             # that one retype pays once however many links move (additive
             # heuristics such as LM-cut stay admissible).
-            marker = ("RETYPED", key)
-            moves = []
+            marker: Fact = ("RETYPED", key)
+            moves: list[tuple[str, str]] = []
             for n, node in r.rhs.nodes.items():
                 if n not in sigma:                                       # created
                     if self.origins:
@@ -313,23 +340,23 @@ class RelaxedHeuristic:
                         moves.append((sigma[n][1], node.type))
                 else:
                     tau[n] = sigma[n]
-            adds = {("T", lb, t) for lb, t in tau.values()}
+            adds: set[Fact] = {("T", lb, t) for lb, t in tau.values()}
             if r.effect is not None:
-                adds |= self._effect_retypes(r, tau, moves)
+                adds |= self._effect_retypes(r.effect, tau, moves)
             if moves:
                 adds.add(marker)
                 retypes += [(marker, old, new) for old, new in moves]
             rhs_links = dict.fromkeys([l.key for l in r.rhs.positive] + r.links_created)
             adds |= {("L", tau[s][0], lb, tau[d][0]) for s, d, lb in rhs_links}
             if r.effect is not None:
-                adds |= self._effect_adds(r, tau)
+                adds |= self._effect_adds(r.effect, tau)
             for f in adds:
                 self._add_reach(f)
             self.actions.append((pre, sorted(self._fact(f) for f in adds), cost))
             if self._limit is not None and len(self.actions) > self._limit:
                 raise _TooBig
 
-    def _quantified_labels(self, qtype: str, tau: dict) -> set[tuple[str, str]]:
+    def _quantified_labels(self, qtype: str, tau: dict[str, Ground]) -> set[Ground]:
         """(label, type) of every symbol an effect's ``forall x:qtype`` may
         bind: symbols of the world and those this rule creates or retypes."""
         out = {(lb, d) for d in self.th.descendants(qtype) for lb in self.labels_by_type.get(d, ())}
@@ -337,14 +364,15 @@ class RelaxedHeuristic:
         out |= {(lb, t) for lb, t in tau.values() if self.th.is_a(t, qtype)}
         return out
 
-    def _effect_adds(self, r: Rule, tau: dict) -> set[Fact]:
-        qtypes = F.quantified_types(r.effect)
-        out = set()
+    def _effect_adds(self, effect: F.Formula, tau: dict[str, Ground]) -> set[Fact]:
+        """Link facts the rule's ``effect`` may add (relaxed: every symbol a term may bind)."""
+        qtypes = F.quantified_types(effect)
+        out: set[Fact] = set()
         every = {lb for lbs in self.labels_by_type.values() for lb in lbs} | {lb for lb, _ in tau.values()}
-        for atom, positive in F.link_atoms(r.effect):
+        for atom, positive in F.link_atoms(effect):
             if not positive:
                 continue
-            ends = []
+            ends: list[set[str]] = []
             for t in (atom.src, atom.dst):
                 if t in tau:
                     ends.append({tau[t][0]})
@@ -355,12 +383,12 @@ class RelaxedHeuristic:
             out |= {("L", a, atom.label, b) for a in ends[0] for b in ends[1]}
         return out
 
-    def _effect_retypes(self, r: Rule, tau: dict, moves: list) -> set[Fact]:
+    def _effect_retypes(self, effect: F.Formula, tau: dict[str, Ground], moves: list[tuple[str, str]]) -> set[Fact]:
         """Type facts an effect's ``(retype x T)`` may add (relaxed: every
         symbol ``x`` may bind); a type-labelled symbol's links move along."""
-        qtypes = F.quantified_types(r.effect)
-        out = set()
-        for rt in F.retypes(r.effect):
+        qtypes = F.quantified_types(effect)
+        out: set[Fact] = set()
+        for rt in F.retypes(effect):
             if rt.var in tau:
                 cands = {tau[rt.var]}
             elif rt.var in qtypes:
@@ -375,14 +403,15 @@ class RelaxedHeuristic:
                     moves.append((old, rt.type))
         return out
 
-    def _retype_transfers(self, retypes: list) -> None:
+    def _retype_transfers(self, retypes: list[tuple[Fact, str, str]]) -> None:
         """A retyped (non-constant) symbol keeps its links: from each reachable
         link fact on the old type node, derive the same link on the new one."""
         for marker, old, new in retypes:
             m = self.fact_id[marker]
             for f in [f for f in self.reach if f[0] == "L" and old in (f[1], f[3])]:
-                for derived in (("L", new, f[2], f[3]) if f[1] == old else None,
-                                ("L", f[1], f[2], new) if f[3] == old else None):
+                both: tuple[LinkFact | None, LinkFact | None] = (("L", new, f[2], f[3]) if f[1] == old else None,
+                                                                  ("L", f[1], f[2], new) if f[3] == old else None)
+                for derived in both:
                     if derived is None:
                         continue
                     key = ("transfer", marker, f, derived)
@@ -396,8 +425,8 @@ class RelaxedHeuristic:
         self._keep_relevant()
         n = len(self.fact_id)
         self.pre_of: list[list[int]] = [[] for _ in range(n)]
-        self.n_pre = []
-        self.free = []
+        self.n_pre: list[int] = []
+        self.free: list[int] = []
         for ai, (pre, _add, _cost) in enumerate(self.actions):
             self.n_pre.append(len(pre))
             for f in pre:
@@ -414,7 +443,9 @@ class RelaxedHeuristic:
         for ai, (_, add, _) in enumerate(self.actions):
             for e in add:
                 adders[e].append(ai)
-        relevant, keep, todo = {self.goal}, set(), [self.goal]
+        relevant: set[int] = {self.goal}
+        keep: set[int] = set()
+        todo = [self.goal]
         while todo:
             for ai in adders.get(todo.pop(), ()):
                 if ai not in keep:
@@ -460,13 +491,15 @@ class RelaxedHeuristic:
         po, co = (parent.origin, state.origin) if self.origins else (_NONE, _NONE)
         ol = self._origin_label
 
-        def lab_p(i, t):
+        def lab_p(i: int, t: str) -> str:
             return f"#{i}" if i in consts else (ol(po[i]) if i in po else t)
 
-        def lab_c(i, t):
+        def lab_c(i: int, t: str) -> str:
             return f"#{i}" if i in consts else (ol(co[i]) if i in co else t)
 
         get = counts.get
+        t_gone: Collection[tuple[int, str]]
+        t_new: Collection[tuple[int, str]]
         if pt is ct:
             t_gone = t_new = ()
         else:
@@ -481,7 +514,7 @@ class RelaxedHeuristic:
             moved = {i for i, _ in t_gone if i in ct and i not in consts and i not in po}
             if moved:
                 pout, pinc = parent.out, parent.inc
-                extra = set()
+                extra: set[LinkKey] = set()
                 for (s, l), ds in pout.items():
                     if s in moved:
                         extra.update((s, d, l) for d in ds)
@@ -556,7 +589,7 @@ class RelaxedHeuristic:
         """Generalised Dijkstra over the relaxed task: hmax (max of the
         preconditions' costs) or hadd (their sum)."""
         cost = [inf] * self.n_facts
-        heap = []
+        heap: list[tuple[float, int]] = []
         for f in facts:
             cost[f] = 0.0
             heap.append((0.0, f))

@@ -12,10 +12,14 @@ a lower bound on the relaxed (hence real) optimal cost.
 from __future__ import annotations
 
 import heapq
+from collections.abc import Collection, Sequence
 from math import inf
 
+# A relaxed action: (preconditions, add effects, cost), facts as integers.
+Action = tuple[list[int], list[int], float]
 
-def adders_of(actions, n_facts: int) -> list[list[int]]:
+
+def adders_of(actions: Sequence[Action], n_facts: int) -> list[list[int]]:
     """For each fact, the actions that add it (computed once per task)."""
     out: list[list[int]] = [[] for _ in range(n_facts)]
     for ai, (_, add, _) in enumerate(actions):
@@ -24,8 +28,8 @@ def adders_of(actions, n_facts: int) -> list[list[int]]:
     return out
 
 
-def lmcut(actions: list[tuple[list[int], list[int], float]], pre_of: list[list[int]], adders: list[list[int]],
-          facts, goal: int, free: list[int]) -> float:
+def lmcut(actions: list[Action], pre_of: list[list[int]], adders: list[list[int]],
+          facts: Collection[int], goal: int, free: list[int]) -> float:
     """LM-cut value of the state whose true facts are ``facts``."""
     cost = [a[2] for a in actions]
     adds = [a[1] for a in actions]
@@ -55,14 +59,14 @@ def lmcut(actions: list[tuple[list[int], list[int], float]], pre_of: list[list[i
         # the actions from there into the zone.
         reached = bytearray(n_facts)
         fired = bytearray(len(actions))
-        stack = []
+        stack: list[int] = []
         for f in facts:
             if not zone[f] and not reached[f]:
                 reached[f] = 1
                 stack.append(f)
-        cut = []
+        cut: list[int] = []
 
-        def fire(ai):
+        def fire(ai: int) -> None:
             fired[ai] = 1
             into = False
             for e in adds[ai]:
@@ -93,11 +97,12 @@ def lmcut(actions: list[tuple[list[int], list[int], float]], pre_of: list[list[i
     return total
 
 
-def _hmax(actions, pre_of, facts, free, cost, n_facts):
+def _hmax(actions: list[Action], pre_of: list[list[int]], facts: Collection[int], free: list[int],
+          cost: list[float], n_facts: int) -> tuple[list[float], list[int | None]]:
     """hmax values of all facts and each action's precondition choice
     (-1: no precondition; None: unreachable)."""
     h = [inf] * n_facts
-    pcf: list = [None] * len(actions)
+    pcf: list[int | None] = [None] * len(actions)
     unsat = [len(a[0]) for a in actions]
     best = [-1.0] * len(actions)
     heap = [(0.0, f) for f in facts]

@@ -7,15 +7,33 @@ bound, so candidates come from the link index instead of a scan of the world.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Collection, Iterator, Sequence
+from types import CodeType
+from typing import Any, Literal
 
 from . import formula as F
-from .grammar import Pattern, TypeHierarchy
+from .grammar import Pattern, PatternLink, TypeHierarchy
+from .model import LinkKey
 from .state import State
 
 Binding = dict[str, int]
-_CODE_CACHE: dict[str, object] = {}  # generated matcher source -> code object
-_NOTHING = iter(())  # an exhausted iterator: "no match"
+# A link between pattern variables: (src, dst, label).
+VarLink = tuple[str, str, str]
+# One variable of a match order: (variable, (bound variable, label, variable
+# is dst) it is reached through or None, links to check, negated links to check).
+MatchStep = tuple[str, tuple[str, str, bool] | None, list[VarLink], list[VarLink]]
+MatchFn = Callable[[State, Binding], Iterator[Binding]]
+# A compiled condition: (state, binding) -> bool.
+Condition = Callable[[State, Binding], bool]
+# An effect's edit: ("+", link), ("-", link) or ("t", symbol, type).
+EffectOp = tuple[Literal["+"], LinkKey] | tuple[Literal["-"], LinkKey] | tuple[Literal["t"], int, str]
+# What an effect's ``forall`` sees after the rewrite: (types, ids created or retyped).
+After = tuple[dict[int, str], list[int]]
+# A compiled effect: (state, binding, ops, after) -> None, appending to ops.
+Effect = Callable[[State, Binding, list[EffectOp], After], None]
+
+_CODE_CACHE: dict[str, CodeType] = {}  # generated matcher source -> code object
+_NOTHING: Iterator[Binding] = iter(())  # an exhausted iterator: "no match"
 
 
 class Matcher:
@@ -26,7 +44,7 @@ class Matcher:
         self.precondition = precondition
         self.allowed = {n: types.descendants(p.type) for n, p in pattern.nodes.items()}
         self.negative = [(l.src, l.dst, l.label) for l in pattern.negative]
-        self._plans: dict[frozenset[str], list] = {}
+        self._plans: dict[frozenset[str], list[MatchStep]] = {}
         # How many symbols each distinct allowed-type set needs: a cheap test
         # that spares hopeless searches over symmetric candidates.
         need: dict[frozenset[str], int] = {}
@@ -34,15 +52,15 @@ class Matcher:
             need[self.allowed[n]] = need.get(self.allowed[n], 0) + 1
         self.need = [(a, k) for a, k in need.items() if k > 1]
         self.steps = self._plan(frozenset(fixed_vars))
-        self._code: dict[frozenset[str], object] = {}
+        self._code: dict[frozenset[str], MatchFn] = {}
 
-    def _plan(self, fixed_vars: frozenset[str]) -> list:
+    def _plan(self, fixed_vars: frozenset[str]) -> list[MatchStep]:
         """Match order and per-variable checks, for a given set of pre-bound variables."""
         plan = self._plans.get(fixed_vars)
         if plan is not None:
             return plan
         nodes = self.pattern.nodes
-        adj: dict[str, list] = {n: [] for n in nodes}
+        adj: dict[str, list[PatternLink]] = {n: [] for n in nodes}
         for l in self.pattern.positive:
             adj[l.src].append(l)
             if l.dst != l.src:
@@ -58,11 +76,11 @@ class Matcher:
                                            len(adj[n])))
             order.append(nxt)
             placed.add(nxt)
-        steps = []
+        steps: list[MatchStep] = []
         seen: set[str] = set()
         for n in order:
-            via = None
-            checks = []
+            via: tuple[str, str, bool] | None = None
+            checks: list[VarLink] = []
             for l in adj[n]:
                 other = l.dst if l.src == n else l.src
                 if other == n:
@@ -102,17 +120,19 @@ class Matcher:
             fn = self._code[key] = self._compile(self._plan(key), key)
         return fn(state, fixed)
 
-    def _compile(self, steps: list, fixed_names: frozenset[str]):
+    def _compile(self, steps: list[MatchStep], fixed_names: frozenset[str]) -> MatchFn:
         """Python code for one match order: nested loops over the link index,
         with the checks of each variable inlined."""
+        pre_fn: Condition | None
         if self.precondition is not None:
             pre_fn = compile_condition(self.precondition, self.hierarchy)
         else:
             pre_fn = None
         if len(steps) > 18:  # Python caps statically nested blocks at 20
             return lambda state, fixed: self._matches_rec(state, fixed, steps, pre_fn)
-        env: dict = {"pre": pre_fn, "_EMPTY": ()}
-        var = {}
+        # The generated code's globals: functions, type sets, labels.
+        env: dict[str, Any] = {"pre": pre_fn, "_EMPTY": ()}
+        var: dict[str, str] = {}
         body: list[str] = []
         uses_out = uses_in = uses_bt = False
         for i, (n, via, checks, negs) in enumerate(steps):
@@ -172,9 +192,11 @@ class Matcher:
                 _CODE_CACHE.clear()
             code = _CODE_CACHE[src] = compile(src, "<agm matcher>", "exec")
         exec(code, env)
-        return env["match"]
+        match: MatchFn = env["match"]
+        return match
 
-    def _matches_rec(self, state: State, fixed: Binding, steps, pre_fn) -> Iterator[Binding]:
+    def _matches_rec(self, state: State, fixed: Binding, steps: list[MatchStep],
+                     pre_fn: Condition | None) -> Iterator[Binding]:
         binding: Binding = {}
         used: set[int] = set()
         types = state.types
@@ -182,13 +204,14 @@ class Matcher:
         last = len(steps)
         allowed_of = self.allowed
 
-        def rec(i: int):
+        def rec(i: int) -> Iterator[Binding]:
             if i == last:
                 if pre_fn is None or pre_fn(state, binding):
                     yield dict(binding)
                 return
             n, via, checks, negs = steps[i]
             allowed = allowed_of[n]
+            cands: Collection[int]
             if via is not None:
                 other, label, n_is_dst = via
                 cands = (state.out if n_is_dst else state.inc).get((binding[other], label), ())
@@ -225,7 +248,8 @@ class Matcher:
         return next(self.matches(state, fixed), None)
 
 
-def _quantify(vars_, state, binding, hierarchy):
+def _quantify(vars_: Sequence[tuple[str, str]], state: State, binding: Binding,
+              hierarchy: TypeHierarchy) -> Iterator[Binding]:
     if not vars_:
         yield binding
         return
@@ -239,31 +263,31 @@ def _quantify(vars_, state, binding, hierarchy):
 # -- formulas compiled to closures --------------------------------------------
 # Read once, evaluated many times: no walk over the formula tree per state.
 
-def _term_getter(t: str):
+def _term_getter(t: str) -> Callable[[Binding], int | None]:
     try:
         n = int(t)
     except ValueError:
         return lambda b: b.get(t)
 
-    def get(b):
+    def get(b: Binding) -> int:
         v = b.get(t)
         return n if v is None else v
     return get
 
 
-def _domain_fn(typ: str, hierarchy: TypeHierarchy):
-    def dom(state):
+def _domain_fn(typ: str, hierarchy: TypeHierarchy) -> Callable[[State], list[int]]:
+    def dom(state: State) -> list[int]:
         bt = state.by_type
         return [i for t in hierarchy.descendants(typ) for i in bt.get(t, ())]
     return dom
 
 
-def compile_condition(f: F.Formula, hierarchy: TypeHierarchy):
+def compile_condition(f: F.Formula, hierarchy: TypeHierarchy) -> Condition:
     """``f`` as a function ``(state, binding) -> bool``."""
     if isinstance(f, F.LinkAtom):
         gs, gd, label = _term_getter(f.src), _term_getter(f.dst), f.label
 
-        def link(state, b):
+        def link(state: State, b: Binding) -> bool:
             s, d = gs(b), gd(b)
             return s is not None and d is not None and (s, d, label) in state.links
         return link
@@ -286,7 +310,7 @@ def compile_condition(f: F.Formula, hierarchy: TypeHierarchy):
         body = compile_condition(f.body, hierarchy)
         quant = _quantifier(f.vars, hierarchy)
 
-        def q(state, b):
+        def q(state: State, b: Binding) -> bool:
             for b2 in quant(state, b):
                 if body(state, b2) != want_all:
                     return not want_all
@@ -300,26 +324,27 @@ def compile_condition(f: F.Formula, hierarchy: TypeHierarchy):
     raise ValueError(f"{F.to_text(f)} is an effect, not a condition")
 
 
-def _quantifier(vars_, hierarchy: TypeHierarchy):
+def _quantifier(vars_: Sequence[tuple[str, str]],
+                hierarchy: TypeHierarchy) -> Callable[[State, Binding], Iterator[Binding]]:
     """A function yielding ``binding`` extended over every value of ``vars_``
     (in ``_quantify``'s order)."""
     doms = [(name, _domain_fn(typ, hierarchy)) for name, typ in vars_]
     if len(doms) == 1:
         name, dom = doms[0]
 
-        def one(state, b):
+        def one(state: State, b: Binding) -> Iterator[Binding]:
             b2 = dict(b)
             for sym in dom(state):
                 b2[name] = sym
                 yield b2
         return one
 
-    def many(state, b):
+    def many(state: State, b: Binding) -> Iterator[Binding]:
         yield from _quantify(vars_, state, b, hierarchy)
     return many
 
 
-def compile_effect(f: F.Formula, hierarchy: TypeHierarchy, domain_after: bool = True):
+def compile_effect(f: F.Formula, hierarchy: TypeHierarchy, domain_after: bool = True) -> Effect:
     """``f`` as a function ``(state, binding, ops, after)`` that appends the
     effect's edits, in the order written, to ``ops``: ``("+", link)``,
     ``("-", link)`` or ``("t", symbol, type)``.
@@ -332,7 +357,7 @@ def compile_effect(f: F.Formula, hierarchy: TypeHierarchy, domain_after: bool = 
     if isinstance(f, F.LinkAtom):
         gs, gd, label = _term_getter(f.src), _term_getter(f.dst), f.label
 
-        def add(state, b, ops, after):
+        def add(state: State, b: Binding, ops: list[EffectOp], after: After) -> None:
             s, d = gs(b), gd(b)
             if s is not None and d is not None:
                 ops.append(("+", (s, d, label)))
@@ -341,7 +366,7 @@ def compile_effect(f: F.Formula, hierarchy: TypeHierarchy, domain_after: bool = 
         a = f.arg
         gs, gd, label = _term_getter(a.src), _term_getter(a.dst), a.label
 
-        def delete(state, b, ops, after):
+        def delete(state: State, b: Binding, ops: list[EffectOp], after: After) -> None:
             s, d = gs(b), gd(b)
             if s is not None and d is not None:
                 ops.append(("-", (s, d, label)))
@@ -349,7 +374,7 @@ def compile_effect(f: F.Formula, hierarchy: TypeHierarchy, domain_after: bool = 
     if isinstance(f, F.Retype):
         gv, typ = _term_getter(f.var), f.type
 
-        def retype(state, b, ops, after):
+        def retype(state: State, b: Binding, ops: list[EffectOp], after: After) -> None:
             v = gv(b)
             if v is not None:
                 ops.append(("t", v, typ))
@@ -357,7 +382,7 @@ def compile_effect(f: F.Formula, hierarchy: TypeHierarchy, domain_after: bool = 
     if isinstance(f, F.And):
         parts = [compile_effect(a, hierarchy, domain_after) for a in f.args]
 
-        def both(state, b, ops, after):
+        def both(state: State, b: Binding, ops: list[EffectOp], after: After) -> None:
             for p in parts:
                 p(state, b, ops, after)
         return both
@@ -368,8 +393,8 @@ def compile_effect(f: F.Formula, hierarchy: TypeHierarchy, domain_after: bool = 
         body = compile_effect(f.body, hierarchy, domain_after)
         doms = [(name, _effect_domain(typ, hierarchy, domain_after)) for name, typ in f.vars]
 
-        def every(state, b, ops, after):
-            def rec(i, b2):
+        def every(state: State, b: Binding, ops: list[EffectOp], after: After) -> None:
+            def rec(i: int, b2: Binding) -> None:
                 if i == len(doms):
                     body(state, b2, ops, after)
                     return
@@ -384,7 +409,7 @@ def compile_effect(f: F.Formula, hierarchy: TypeHierarchy, domain_after: bool = 
         cond = compile_condition(f.cond, hierarchy)
         eff = compile_effect(f.effect, hierarchy, domain_after)
 
-        def when(state, b, ops, after):
+        def when(state: State, b: Binding, ops: list[EffectOp], after: After) -> None:
             if cond(state, b):
                 eff(state, b, ops, after)
         return when
@@ -394,15 +419,16 @@ def compile_effect(f: F.Formula, hierarchy: TypeHierarchy, domain_after: bool = 
     raise ValueError(f"{kind} cannot be an effect: {F.to_text(f)}")
 
 
-def _effect_domain(typ: str, hierarchy: TypeHierarchy, domain_after: bool):
+def _effect_domain(typ: str, hierarchy: TypeHierarchy,
+                   domain_after: bool) -> Callable[[State, After], list[int]]:
     """The symbols an effect's ``forall x:typ`` ranges over, in id order."""
     allowed = hierarchy.descendants(typ)
 
-    def before(state, after):
+    def before(state: State, after: After) -> list[int]:
         bt = state.by_type
         return sorted(i for t in allowed for i in bt.get(t, ()))
 
-    def after_rewrite(state, after):
+    def after_rewrite(state: State, after: After) -> list[int]:
         types, changed = after
         bt = state.by_type
         out = {i for t in allowed for i in bt.get(t, ()) if types.get(i) in allowed}
@@ -411,7 +437,7 @@ def _effect_domain(typ: str, hierarchy: TypeHierarchy, domain_after: bool):
     return after_rewrite if domain_after else before
 
 
-def _indexed_forall(f: F.Forall, hierarchy: TypeHierarchy, domain_after: bool):
+def _indexed_forall(f: F.Forall, hierarchy: TypeHierarchy, domain_after: bool) -> Effect | None:
     """``forall x:T (when (L x t) E)`` (or ``(L t x)``), t not x: only the x
     linked to t in the state before the rule can satisfy the condition, so take
     them from the link index instead of testing every symbol of type T."""
@@ -427,7 +453,7 @@ def _indexed_forall(f: F.Forall, hierarchy: TypeHierarchy, domain_after: bool):
     eff = compile_effect(f.body.effect, hierarchy, domain_after)
     allowed = hierarchy.descendants(typ)
 
-    def every(state, b, ops, after):
+    def every(state: State, b: Binding, ops: list[EffectOp], after: After) -> None:
         t = other(b)
         if t is None:
             return

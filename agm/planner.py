@@ -21,17 +21,41 @@ import heapq
 import itertools
 import threading
 import time
+from collections.abc import Collection
 from math import inf
+from typing import Protocol, TypedDict, Unpack
 
-from .grammar import Grammar, Mission, Pattern, PatternLink, PatternNode
+from .grammar import ComboRule, Grammar, Mission, Pattern, PatternLink, PatternNode, Rule
 from .heuristic import RelaxedHeuristic
 from .mission import Goal, pose
 from .model import WorldModel
 from .plans import PlanResult, Status, Step
 from .rewrite import Engine
-from .state import State
+from .state import State, StateKey
 
 MAX_NEW_SYMBOLS = 64  # default bound on world growth; the original AGM's was 5
+
+# A hierarchical step up to the ids it creates: (rule, its LHS bindings).
+StepKey = tuple[str, frozenset[tuple[str, int]]]
+
+
+class Heuristic(Protocol):
+    """What ``search`` needs of a heuristic: ``h(state) -> (hmax, hadd)``.
+    ``lmcut``, ``hmax`` and ``hadd`` methods (``RelaxedHeuristic``'s), when
+    present, are used instead, with the parent state as a hint."""
+
+    def __call__(self, state: State, /) -> tuple[float, float]: ...
+
+
+class _HFun(Protocol):
+    def __call__(self, state: State, parent: State | None = None, /) -> float: ...
+
+
+class _SearchOptions(TypedDict, total=False):
+    """``search``'s options that ``bounded`` passes on."""
+    active_only: bool
+    include_hierarchical: bool
+    forbidden: set[StepKey] | None
 
 
 def plan(grammar: Grammar, world: WorldModel | State, mission: Mission | Goal, mode: str = "optimal",
@@ -60,8 +84,9 @@ def deadline_passed(deadline: float | None) -> bool:
     return deadline is not None and time.perf_counter() > deadline
 
 
-def bounded(engine: Engine, start: State, goal, h, mode: str, deadline: float | None,
-            cancel: threading.Event | None, max_new_symbols: int = MAX_NEW_SYMBOLS, **kw) -> PlanResult:
+def bounded(engine: Engine, start: State, goal: Goal, h: Heuristic, mode: str, deadline: float | None,
+            cancel: threading.Event | None, max_new_symbols: int = MAX_NEW_SYMBOLS,
+            **kw: Unpack[_SearchOptions]) -> PlanResult:
     """``search`` with world growth bounded by ``max_new_symbols``: an
     exhausted space is UNSOLVABLE only if the bound cut nothing off, BOUND
     otherwise."""
@@ -77,9 +102,9 @@ def bounded(engine: Engine, start: State, goal, h, mode: str, deadline: float | 
     return res
 
 
-def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | None,
+def search(engine: Engine, start: State, goal: Goal, h: Heuristic, mode: str, deadline: float | None,
            cancel: threading.Event | None, active_only: bool = True,
-           include_hierarchical: bool = True, forbidden: set | None = None,
+           include_hierarchical: bool = True, forbidden: set[StepKey] | None = None,
            max_growth: int | None = None) -> tuple[PlanResult, float | None]:
     """A* (optimal: LM-cut; fast: hadd).  States with more than ``max_growth``
     symbols above the start's count are cut; returns the result and the least
@@ -90,10 +115,13 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
     tie = itertools.count()
     # One number per state: LM-cut for the optimal search, hadd for the fast one.
     admissible = OPTIMAL_HEURISTIC if len(getattr(h, "actions", ())) <= LMCUT_MAX_ACTIONS else "hmax"
-    hfun = getattr(h, admissible if optimal else "hadd", None)
+    hfun: _HFun | None = getattr(h, admissible if optimal else "hadd", None)
     if hfun is None:
         idx = 0 if optimal else 1
-        hfun = lambda s, parent=None: h(s)[idx]  # noqa: E731
+
+        def from_call(s: State, parent: State | None = None, /) -> float:
+            return h(s)[idx]
+        hfun = from_call
     h0 = hfun(start)
     if h0 == inf:
         return PlanResult(Status.UNSOLVABLE, message="the mission is unreachable even ignoring deletions"), None
@@ -108,9 +136,10 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
     # from the parent state's abstraction, when it comes out; if that raises
     # its f, it goes back with that h (parent None).  States never expanded
     # cost no LM-cut.
-    parents: dict = {start.key(): (None, None, 0.0)}
+    parents: dict[StateKey, tuple[StateKey | None, Step | None, float]] = {start.key(): (None, None, 0.0)}
     best_g = {start.key(): 0.0}
-    open_: list = [(_prio(optimal, 0.0, h0), 0.0, next(tie), 0.0, start, None, h0)]
+    open_: list[tuple[float, float, int, float, State, State | None, float | None]] = [
+        (_prio(optimal, 0.0, h0), 0.0, next(tie), 0.0, start, None, h0)]
     expanded = generated = 0
     while open_:
         prio, _, _, g, st, parent, hst = heapq.heappop(open_)
@@ -143,6 +172,7 @@ def search(engine: Engine, start: State, goal, h, mode: str, deadline: float | N
             nk = nxt.key()
             if ng >= best_g.get(nk, inf):
                 continue
+            known: float | None
             if optimal:
                 hv, known = max(hst - cost, 0.0), None
             else:
@@ -169,11 +199,11 @@ def _prio(optimal: bool, g: float, hv: float) -> float:
     return g + hv if optimal else g + FAST_WEIGHT * hv
 
 
-def _path(parents: dict, k) -> list[Step]:
-    steps = []
+def _path(parents: dict[StateKey, tuple[StateKey | None, Step | None, float]], k: StateKey) -> list[Step]:
+    steps: list[Step] = []
     while True:
         pk, step, _ = parents[k]
-        if pk is None:
+        if pk is None or step is None:  # the start: both None
             break
         steps.append(step)
         k = pk
@@ -184,52 +214,60 @@ def _path(parents: dict, k) -> list[Step]:
 DECOMPOSITION_BUDGET = 2.0  # seconds for one hierarchical step before trying another plan
 
 
-def _step_key(engine: Engine, step: Step):
-    lhs = engine.grammar.rules[step.rule].lhs.nodes
+def _step_key(engine: Engine, step: Step) -> StepKey:
+    rule = engine.grammar.rules[step.rule]
+    lhs: Collection[str]
+    if isinstance(rule, ComboRule):  # a combo binds its parts' variables, as "alias.var"
+        lhs = {f"{p.alias}.{v}" for p in rule.parts for v in engine.compiled[p.rule].rule.lhs.nodes}
+    else:
+        lhs = rule.lhs.nodes
     return (step.rule, frozenset((k, v) for k, v in step.params.items() if k in lhs))
 
 
-def _decompose_first(engine: Engine, start: State, result: PlanResult, goal, h, mode: str, deadline,
-                     cancel, max_new_symbols: int) -> PlanResult:
+def _decompose_first(engine: Engine, start: State, result: PlanResult, goal: Goal, h: Heuristic, mode: str,
+                     deadline: float | None, cancel: threading.Event | None, max_new_symbols: int) -> PlanResult:
     """As the original AGM: when the plan's first step is hierarchical, plan
     (with the concrete rules) to its right-hand side bound to the step's
     symbols, and replan the rest of the mission from where that leaves the
     world; later hierarchical steps stay abstract until they come first (the
     executive replans after every change).  A first step that cannot be
     decomposed (within DECOMPOSITION_BUDGET) is forbidden and the mission
-    replanned without it."""
+    replanned without it; so is a hierarchical combo rule, which has no
+    right-hand side to plan to."""
     grammar = engine.grammar
     expanded, generated = result.expanded, result.generated
-    forbidden: set = set()
+    forbidden: set[StepKey] = set()
     current = result
     while True:
         step = current.steps[0]
-        sub_mission = _outcome_pattern(grammar.rules[step.rule], step)
-        sub_goal = Goal(grammar, sub_mission, start)
-        # The decomposition uses the concrete rules only: so does its heuristic.
-        sub_h = RelaxedHeuristic.cached(grammar, sub_mission, start, distinct="auto", hierarchical=False)
-        budget = time.perf_counter() + DECOMPOSITION_BUDGET
-        sub_deadline = budget if deadline is None else min(deadline, budget)
-        sub = bounded(engine, start, sub_goal, sub_h, mode, sub_deadline, cancel, max_new_symbols,
-                        include_hierarchical=False)
-        expanded += sub.expanded
-        generated += sub.generated
-        if sub.status is Status.CANCELLED or deadline_passed(deadline):
-            return PlanResult(Status.CANCELLED if sub.status is Status.CANCELLED else Status.TIMEOUT,
-                              expanded=expanded, generated=generated,
-                              message=f"stopped while decomposing hierarchical step {step}")
-        if sub.solved and sub.steps:
-            head = [Step(s.rule, s.params, False, parent=step.rule) for s in sub.steps]
-            state = replay(engine, start, head)
-            rest = bounded(engine, state, goal, h, mode, deadline, cancel, max_new_symbols)
-            expanded += rest.expanded
-            generated += rest.generated
-            if rest.solved:
-                steps = head + rest.steps
-                cost = sum(engine.cost_of(s.rule) for s in steps)
-                return PlanResult(Status.SOLVED, steps, cost, expanded=expanded, generated=generated)
-            if rest.status in (Status.TIMEOUT, Status.CANCELLED):
-                return PlanResult(rest.status, expanded=expanded, generated=generated, message=rest.message)
+        rule = grammar.rules[step.rule]
+        if isinstance(rule, Rule):
+            sub_mission = _outcome_pattern(rule, step)
+            sub_goal = Goal(grammar, sub_mission, start)
+            # The decomposition uses the concrete rules only: so does its heuristic.
+            sub_h = RelaxedHeuristic.cached(grammar, sub_mission, start, distinct="auto", hierarchical=False)
+            budget = time.perf_counter() + DECOMPOSITION_BUDGET
+            sub_deadline = budget if deadline is None else min(deadline, budget)
+            sub = bounded(engine, start, sub_goal, sub_h, mode, sub_deadline, cancel, max_new_symbols,
+                            include_hierarchical=False)
+            expanded += sub.expanded
+            generated += sub.generated
+            if sub.status is Status.CANCELLED or deadline_passed(deadline):
+                return PlanResult(Status.CANCELLED if sub.status is Status.CANCELLED else Status.TIMEOUT,
+                                  expanded=expanded, generated=generated,
+                                  message=f"stopped while decomposing hierarchical step {step}")
+            if sub.solved and sub.steps:
+                head = [Step(s.rule, s.params, False, parent=step.rule) for s in sub.steps]
+                state = replay(engine, start, head)
+                rest = bounded(engine, state, goal, h, mode, deadline, cancel, max_new_symbols)
+                expanded += rest.expanded
+                generated += rest.generated
+                if rest.solved:
+                    steps = head + rest.steps
+                    cost = sum(engine.cost_of(s.rule) for s in steps)
+                    return PlanResult(Status.SOLVED, steps, cost, expanded=expanded, generated=generated)
+                if rest.status in (Status.TIMEOUT, Status.CANCELLED):
+                    return PlanResult(rest.status, expanded=expanded, generated=generated, message=rest.message)
         forbidden.add(_step_key(engine, step))
         current = bounded(engine, start, goal, h, mode, deadline, cancel, max_new_symbols, forbidden=forbidden)
         expanded += current.expanded
@@ -239,7 +277,7 @@ def _decompose_first(engine: Engine, start: State, result: PlanResult, goal, h, 
             return current
 
 
-def _outcome_pattern(rule, step: Step) -> Mission:
+def _outcome_pattern(rule: Rule, step: Step) -> Mission:
     """A hierarchical rule's RHS as a mission: kept symbols are the step's
     constants, created ones variables, and links it deletes must be absent."""
     kept = set(rule.kept)

@@ -15,12 +15,14 @@ so that a picture can be checked, or styled, without reading colours.
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
-import graphviz
+import graphviz  # ships no type hints: its graphs are Any here
 
 from .grammar import ComboRule, Grammar, Mission, Pattern, Rule
 from .model import GEOMETRIC_LABELS, WorldModel
+from .plans import Step
 
 # role -> (line colour, fill colour)
 STYLE = {
@@ -61,7 +63,7 @@ def new_graph(name: str = "agm", title: str | None = None, engine: str = "dot") 
     return g
 
 
-def _node(g, nid: str, label: str, role: str, tooltip: str = "", **kw) -> None:
+def _node(g: graphviz.Digraph, nid: str, label: str, role: str, tooltip: str = "", **kw: str) -> None:
     line, fill = STYLE[role]
     if role == "variable":  # told apart from constants without colour too
         kw.setdefault("style", "rounded,filled,dashed")
@@ -69,14 +71,14 @@ def _node(g, nid: str, label: str, role: str, tooltip: str = "", **kw) -> None:
            tooltip=tooltip or label.replace("\n", " "), **{"class": role}, **kw)
 
 
-def _edge(g, src: str, dst: str, label: str, role: str, negated: bool = False) -> None:
+def _edge(g: graphviz.Digraph, src: str, dst: str, label: str, role: str, negated: bool = False) -> None:
     line, _ = STYLE[role]
     g.edge(src, dst, graphviz.nohtml(("¬" if negated else "") + label), color=line, fontcolor=line,
            style="dashed" if negated or role == "geometry" else "solid",
            penwidth="2" if role in ("created", "deleted") else "1.2", **{"class": role})
 
 
-def legend(g, kind: str, name: str = "legend", pos: str | None = None) -> None:
+def legend(g: graphviz.Digraph, kind: str, name: str = "legend", pos: str | None = None) -> None:
     rows = "".join(f'<TR><TD BGCOLOR="{STYLE[r][1]}" COLOR="{STYLE[r][0]}" BORDER="1" WIDTH="18"></TD>'
                    f'<TD ALIGN="LEFT"><FONT COLOR="{STYLE[r][0]}">{text}</FONT></TD></TR>'
                    for r, text in LEGEND[kind])
@@ -84,18 +86,19 @@ def legend(g, kind: str, name: str = "legend", pos: str | None = None) -> None:
            shape="plaintext", style="", **{"class": "legend"}, **({"pos": pos} if pos else {}))
 
 
-def _sym_label(sid, stype: str) -> str:
+def _sym_label(sid: int, stype: str) -> str:
     return f"{sid}\n{stype}"
 
 
 def _editor_pos(pattern: Pattern, dx: float = 0.0) -> dict[str, str] | None:
     """Pinned neato positions (points; the editor's y grows downwards)."""
-    if not pattern.nodes or any(n.pos is None for n in pattern.nodes.values()):
+    pos = {k: n.pos for k, n in pattern.nodes.items() if n.pos is not None}
+    if not pattern.nodes or len(pos) < len(pattern.nodes):
         return None
-    return {k: f"{n.pos[0] + dx:g},{0.0 - n.pos[1]:g}!" for k, n in pattern.nodes.items()}
+    return {k: f"{x + dx:g},{0.0 - y:g}!" for k, (x, y) in pos.items()}
 
 
-def _anchored(g, prefix: str, ids: list[str]) -> tuple[str, str]:
+def _anchored(g: graphviz.Digraph, prefix: str, ids: list[str]) -> tuple[str, str]:
     """Invisible top and bottom points around ``ids``, so that blocks can be
     stacked in order without their own links deciding where they go."""
     top, bottom = f"{prefix}^top", f"{prefix}^bottom"
@@ -109,7 +112,7 @@ def _anchored(g, prefix: str, ids: list[str]) -> tuple[str, str]:
 
 # -- world models ----------------------------------------------------------------
 
-def add_model(g, model: WorldModel, prefix: str = "", roles: dict[int, str] | None = None,
+def add_model(g: graphviz.Digraph, model: WorldModel, prefix: str = "", roles: dict[int, str] | None = None,
               retyped: dict[int, str] | None = None) -> list[str]:
     """The model's symbols and links into ``g`` (a graph or cluster); node ids
     (and their SVG ids) are ``prefix + id``.  ``roles`` colours symbols (plan steps)."""
@@ -154,9 +157,9 @@ def _rule_title(rule: Rule | ComboRule) -> str:
     return f"{rule.name}   [{', '.join(bits)}]"
 
 
-def _add_side(c, rule: Rule, side: str, prefix: str, pos: dict | None) -> list[str]:
+def _add_side(c: graphviz.Digraph, rule: Rule, side: str, prefix: str, pos: dict[str, str] | None) -> list[str]:
     pat = rule.lhs if side == "L" else rule.rhs
-    ids = []
+    ids: list[str] = []
     for k, n in pat.nodes.items():
         if side == "L":
             role = "deleted" if k in rule.deleted else "retyped" if k in rule.retyped else "kept"
@@ -184,7 +187,7 @@ def _add_side(c, rule: Rule, side: str, prefix: str, pos: dict | None) -> list[s
     return ids
 
 
-def add_rule(g, rule: Rule | ComboRule, prefix: str, editor: bool = False) -> list[str]:
+def add_rule(g: graphviz.Digraph, rule: Rule | ComboRule, prefix: str, editor: bool = False) -> list[str]:
     """One rule as a cluster (LHS ⇒ RHS) in ``g``; returns its node ids.
     ``editor``: pin nodes at the editor's coordinates (for neato)."""
     if editor and isinstance(rule, Rule):
@@ -200,12 +203,12 @@ def add_rule(g, rule: Rule | ComboRule, prefix: str, editor: bool = False) -> li
         return _rule_body(c, rule, prefix, False)
 
 
-def _rule_body(c, rule: Rule, prefix: str, editor: bool) -> list[str]:
+def _rule_body(c: graphviz.Digraph, rule: Rule, prefix: str, editor: bool) -> list[str]:
     gap = 220.0
     dx = _span(rule.lhs)[1] - _span(rule.rhs)[0] + gap
     lpos = _editor_pos(rule.lhs) if editor else None
     rpos = _editor_pos(rule.rhs, dx) if editor else None
-    ids = []
+    ids: list[str] = []
     # neato draws cluster boxes through the nodes: with editor positions, headings instead
     kind = "" if editor else "cluster_"
     with c.subgraph(name=f"{kind}{prefix}L") as lc:
@@ -217,7 +220,7 @@ def _rule_body(c, rule: Rule, prefix: str, editor: bool) -> list[str]:
         rc.attr(label="RHS", style="dashed,rounded", color="#b0bec5", fontsize="11")
         ids += _add_side(rc, rule, "R", prefix + "R_", rpos)
     if editor:
-        top = min(n.pos[1] for p in (rule.lhs, rule.rhs) for n in p.nodes.values()) - 60
+        top = min(n.pos[1] for p in (rule.lhs, rule.rhs) for n in p.nodes.values() if n.pos is not None) - 60
         for side, (x0, x1) in (("LHS", _span(rule.lhs)), ("RHS", [x + dx for x in _span(rule.rhs)])):
             c.node(f"{prefix}{side}", side, shape="plaintext", style="", fontcolor="#78909c",
                    pos=f"{(x0 + x1) / 2:g},{-top:g}!")
@@ -244,7 +247,7 @@ def rule_graph(rule: Rule | ComboRule, editor: bool = False) -> graphviz.Digraph
     g = new_graph(f"rule_{rule.name}", _rule_title(rule) if use_editor else None,
                   engine="neato" if use_editor else "dot")
     g.attr(**({"inputscale": "72", "splines": "true", "overlap": "false"} if use_editor else {"rankdir": "LR"}))
-    legend(g, "rule", pos=_below(rule.lhs, rule.rhs) if use_editor else None)
+    legend(g, "rule", pos=_below(rule.lhs, rule.rhs) if use_editor and isinstance(rule, Rule) else None)
     add_rule(g, rule, "r", use_editor)
     return g
 
@@ -290,7 +293,7 @@ def mission_graph(mission: Mission, editor: bool = False) -> graphviz.Digraph:
 
 # -- plans ---------------------------------------------------------------------------
 
-def plan_models(grammar: Grammar, world: WorldModel, steps) -> list[WorldModel]:
+def plan_models(grammar: Grammar, world: WorldModel, steps: Sequence[Step]) -> list[WorldModel]:
     """The models a plan goes through: the world, then one after each step."""
     from .rewrite import Engine, apply_to_model
 
@@ -304,7 +307,7 @@ def plan_models(grammar: Grammar, world: WorldModel, steps) -> list[WorldModel]:
     return models
 
 
-def plan_graph(grammar: Grammar, world: WorldModel, steps, title: str | None = None,
+def plan_graph(grammar: Grammar, world: WorldModel, steps: Sequence[Step], title: str | None = None,
                columns: int = 4) -> graphviz.Digraph:
     """The plan as the sequence of models it goes through, ``columns`` to a
     row: each model is labelled with the step that made it (rule and
@@ -312,7 +315,9 @@ def plan_graph(grammar: Grammar, world: WorldModel, steps, title: str | None = N
     models = plan_models(grammar, world, steps)
     g = new_graph("plan", title or f"plan: {len(steps)} steps")
     legend(g, "plan")
-    above, prev, prev_top = ["legend"], None, None
+    above: list[str] = ["legend"]
+    prev: WorldModel | None = None
+    prev_top: str | None = None
     for i, m in enumerate(models):
         if i % columns == 0:
             # a row starts below every model of the row before
@@ -321,7 +326,8 @@ def plan_graph(grammar: Grammar, world: WorldModel, steps, title: str | None = N
             for a in above:
                 g.edge(a, sep, style="invis")
             above, prev_top = [], None
-        roles, retyped = {}, {}
+        roles: dict[int, str] = {}
+        retyped: dict[int, str] = {}
         if prev is not None:
             for sid, s in m.symbols.items():
                 if sid not in prev.symbols:
@@ -348,7 +354,8 @@ def plan_graph(grammar: Grammar, world: WorldModel, steps, title: str | None = N
 
 # -- input ----------------------------------------------------------------------------
 
-def load_any(path: str | os.PathLike, search_path: list[str] | None = None):
+def load_any(path: str | os.PathLike[str],
+             search_path: list[str] | None = None) -> tuple[str, Grammar | WorldModel | Mission]:
     """("grammar" | "world" | "mission", the loaded object), told apart by
     loading: ``.json`` is a world, ``.aggt`` a mission, XML a world unless its
     ids are variables (the older XML mission form), anything else a grammar
@@ -387,7 +394,7 @@ def load_any(path: str | os.PathLike, search_path: list[str] | None = None):
 
 # -- output ---------------------------------------------------------------------------
 
-def format_for(path: str | os.PathLike) -> str:
+def format_for(path: str | os.PathLike[str]) -> str:
     ext = Path(path).suffix.lower()
     if ext not in FORMATS:
         raise RenderError(f"{path}: unknown picture format {ext or '(no extension)'!r}; "
@@ -398,9 +405,11 @@ def format_for(path: str | os.PathLike) -> str:
 def to_bytes(g: graphviz.Digraph, fmt: str = "svg") -> bytes:
     """The picture in ``fmt`` (svg, png, pdf) or the dot source (``dot``)."""
     if fmt == "dot":
-        return g.source.encode("utf-8")
+        source: str = g.source
+        return source.encode("utf-8")
     try:
-        return g.pipe(format=fmt, quiet=True)
+        data: bytes = g.pipe(format=fmt, quiet=True)
+        return data
     except graphviz.ExecutableNotFound:
         raise RenderError(f"graphviz's '{g.engine}' program was not found on PATH "
                           "(install graphviz, e.g. apt-get install graphviz)") from None
@@ -409,7 +418,7 @@ def to_bytes(g: graphviz.Digraph, fmt: str = "svg") -> bytes:
         raise RenderError(f"{g.engine} failed (exit {e.returncode}): {err[:500]}") from None
 
 
-def save(g: graphviz.Digraph, path: str | os.PathLike) -> Path:
+def save(g: graphviz.Digraph, path: str | os.PathLike[str]) -> Path:
     p = Path(path)
     data = to_bytes(g, format_for(p))
     p.parent.mkdir(parents=True, exist_ok=True)

@@ -18,10 +18,10 @@ from collections.abc import Iterator
 
 from . import formula as F
 from .grammar import ComboRule, Grammar, Rule
-from .matching import Binding, Matcher, compile_effect
+from .matching import Binding, EffectOp, Matcher, compile_effect
 from .model import GEOMETRIC_LABELS, WorldModel
 from .plans import Step
-from .state import State
+from .state import State, StateKey
 
 
 class CompiledRule:
@@ -79,10 +79,11 @@ class CompiledRule:
             links = {k for k in links if k[0] not in gone and k[1] not in gone}
         for s, d, l in self.links_created:
             links.add((b[s], b[d], l))
-        if self.effect is not None:
-            ops: list = []
+        effect_fn = self._effect_fn  # None exactly when self.effect is None
+        if effect_fn is not None:
+            ops: list[EffectOp] = []
             changed = [b[n] for n, _ in self.created] + [b[n] for n, _ in self.retyped]
-            self._effect_fn(state, b, ops, (types, changed))
+            effect_fn(state, b, ops, (types, changed))
             if self._deletes_first:
                 ops.sort(key=lambda op: op[0] != "-")
             for op in ops:
@@ -106,7 +107,13 @@ class CompiledRule:
         return nxt, b
 
 
-def grammar_fingerprint(grammar: Grammar) -> tuple:
+# See grammar_fingerprint: ((name, id, active, plan_cost, needs_activation,
+# hierarchical) per rule, id of the type hierarchy, its parents, declared).
+Fingerprint = tuple[tuple[tuple[str, int, bool, float, bool, bool], ...], int,
+                    tuple[tuple[str, tuple[str, ...]], ...], bool]
+
+
+def grammar_fingerprint(grammar: Grammar) -> Fingerprint:
     """What compiled structures depend on: the rules (by identity, with the
     fields read at compile time) and the type hierarchy."""
     rules = tuple((n, id(r), r.active, r.plan_cost, r.needs_activation, r.hierarchical)
@@ -115,7 +122,8 @@ def grammar_fingerprint(grammar: Grammar) -> tuple:
             id(grammar.types), tuple(grammar.types.parents.items()), grammar.types.declared)
 
 
-_ENGINES: dict[int, tuple] = {}  # id(grammar) -> (weakref, fingerprint, engine)
+# id(grammar) -> (weakref, fingerprint, engine)
+_ENGINES: dict[int, tuple[weakref.ref[Grammar], Fingerprint, Engine]] = {}
 
 
 class Engine:
@@ -178,9 +186,10 @@ class Engine:
         for i, eq in enumerate(combo.where):
             for ref in eq:
                 classes[ref] = i
-        seen = set()
+        seen: set[StateKey | None] = set()
 
-        def rec(k: int, st: State, chosen: dict[int, int], params: dict[str, int], applied: int):
+        def rec(k: int, st: State, chosen: dict[int, int], params: dict[str, int],
+                applied: int) -> Iterator[tuple[Binding, State]]:
             if k == len(combo.parts):
                 if applied:
                     if combo.activates:
@@ -192,7 +201,7 @@ class Engine:
                 return
             part = combo.parts[k]
             cr = self.compiled[part.rule]
-            fixed = {}
+            fixed: Binding = {}
             for var in cr.rule.lhs.nodes:
                 c = classes.get((part.alias, var))
                 if c is not None and c in chosen:

@@ -13,20 +13,44 @@ over what the parent has computed; nothing outside this module touches them.
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Iterable
+from typing import Literal
 
 from .model import LinkKey, WorldModel, without_geometry
 
-_NO_ORIGIN: dict = {}
-_EMPTY: frozenset = frozenset()
+# Where a symbol created during search came from: (rule, RHS node, ids of the
+# LHS symbols the rule linked it to).
+Origin = tuple[str, str, tuple[int, ...]]
+# A link index: (symbol, label) -> the symbols at the other end.
+LinkIndex = dict[tuple[int, str], set[int]]
+# ``State.key()``: (types, links among original symbols, links touching
+# created symbols, activated rules), created symbols renamed -1, -2, ...
+StateKey = tuple[frozenset[tuple[int, str]], frozenset[LinkKey], frozenset[LinkKey], frozenset[str]]
+
+_NO_ORIGIN: dict[int, Origin] = {}
+_EMPTY: frozenset[LinkKey] = frozenset()
 _new = object.__new__
 
 
 class State:
     __slots__ = ("types", "links", "next_id", "base", "activated", "origin", "_out", "_in", "_bytype", "_key",
                  "_touch", "_tkey", "_delta")
+    types: dict[int, str]
+    links: frozenset[LinkKey]
+    next_id: int
+    base: int
+    activated: frozenset[str]
+    origin: dict[int, Origin]
+    _out: LinkIndex | None
+    _in: LinkIndex | None
+    _bytype: dict[str, list[int]] | None
+    _key: StateKey | None
+    _touch: frozenset[LinkKey] | None
+    _tkey: frozenset[tuple[int, str]] | None
+    _delta: tuple[State, frozenset[LinkKey], frozenset[LinkKey]] | None
 
     def __init__(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int, base: int,
-                 activated: frozenset[str] = frozenset(), origin: dict | None = None):
+                 activated: frozenset[str] = frozenset(), origin: dict[int, Origin] | None = None):
         self.types = types          # never mutated once built
         self.links = links
         self.next_id = next_id      # id the next created symbol gets
@@ -55,7 +79,7 @@ class State:
 
     # -- successors ---------------------------------------------------------
     def derive(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int,
-               activated: frozenset[str], origin: dict) -> State:
+               activated: frozenset[str], origin: dict[int, Origin]) -> State:
         """The state a rule application makes from this one (same ``base``).
 
         ``types`` is this state's own dict when the application changed no
@@ -77,7 +101,8 @@ class State:
         ptouch = self._touch
         if ptouch is None and not plinks:
             ptouch = _EMPTY
-        touch = delta = None
+        touch: frozenset[LinkKey] | None = None
+        delta: tuple[State, frozenset[LinkKey], frozenset[LinkKey]] | None = None
         if ptouch is not None or self._out is not None:
             added = links - plinks
             if ptouch is not None:
@@ -95,7 +120,7 @@ class State:
             nxt._bytype = nxt._tkey = None
         return nxt
 
-    def with_activated(self, names) -> State:
+    def with_activated(self, names: Iterable[str]) -> State:
         """This state with the rules ``names`` activated too; the structure,
         and every cache of it, is shared."""
         nxt = State(self.types, self.links, self.next_id, self.base, self.activated | frozenset(names),
@@ -114,55 +139,63 @@ class State:
 
     # -- indexes ------------------------------------------------------------
     @property
-    def out(self) -> dict[tuple[int, str], set[int]]:
-        if self._out is None:
-            self._build()
-        return self._out
+    def out(self) -> LinkIndex:
+        out = self._out
+        if out is None:
+            out = self._build()[0]
+        return out
 
     @property
-    def inc(self) -> dict[tuple[int, str], set[int]]:
-        if self._in is None:
-            self._build()
-        return self._in
+    def inc(self) -> LinkIndex:
+        inc = self._in
+        if inc is None:
+            inc = self._build()[1]
+        return inc
 
-    def _build(self) -> None:
+    def _build(self) -> tuple[LinkIndex, LinkIndex]:
+        """Build both link indexes (from the parent's, when it has them) and return them."""
         delta, self._delta = self._delta, None
-        if delta is not None and delta[0]._out is not None:
-            # Copy the parent's indexes (shallow, fast) and patch what changed;
-            # the parent's sets are shared, so changed ones are copied first.
+        if delta is not None:
             parent, added, removed = delta
-            out, inc = defaultdict(set, parent._out), defaultdict(set, parent._in)
-            for index, a, b in ((out, 0, 1), (inc, 1, 0)):
-                touched = {}
-                for k in removed:
-                    key = (k[a], k[2])
-                    if key not in touched:
-                        touched[key] = index[key] = set(index.get(key, ()))
-                    touched[key].discard(k[b])
-                for k in added:
-                    key = (k[a], k[2])
-                    if key not in touched:
-                        touched[key] = index[key] = set(index.get(key, ()))
-                    touched[key].add(k[b])
-                for key, v in touched.items():
-                    if not v:
-                        del index[key]
-            self._out, self._in = out, inc
-            return
+            pout, pinc = parent._out, parent._in  # built together: both or neither is None
+            if pout is not None and pinc is not None:
+                # Copy the parent's indexes (shallow, fast) and patch what changed;
+                # the parent's sets are shared, so changed ones are copied first.
+                out, inc = defaultdict(set, pout), defaultdict(set, pinc)
+                sides: tuple[tuple[LinkIndex, Literal[0, 1], Literal[0, 1]], ...] = ((out, 0, 1), (inc, 1, 0))
+                for index, a, b in sides:
+                    touched: LinkIndex = {}
+                    for k in removed:
+                        key = (k[a], k[2])
+                        if key not in touched:
+                            touched[key] = index[key] = set(index.get(key, ()))
+                        touched[key].discard(k[b])
+                    for k in added:
+                        key = (k[a], k[2])
+                        if key not in touched:
+                            touched[key] = index[key] = set(index.get(key, ()))
+                        touched[key].add(k[b])
+                    for key, v in touched.items():
+                        if not v:
+                            del index[key]
+                self._out, self._in = out, inc
+                return out, inc
         out, inc = defaultdict(set), defaultdict(set)
         for s, d, l in self.links:
             out[(s, l)].add(d)
             inc[(d, l)].add(s)
         self._out, self._in = out, inc
+        return out, inc
 
     @property
     def by_type(self) -> dict[str, list[int]]:
-        if self._bytype is None:
+        bt = self._bytype
+        if bt is None:
             bt = defaultdict(list)
             for i, t in self.types.items():
                 bt[t].append(i)
             self._bytype = bt
-        return self._bytype
+        return bt
 
     @property
     def touching_created(self) -> frozenset[LinkKey]:
@@ -174,16 +207,17 @@ class State:
         return t
 
     # -- identity -----------------------------------------------------------
-    def key(self):
-        if self._key is None:
-            self._key = _canonical_key(self)
-        return self._key
+    def key(self) -> StateKey:
+        k = self._key
+        if k is None:
+            k = self._key = _canonical_key(self)
+        return k
 
     def __repr__(self) -> str:
         return f"State({len(self.types)} symbols, {len(self.links)} links)"
 
 
-def _canonical_key(st: State):
+def _canonical_key(st: State) -> StateKey:
     """(types, links among original symbols, links touching created symbols,
     activated), created symbols renamed canonically (-1, -2, ...).
 
@@ -201,8 +235,8 @@ def _canonical_key(st: State):
     touch = st.touching_created
     # Colour refinement over created symbols: start from the type and the links
     # to original symbols, then fold in the colours of created neighbours.
-    nbrs: dict[int, list] = {c: [] for c in created}
-    fixed: dict[int, list] = {c: [] for c in created}
+    nbrs: dict[int, list[tuple[str, int, int]]] = {c: [] for c in created}
+    fixed: dict[int, list[tuple[str, int, int]]] = {c: [] for c in created}
     for s, d, l in touch:
         if s >= base:
             (nbrs[s].append((l, 1, d)) if d >= base else fixed[s].append((l, 1, d)))

@@ -15,12 +15,19 @@ from __future__ import annotations
 import heapq
 import itertools
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 from .grammar import Grammar
+from .matching import Binding
 from .model import WorldModel
-from .rewrite import CompiledRule, Engine, Step
+from .plans import Step
+from .rewrite import CompiledRule, Engine
 from .state import State
+
+# The closest a search came: (differences left, the steps that got there).
+Best = tuple[int, tuple[Step, ...]]
 
 
 @dataclass
@@ -31,7 +38,7 @@ class VerifyResult:
     seconds: float = 0.0
     expanded: int = 0
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:  # plain data (JSON): values of mixed types
         return {"valid": self.valid, "steps": [s.to_dict() for s in self.steps], "reason": self.reason,
                 "seconds": self.seconds}
 
@@ -72,7 +79,7 @@ class Verifier:
         return res
 
     # -- the search ---------------------------------------------------------
-    def _verify(self, cur: State, prop: State, deadline) -> VerifyResult:
+    def _verify(self, cur: State, prop: State, deadline: float | None) -> VerifyResult:
         if cur.types == prop.types and cur.links == prop.links:
             return VerifyResult(True, reason="no structural change")
         new_ids = sorted(i for i in prop.types if i not in cur.types)
@@ -90,12 +97,13 @@ class Verifier:
             return VerifyResult(True, found, expanded=expanded)
         return VerifyResult(False, reason=self._explain(cur, prop, best), expanded=expanded)
 
-    def _search(self, start: State, prop: State, new_ids: list[int], direct: bool, deadline):
+    def _search(self, start: State, prop: State, new_ids: list[int], direct: bool,
+                deadline: float | None) -> tuple[list[Step] | None, Best, int]:
         tie = itertools.count()
         d0 = _diff_size(start, prop)
-        heap = [(d0, 0, next(tie), start, ())]
+        heap: list[tuple[int, int, int, State, tuple[Step, ...]]] = [(d0, 0, next(tie), start, ())]
         seen = {(frozenset(start.types.items()), start.links)}
-        best = (d0, ())
+        best: Best = (d0, ())
         expanded = 0
         budget = None if direct else self.detour_budget
         while heap:
@@ -120,7 +128,7 @@ class Verifier:
                 heapq.heappush(heap, (nd, depth + 1, next(tie), nxt, path + (step,)))
         return None, best, expanded
 
-    def _successors(self, st: State, prop: State, new_ids: list[int], direct: bool):
+    def _successors(self, st: State, prop: State, new_ids: list[int], direct: bool) -> Iterator[tuple[Step, State]]:
         free_ids = [i for i in new_ids if i not in st.types]
         touched = _touched(st, prop)
         for cr in self.rules:
@@ -133,12 +141,12 @@ class Verifier:
                         continue
                     yield Step(cr.name, b), nxt
 
-    def _candidate_matches(self, cr: CompiledRule, st: State, touched: set[int], direct: bool):
+    def _candidate_matches(self, cr: CompiledRule, st: State, touched: set[int], direct: bool) -> Iterator[Binding]:
         anchors = self.anchors[cr.name]
         if not direct or not anchors or cr.effect is not None:
             yield from cr.matches(st)
             return
-        seen = set()
+        seen: set[tuple[tuple[str, int], ...]] = set()
         for v in anchors:
             for sym in touched:
                 if sym not in st.types:
@@ -150,8 +158,8 @@ class Verifier:
                         yield m
 
     # -- explanations -------------------------------------------------------
-    def _explain(self, cur: State, prop: State, best) -> str:
-        problems = []
+    def _explain(self, cur: State, prop: State, best: Best | None) -> str:
+        problems: list[str] = []
         for i, t in prop.types.items():
             if i not in cur.types:
                 if not any(t in self._creatable(cr) for cr in self.rules) and not self._retypable_to(t):
@@ -164,7 +172,7 @@ class Verifier:
                     self.grammar.types.is_a(t, cr.rule.lhs.nodes[n].type) for n in cr.rule.deleted)
                     for cr in self.rules):
                 problems.append(f"symbol {i} ({t}) is gone, but no rule deletes a '{t}'")
-        def ptype(st, i):
+        def ptype(st: State, i: int) -> str | None:
             return prop.types.get(i) or cur.types.get(i)
         for s, d, l in sorted(prop.links - cur.links):
             if not any(self._link_change(ts, l, td, create=True)
@@ -249,7 +257,7 @@ class Verifier:
 
 
 def _touched(st: State, prop: State) -> set[int]:
-    out = set()
+    out: set[int] = set()
     for i, t in st.types.items():
         if prop.types.get(i) != t:
             out.add(i)
@@ -259,7 +267,8 @@ def _touched(st: State, prop: State) -> set[int]:
     return out
 
 
-def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State, direct: bool):
+def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State,
+                direct: bool) -> Iterator[dict[str, int] | None]:
     n = len(cr.created)
     if n == 0:
         yield None
@@ -273,7 +282,7 @@ def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State, direct: bool
         yield dict(zip(names, combo))
 
 
-def _moves_toward(old: State, new: State, prop: State, cr: CompiledRule, b: dict) -> bool:
+def _moves_toward(old: State, new: State, prop: State, cr: CompiledRule, b: Binding) -> bool:
     """Every change is one the proposal has, and none is undone later."""
     pt = prop.types
     for i in (b[v] for v, _ in cr.created):

@@ -31,7 +31,7 @@ still open, a module-scoped one say, to a failing test's report).
   for sure (``agm demo``, ``python -m services.sim``...); ``agm(*args)`` runs an
   ``agm`` command to its end (``agm_cmd`` is its command line).
 - ``Client``: the test's Zenoh session (a ``tool`` node): ``model()``, ``plan()``,
-  ``ask()``, ``propose()``, ``alive()``, ``wait_alive()``, ``sync()``, and what it
+  ``ask()``, ``propose()``, ``alive()``, ``wait_alive()``, ``wait_answer()``, ``sync()``, and what it
   heard: ``events``, ``versions`` (of published models) and ``plans``.
 - ``Stack(Client)``: ``agm up`` plus a client; ``pids()``, ``launcher_state()``,
   ``cli()``, ``log()``, ``wait_up()``, ``achieved()``, ``wait()`` (wait_for that gives
@@ -338,11 +338,18 @@ class Client:
         return wait_for(predicate, timeout, what)
 
     def wait_alive(self, *components: tuple[str, str], timeout: float = 30.0) -> set[tuple[str, str]]:
-        """Until each (role, name) has its liveliness token (a service declares it after
-        its queryables, so it answers once alive)."""
+        """Until each (role, name) has its liveliness token.  A service declares it after
+        its queryables, so the router routes queries to it; but this session may learn of
+        a queryable a moment after the router does, and a query it sends before that gets
+        no answer at once: query through ``wait_answer`` (or a wait) right after this."""
         want = set(components)
         return self.wait(lambda: (live := self.alive_components()) >= want and live, timeout,
                          f"liveliness of {sorted(want)}")
+
+    def wait_answer(self, key: str, payload: bytes | None = None, timeout: float = 30.0, what: str | None = None):
+        """Until a query on ``key`` gets an ok answer; that Answer."""
+        return self.wait(lambda: (a := self.node.get_one(key, payload, timeout=2.0)) is not None and a.ok and a,
+                         timeout, what or f"an answer on {key}")
 
     def achieved(self, timeout: float = 30.0):
         """Until the executive's plan says the mission is achieved; that plan."""
@@ -436,8 +443,13 @@ class Stack(Client):
         return wait_for(predicate, timeout, what, abort=self._launcher_gone)
 
     def wait_up(self, timeout: float = 60.0) -> set[tuple[str, str]]:
-        """Until every component of the settings file has its liveliness token."""
-        return self.wait_alive(*((c["role"], c["name"]) for c in self.components()), timeout=timeout)
+        """Until every component of the settings file has its liveliness token and, when
+        the stack has an executive, this session gets its model."""
+        comps = self.components()
+        live = self.wait_alive(*((c["role"], c["name"]) for c in comps), timeout=timeout)
+        if any(c["role"] == "executive" for c in comps):
+            self.wait_answer(self.keys.model, timeout=timeout, what="the executive's model")
+        return live
 
     def close(self) -> None:
         with _LIVE_LOCK:

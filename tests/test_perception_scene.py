@@ -282,6 +282,7 @@ def stack(tmp_path_factory):
             assert ready.wait(120), "the simulation did not start"
             # Each service declares its liveliness token after its queryables.
             st.wait_alive(("perception", "perception"), ("sim", "pytest-sim"), timeout=60)
+            st.wait_answer(st.keys.sim_truth, what="the sim's ground truth")   # this session routes to it
             yield st.node, st.keys, layout, tmp
         finally:
             stop.set()

@@ -547,10 +547,16 @@ def _modelled_room(version: int) -> WorldModel:
 
 def test_plan_request_for_a_superseded_model_is_cancelled(tmp_path):
     with Stack(tmp_path, "cancelbot", mug(agents={})) as st:
-        st.wait_alive(("planner", "planner"), timeout=20)
+        st.wait_up(timeout=20)                          # router, executive and planner
+        # A request for the current model first: the planner may have missed its broadcast (it
+        # can start after the executive), and it trusts a request only one version past the
+        # newest it knows.  Then versions one and two past the current one.
+        m = st.model()
+        current = m.version
+        first = decode_plan(st.wait_answer(st.keys.planner_plan, encode_plan_request(
+            m, (GRAMMARS / "mug-mission.aggt").read_text()), what="the planner service's plan").payload)
+        assert first.planner == "planner" and first.model_version == current, first
         result = {}
-        # versions one and two past the broadcast one: a request is trusted only one step ahead
-        current = st.model().version
 
         def ask_old():
             t0 = time.monotonic()

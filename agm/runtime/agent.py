@@ -21,6 +21,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from typing import Any
 
 from ..model import WorldModel
 from ..plans import Step
@@ -44,6 +45,8 @@ from .protocol import (
 
 log = logging.getLogger("agm.agent")
 
+StepKey = tuple[int, str, tuple[tuple[str, int], ...]]   # (version, rule, sorted params): AgentView.key
+
 
 class AgentView:
     """What an agent knows, without transport: the newest model and plan it
@@ -54,7 +57,7 @@ class AgentView:
         self.rules = rules
         self.model: WorldModel | None = None
         self.plan: PlanMsg | None = None
-        self.done: tuple | None = None   # (version, rule, params) last handled: not acted on twice
+        self.done: StepKey | None = None   # (version, rule, params) last handled: not acted on twice
 
     def see_model(self, m: WorldModel) -> bool:
         if self.model is None or m.version >= self.model.version:
@@ -78,7 +81,7 @@ class AgentView:
         return False
 
     @staticmethod
-    def key(version: int, step: Step) -> tuple:
+    def key(version: int, step: Step) -> StepKey:
         return version, step.rule, tuple(sorted(step.params.items()))
 
     def my_step(self) -> tuple[WorldModel, Step] | None:
@@ -99,7 +102,7 @@ class AgentView:
 
 
 class Agent:
-    def __init__(self, robot: str, name: str, rules: list[str], spec: dict, retries: int = 3,
+    def __init__(self, robot: str, name: str, rules: list[str], spec: dict[str, Any], retries: int = 3,
                  proposal_timeout: float = 5.0):
         self.robot, self.name, self.rules = robot, name, set(rules)
         self.spec = spec
@@ -149,14 +152,21 @@ class Agent:
         finally:
             self.stop()
 
+    def _started(self) -> Node:
+        """The node, which ``start`` opens."""
+        if self.node is None:
+            raise RuntimeError(f"agent {self.name} is not started")
+        return self.node
+
     # -- state ------------------------------------------------------------------------
     def refresh(self) -> None:
         """Fetch the executive's current model and plan (late joiners, stale retries)."""
-        k = self.node.keys
-        a = self.node.get_one(k.model, timeout=2.0)
+        node = self._started()
+        k = node.keys
+        a = node.get_one(k.model, timeout=2.0)
         if a is not None and a.ok:
             self._on_model(a.payload)
-        a = self.node.get_one(k.plan, timeout=2.0)
+        a = node.get_one(k.plan, timeout=2.0)
         if a is not None and a.ok:
             self._on_plan(a.payload)
 
@@ -235,8 +245,9 @@ class Agent:
         log.warning("agent %s: still stale after %d retries", self.name, self.retries)
 
     def propose(self, model: WorldModel, base_version: int) -> ProposalReply | None:
-        a = self.node.get_one(self.node.keys.proposal, encode_proposal(Proposal(self.name, base_version, model)),
-                              timeout=self.proposal_timeout)
+        node = self._started()
+        a = node.get_one(node.keys.proposal, encode_proposal(Proposal(self.name, base_version, model)),
+                         timeout=self.proposal_timeout)
         if a is None:
             return None
         if not a.ok:
@@ -248,7 +259,8 @@ class Agent:
                           links: dict[tuple[int, int, str], dict[str, str]] | None = None,
                           base_version: int | None = None) -> None:
         u = AttributeUpdate(self.name, dict(symbols or {}), dict(links or {}), base_version)
-        self.node.put(self.node.keys.attributes, encode_attributes(u))
+        node = self._started()
+        node.put(node.keys.attributes, encode_attributes(u))
 
 
 def apply_step_to_model(engine: Engine, model: WorldModel, step: Step) -> WorldModel:

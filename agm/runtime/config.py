@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import zenoh
 
 MODES = ("router", "peer", "client")
 
 
-def zenoh_config(spec: dict) -> zenoh.Config:
+def zenoh_config(spec: dict[str, Any]) -> zenoh.Config:
     mode = spec.get("mode", "client")
     if mode not in MODES:
         raise ValueError(f"zenoh mode {mode!r} is not one of {', '.join(MODES)}")
@@ -64,13 +65,13 @@ def zenoh_config(spec: dict) -> zenoh.Config:
 
 
 def component_spec(endpoint: str, role: str, mode: str = "client", listen: str | None = None,
-                   security: dict | None = None) -> dict:
+                   security: dict[str, Any] | None = None) -> dict[str, Any]:
     """The zenoh spec of a component of a settings file: the router listens on
     ``listen`` (default ``endpoint``), every other component connects to
     ``endpoint``.  ``security`` holds the secure profile's keys (see above)."""
     sec = dict(security or {})
     if role == "router":
-        spec = {"mode": "router", "listen": [listen or endpoint], "adminspace": True}
+        spec: dict[str, Any] = {"mode": "router", "listen": [listen or endpoint], "adminspace": True}
         for k in ("tls_root_ca", "tls_certificate", "tls_private_key", "users_file", "access_control"):
             if sec.get(k):
                 spec[k] = sec[k]

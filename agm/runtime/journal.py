@@ -30,6 +30,7 @@ import logging
 import os
 import time
 from pathlib import Path
+from typing import IO, Any
 
 from ..model import ModelError, WorldModel
 
@@ -41,7 +42,7 @@ class JournalError(RuntimeError):
 
 
 class Journal:
-    def __init__(self, state_dir: str | os.PathLike, snapshot_every: int = 20):
+    def __init__(self, state_dir: str | os.PathLike[str], snapshot_every: int = 20):
         self.dir = Path(state_dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         self.journal_path = self.dir / "journal.jsonl"
@@ -49,14 +50,16 @@ class Journal:
         self.snapshot_every = max(1, snapshot_every)
         self.seq = 0
         self._since_snapshot = 0
-        self._fh = None
+        self._fh: IO[bytes] | None = None
         self.pending = 0                 # deltas written but not yet synced
         self.deltas_since_full = 0
 
     # -- recovery ----------------------------------------------------------------
-    def recover(self) -> dict | None:
+    def recover(self) -> dict[str, Any] | None:
         """The last durable record, or None for a fresh state directory."""
-        last, model = None, None   # model: the last record's, while deltas are merged into it
+        # model: the last record's, while deltas are merged into it
+        last: dict[str, Any] | None = None
+        model: WorldModel | None = None
         if self.snapshot_path.exists():
             try:
                 last = json.loads(self.snapshot_path.read_text(encoding="utf-8"))
@@ -102,12 +105,12 @@ class Journal:
             os.fsync(f.fileno())
 
     # -- writing -----------------------------------------------------------------
-    def _write(self, rec: dict) -> None:
+    def _write(self, rec: dict[str, Any]) -> None:
         if self._fh is None:
             self._fh = open(self.journal_path, "ab")
         self._fh.write(json.dumps(rec, separators=(",", ":")).encode() + b"\n")
 
-    def append(self, kind: str, state: dict, **detail) -> dict:
+    def append(self, kind: str, state: dict[str, Any], **detail: Any) -> dict[str, Any]:
         """Write one full record durably (with any pending deltas before it);
         ``state`` holds 'model' and 'mission'."""
         self.seq += 1
@@ -120,7 +123,7 @@ class Journal:
             self.snapshot(rec)
         return rec
 
-    def append_delta(self, kind: str, delta: dict, **detail) -> dict:
+    def append_delta(self, kind: str, delta: dict[str, Any], **detail: Any) -> dict[str, Any]:
         """Write an attribute delta ``{symbols: [{id, attributes}], links:
         [{src, dst, label, attributes}]}``; durable only after ``sync()``."""
         self.seq += 1
@@ -138,7 +141,7 @@ class Journal:
         os.fsync(self._fh.fileno())
         self.pending = 0
 
-    def snapshot(self, rec: dict) -> None:
+    def snapshot(self, rec: dict[str, Any]) -> None:
         tmp = self.snapshot_path.with_suffix(".json.tmp")
         with open(tmp, "wb") as f:
             f.write(json.dumps(rec).encode())
@@ -158,10 +161,10 @@ class Journal:
         self._since_snapshot = 0
         log.info("snapshot at record %d (model v%d)", rec["seq"], rec["model"]["version"])
 
-    def history(self) -> list[dict]:
+    def history(self) -> list[dict[str, Any]]:
         """Every record still on disk, oldest first (closed segments, then the
         current journal): the audit trail."""
-        out = []
+        out: list[dict[str, Any]] = []
         for path in sorted(self.dir.glob("journal-*.jsonl")) + [self.journal_path]:
             if path.exists():
                 out += [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
@@ -174,14 +177,14 @@ class Journal:
             self._fh = None
 
 
-def apply_delta(model: dict, delta: dict) -> dict:
+def apply_delta(model: dict[str, Any], delta: dict[str, Any]) -> dict[str, Any]:
     """A model dict with an attribute delta merged in (a new dict; the input is untouched)."""
     m = WorldModel.from_dict(model, where="journal")
     _merge(m, delta, "delta")
     return m.to_dict()
 
 
-def _merge(model: WorldModel, delta: dict, where: str) -> None:
+def _merge(model: WorldModel, delta: dict[str, Any], where: str) -> None:
     try:
         model.merge_attributes({d["id"]: d["attributes"] for d in delta.get("symbols", [])},
                                {(d["src"], d["dst"], d["label"]): d["attributes"] for d in delta.get("links", [])})

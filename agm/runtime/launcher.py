@@ -22,6 +22,8 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
+from typing import Any, TextIO
 
 import agm
 
@@ -45,19 +47,20 @@ def die_with_parent() -> None:
 
 @dataclass
 class Child:
-    comp: dict
-    proc: subprocess.Popen | None = None
+    comp: dict[str, Any]
+    proc: subprocess.Popen[bytes] | None = None
     started: float = 0.0
     restarts: int = 0
     next_start: float = 0.0
 
     @property
     def name(self) -> str:
-        return self.comp["name"]
+        name: str = self.comp["name"]
+        return name
 
 
 class Launcher:
-    def __init__(self, settings: Settings, out=None):
+    def __init__(self, settings: Settings, out: TextIO | None = None):
         self.settings = settings
         self.out = out or sys.stdout
         self.root = Path(agm.__file__).resolve().parent.parent
@@ -72,7 +75,7 @@ class Launcher:
         with self._print_lock:
             print(line, file=self.out, flush=True)
 
-    def command(self, comp: dict) -> list[str]:
+    def command(self, comp: dict[str, Any]) -> list[str]:
         if "command" in comp:
             return list(comp["command"])
         return [sys.executable, "-u", "-m", MODULES[comp["role"]], str(self.settings.path), "--name", comp["name"]]
@@ -88,7 +91,8 @@ class Launcher:
         self.say(f"launcher | started {child.name} ({child.comp['role']}) pid {child.proc.pid}")
         self.write_pids()
 
-    def _pump(self, name: str, proc: subprocess.Popen) -> None:
+    def _pump(self, name: str, proc: subprocess.Popen[bytes]) -> None:
+        assert proc.stdout is not None  # started with stdout=PIPE
         for raw in proc.stdout:
             self.say(f"{name:>12} | {raw.decode(errors='replace').rstrip()}")
 
@@ -145,7 +149,7 @@ class Launcher:
         children = [c for c in self.children if c.proc is not None and c.proc.poll() is None]
         for group in ([c for c in children if c.comp["role"] != "router"],
                       [c for c in children if c.comp["role"] == "router"]):
-            alive = [c.proc for c in group]
+            alive = [c.proc for c in group if c.proc is not None]  # all of them: children are running
             for p in alive:
                 p.send_signal(signal.SIGTERM)
             end = time.monotonic() + 5.0
@@ -174,7 +178,7 @@ def _host_port(endpoint: str) -> tuple[str, int]:
 def up(settings_path: str) -> int:
     launcher = Launcher(load_settings(settings_path))
 
-    def on_signal(signum, _frame):
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
         launcher.stopping.set()
 
     signal.signal(signal.SIGINT, on_signal)

@@ -10,6 +10,7 @@ import queue
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, Protocol, Self, TypeVar
 
 import zenoh
 
@@ -17,6 +18,15 @@ from .config import zenoh_config
 from .protocol import ENCODING, MALFORMED, Keys, ProtocolError, encode_error
 
 log = logging.getLogger("agm.node")
+
+
+class Declared(Protocol):
+    """What ``Node.keep`` holds: a zenoh token, subscriber or queryable."""
+
+    def undeclare(self) -> object: ...
+
+
+_D = TypeVar("_D", bound=Declared)
 
 
 @dataclass
@@ -28,11 +38,11 @@ class Answer:
 
 
 class Node:
-    def __init__(self, robot: str, spec: dict, role: str, name: str, token: bool = True):
+    def __init__(self, robot: str, spec: dict[str, Any], role: str, name: str, token: bool = True):
         self.keys = Keys(robot)
         self.role, self.name = role, name
         self.session = zenoh.open(zenoh_config(spec))
-        self._declared: list = []
+        self._declared: list[Declared] = []
         self.encoding = zenoh.Encoding(ENCODING)
         self._announced = False
         if token:
@@ -46,7 +56,7 @@ class Node:
             self._announced = True
             self.keep(self.session.liveliness().declare_token(self.keys.alive(self.role, self.name)))
 
-    def keep(self, entity):
+    def keep(self, entity: _D) -> _D:
         self._declared.append(entity)
         return entity
 
@@ -54,8 +64,8 @@ class Node:
     def put(self, key: str, payload: bytes) -> None:
         self.session.put(key, payload, encoding=self.encoding)
 
-    def subscribe(self, key: str, callback) -> None:
-        def safe(sample):
+    def subscribe(self, key: str, callback: Callable[[zenoh.Sample], object]) -> None:
+        def safe(sample: zenoh.Sample) -> None:
             try:
                 callback(sample)
             except ProtocolError as e:
@@ -64,8 +74,8 @@ class Node:
                 log.exception("%s: subscriber on %s failed", self.name, key)
         self.keep(self.session.declare_subscriber(key, safe))
 
-    def queryable(self, key: str, callback) -> None:
-        def safe(query):
+    def queryable(self, key: str, callback: Callable[[zenoh.Query], object]) -> None:
+        def safe(query: zenoh.Query) -> None:
             try:
                 callback(query)
             except Exception as e:
@@ -76,10 +86,10 @@ class Node:
                     pass
         self.keep(self.session.declare_queryable(key, safe))
 
-    def reply(self, query, key: str, payload: bytes) -> None:
+    def reply(self, query: zenoh.Query, key: str, payload: bytes) -> None:
         query.reply(key, payload, encoding=self.encoding)
 
-    def reply_err(self, query, payload: bytes) -> None:
+    def reply_err(self, query: zenoh.Query, payload: bytes) -> None:
         query.reply_err(payload, encoding=self.encoding)
 
     # -- queries ---------------------------------------------------------------
@@ -88,25 +98,26 @@ class Node:
         """All answers; ``every_reply`` keeps replies on the same key apart
         (e.g. one from each of several planner services) instead of
         consolidating them into the latest."""
-        kw = {"timeout": timeout}
+        kw: dict[str, Any] = {"timeout": timeout}  # keyword arguments of Session.get
         if every_reply:
             kw["consolidation"] = zenoh.ConsolidationMode.NONE
         if payload is not None:
             kw.update(payload=payload, encoding=self.encoding)
-        out = []
+        out: list[Answer] = []
         for rep in self.session.get(selector, **kw):
             if rep.ok is not None:
                 s = rep.ok
                 out.append(Answer(str(s.key_expr), s.payload.to_bytes(), True, str(s.encoding)))
             else:
                 e = rep.err
+                assert e is not None  # a reply is ok or err
                 out.append(Answer(selector, e.payload.to_bytes(), False, str(e.encoding)))
         return out
 
     def get_one(self, selector: str, payload: bytes | None = None, timeout: float = 2.0) -> Answer | None:
         """The first answer: replies are not consolidated (each arrives at
         once) and the query is not waited to its end."""
-        kw = {"timeout": timeout, "consolidation": zenoh.ConsolidationMode.NONE}
+        kw: dict[str, Any] = {"timeout": timeout, "consolidation": zenoh.ConsolidationMode.NONE}  # of Session.get
         if payload is not None:
             kw.update(payload=payload, encoding=self.encoding)
         for rep in self.session.get(selector, **kw):
@@ -114,6 +125,7 @@ class Node:
                 s = rep.ok
                 return Answer(str(s.key_expr), s.payload.to_bytes(), True, str(s.encoding))
             e = rep.err
+            assert e is not None  # a reply is ok or err
             return Answer(selector, e.payload.to_bytes(), False, str(e.encoding))
         return None
 
@@ -122,10 +134,10 @@ class Node:
         replies = self.session.liveliness().get(selector or self.keys.alive_all, timeout=timeout)
         return sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)
 
-    def watch_alive(self, callback, selector: str | None = None) -> None:
+    def watch_alive(self, callback: Callable[[str, bool], object], selector: str | None = None) -> None:
         """callback(key, alive: bool) for each token appearing or vanishing, the
         present ones included."""
-        def on(sample):
+        def on(sample: zenoh.Sample) -> None:
             callback(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
         self.keep(self.session.liveliness().declare_subscriber(selector or self.keys.alive_all, on,
                                                                 history=True))
@@ -138,18 +150,18 @@ class Node:
                 pass
         self._declared.clear()
         try:
-            self.session.close()
+            self.session.close()  # type: ignore[no-untyped-call]  # zenoh's stub leaves Session.close unannotated
         except Exception:  # noqa: BLE001
             pass
 
-    def __enter__(self):
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
-def query_payload(query) -> bytes:
+def query_payload(query: zenoh.Query) -> bytes:
     """A query's body (empty when it has none)."""
     return query.payload.to_bytes() if query.payload is not None else b""
 
@@ -163,9 +175,11 @@ class InOrder:
 
     def __init__(self, node: Node, log: logging.Logger):
         self.node, self.log = node, log
-        self.jobs: queue.Queue = queue.Queue()
+        # (key, what, handler, query, payload), as ``queryable`` received them
+        self.jobs: queue.Queue[tuple[str, str, Callable[[zenoh.Query, bytes], None], zenoh.Query, bytes]] = \
+            queue.Queue()
 
-    def queryable(self, key: str, handler: Callable[[object, bytes], None], what: str | None = None) -> None:
+    def queryable(self, key: str, handler: Callable[[zenoh.Query, bytes], None], what: str | None = None) -> None:
         """``handler(query, payload)`` runs in ``serve``'s thread; it replies itself.
         ``what`` names a bad payload in the log (default: "<last key chunk> request")."""
         what = what or f"{key.rsplit('/', 1)[-1]} request"
@@ -191,4 +205,4 @@ class InOrder:
                 self.log.exception("%s failed", key)
                 self.node.reply_err(q, encode_error("error", f"{type(e).__name__}: {e}"))
             finally:
-                q.drop()
+                q.drop()  # type: ignore[no-untyped-call]  # zenoh's stub leaves Query.drop unannotated

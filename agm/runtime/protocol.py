@@ -15,6 +15,7 @@ from __future__ import annotations
 import re
 import time
 from dataclasses import dataclass, field
+from typing import Any, TypeVar, overload
 
 import msgpack
 
@@ -30,6 +31,7 @@ PROPOSAL_CODES = (ACCEPTED, STALE, INVALID, MALFORMED)
 ROLES = ("router", "executive", "planner", "agent", "tool", "sim", "perception", "webview")
 
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
+_T = TypeVar("_T")
 
 
 class ProtocolError(ValueError):
@@ -101,16 +103,18 @@ class Keys:
 
 # -- bytes <-> plain data -------------------------------------------------------
 
-def pack(obj) -> bytes:
-    return msgpack.packb(obj, use_bin_type=True)
+def pack(obj: object) -> bytes:
+    packed: bytes = msgpack.packb(obj, use_bin_type=True)  # msgpack ships no stubs: Any
+    return packed
 
 
-def unpack(payload: bytes | None, what: str) -> dict:
-    """Bytes to a msgpack map; anything else is a ProtocolError naming ``what``."""
+def unpack(payload: bytes | None, what: str) -> dict[Any, Any]:
+    """Bytes to a msgpack map; anything else is a ProtocolError naming ``what``.
+    (Plain data: any values, and keys need not be strings, strict_map_key=False.)"""
     if payload is None or len(payload) == 0:
         raise ProtocolError(what, "empty payload")
     try:
-        data = msgpack.unpackb(payload, raw=False, strict_map_key=False)
+        data = msgpack.unpackb(payload, raw=False, strict_map_key=False)  # msgpack ships no stubs: Any
     except Exception as e:  # noqa: BLE001 - msgpack raises several unrelated types
         raise ProtocolError(what, f"not valid msgpack ({e.__class__.__name__}: {e})") from None
     if not isinstance(data, dict):
@@ -118,13 +122,27 @@ def unpack(payload: bytes | None, what: str) -> dict:
     return data
 
 
-def _get(d: dict, what: str, name: str, kind, required: bool = True, default=None):
+_Kind = type[_T] | tuple[type[_T], ...]
+
+
+@overload
+def _get(d: dict[Any, Any], what: str, name: str, kind: _Kind[_T]) -> _T: ...
+@overload
+def _get(d: dict[Any, Any], what: str, name: str, kind: _Kind[_T], required: bool, default: _T) -> _T: ...
+@overload
+def _get(d: dict[Any, Any], what: str, name: str, kind: _Kind[_T], required: bool = ...,
+         default: None = None) -> _T | None: ...
+def _get(d: dict[Any, Any], what: str, name: str, kind: _Kind[_T], required: bool = True,
+         default: _T | None = None) -> _T | None:
+    """``d[name]`` checked to be a ``kind`` (a type or a tuple of types; a bool is
+    never an int unless ``kind`` says bool); missing or None: ``default``, or a
+    ProtocolError when ``required``."""
     if name not in d or d[name] is None:
         if required:
             raise ProtocolError(f"{what}.{name}", "missing")
         return default
     v = d[name]
-    kinds = kind if isinstance(kind, tuple) else (kind,)
+    kinds: tuple[type[_T], ...] = kind if isinstance(kind, tuple) else (kind,)
     if isinstance(v, bool) and bool not in kinds:
         raise ProtocolError(f"{what}.{name}", f"expected {_kname(kinds)}, got {v!r}")
     if not isinstance(v, kinds):
@@ -132,11 +150,11 @@ def _get(d: dict, what: str, name: str, kind, required: bool = True, default=Non
     return v
 
 
-def _kname(kinds) -> str:
+def _kname(kinds: tuple[type[object], ...]) -> str:
     return " or ".join(k.__name__ for k in kinds)
 
 
-def _model(d, what: str) -> WorldModel:
+def _model(d: dict[str, Any], what: str) -> WorldModel:
     try:
         return WorldModel.from_dict(d, where=what)
     except ModelError as e:
@@ -145,7 +163,7 @@ def _model(d, what: str) -> WorldModel:
         raise ProtocolError(head if rest else what, rest or msg) from None
 
 
-def _str_map(v, what: str) -> dict[str, str]:
+def _str_map(v: object, what: str) -> dict[str, str]:
     if v is None:
         return {}
     if not isinstance(v, dict):
@@ -182,27 +200,27 @@ class PlanMsg(PlanResult):
     planner: str = field(default="", kw_only=True)  # who planned it: a planner service's name, or "in-process"
 
     @classmethod
-    def of(cls, result: PlanResult, model_version: int, planner: str, **kw) -> PlanMsg:
+    def of(cls, result: PlanResult, model_version: int, planner: str, **kw: Any) -> PlanMsg:
         return cls(result.status, list(result.steps) if result.solved else [], result.cost if result.solved else 0.0,
                    result.seconds, result.expanded, result.generated, result.message,
                    model_version=model_version, planner=planner, **kw)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"model_version": self.model_version, "status": self.status.value,
                 "steps": [_step_dict(s) for s in self.steps], "cost": float(self.cost),
                 "mission_achieved": self.mission_achieved, "missing_agents": list(self.missing_agents),
                 "message": self.message, "planner": self.planner, "seconds": float(self.seconds)}
 
 
-def _step_dict(s: Step) -> dict:
-    d: dict = {"rule": s.rule, "params": dict(s.params)}
+def _step_dict(s: Step) -> dict[str, Any]:
+    d: dict[str, Any] = {"rule": s.rule, "params": dict(s.params)}
     if s.hierarchical:
         d["hierarchical"] = True
     return d
 
 
-def plan_from_dict(d: dict, what: str = "plan") -> PlanMsg:
-    steps = []
+def plan_from_dict(d: dict[Any, Any], what: str = "plan") -> PlanMsg:
+    steps: list[Step] = []
     for i, s in enumerate(_get(d, what, "steps", list)):
         at = f"{what}.steps[{i}]"
         if not isinstance(s, dict):
@@ -245,7 +263,7 @@ class Proposal:
     base_version: int
     model: WorldModel
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"agent": self.agent, "base_version": self.base_version, "model": self.model.to_dict()}
 
 
@@ -268,7 +286,7 @@ class ProposalReply:
     reason: str
     code: str           # accepted | stale | invalid | malformed
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"accepted": self.accepted, "version": self.version, "reason": self.reason, "code": self.code}
 
 
@@ -295,11 +313,12 @@ class AttributeUpdate:
     base_version: int | None = None
     version: int | None = None   # set by the executive when it republishes the applied update
 
-    def to_dict(self) -> dict:
-        d = {"agent": self.agent,
-             "symbols": [{"id": i, "attributes": dict(a)} for i, a in sorted(self.symbols.items())],
-             "links": [{"src": s, "dst": t, "label": l, "attributes": dict(a)}
-                       for (s, t, l), a in sorted(self.links.items())]}
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "agent": self.agent,
+            "symbols": [{"id": i, "attributes": dict(a)} for i, a in sorted(self.symbols.items())],
+            "links": [{"src": s, "dst": t, "label": l, "attributes": dict(a)}
+                      for (s, t, l), a in sorted(self.links.items())]}
         if self.base_version is not None:
             d["base_version"] = self.base_version
         if self.version is not None:
@@ -341,7 +360,7 @@ def decode_attributes(payload: bytes, what: str = "attributes") -> AttributeUpda
 
 # -- mission --------------------------------------------------------------------
 
-def encode_mission(text: str, **extra) -> bytes:
+def encode_mission(text: str, **extra: Any) -> bytes:
     return pack({"text": text, **extra})
 
 
@@ -353,7 +372,7 @@ def encode_mission_reply(accepted: bool, text: str, reason: str = "", version: i
     return pack({"accepted": accepted, "text": text, "reason": reason, "version": version})
 
 
-def decode_mission_reply(payload: bytes, what: str = "mission_reply") -> dict:
+def decode_mission_reply(payload: bytes, what: str = "mission_reply") -> dict[str, Any]:
     d = unpack(payload, what)
     return {"accepted": _get(d, what, "accepted", bool), "text": _get(d, what, "text", str),
             "reason": _get(d, what, "reason", str, False, ""), "version": _get(d, what, "version", int, False, 0)}
@@ -366,10 +385,10 @@ class Event:
     source: str
     event: str
     version: int
-    detail: dict = field(default_factory=dict)
+    detail: dict[str, Any] = field(default_factory=dict)
     time: float = field(default_factory=time.time)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"time": self.time, "source": self.source, "event": self.event, "version": self.version,
                 "detail": dict(self.detail)}
 
@@ -391,7 +410,7 @@ def encode_plan_request(model: WorldModel, mission: str, mode: str = "optimal",
     return pack({"model": model.to_dict(), "mission": mission, "mode": mode, "time_limit": time_limit})
 
 
-def decode_plan_request(payload: bytes, what: str = "plan_request") -> dict:
+def decode_plan_request(payload: bytes, what: str = "plan_request") -> dict[str, Any]:
     d = unpack(payload, what)
     mode = _get(d, what, "mode", str, False, "optimal")
     if mode not in ("optimal", "fast"):
@@ -406,18 +425,18 @@ def encode_verify_request(current: WorldModel, proposed: WorldModel, time_limit:
     return pack({"current": current.to_dict(), "proposed": proposed.to_dict(), "time_limit": time_limit})
 
 
-def decode_verify_request(payload: bytes, what: str = "verify_request") -> dict:
+def decode_verify_request(payload: bytes, what: str = "verify_request") -> dict[str, Any]:
     d = unpack(payload, what)
     return {"current": _model(_get(d, what, "current", dict), f"{what}.current"),
             "proposed": _model(_get(d, what, "proposed", dict), f"{what}.proposed"),
             "time_limit": float(_get(d, what, "time_limit", (int, float), False, 1.0))}
 
 
-def encode_verify_reply(valid: bool, steps: list[dict], reason: str, seconds: float = 0.0) -> bytes:
+def encode_verify_reply(valid: bool, steps: list[dict[str, Any]], reason: str, seconds: float = 0.0) -> bytes:
     return pack({"valid": valid, "steps": steps, "reason": reason, "seconds": seconds})
 
 
-def decode_verify_reply(payload: bytes, what: str = "verify_reply") -> dict:
+def decode_verify_reply(payload: bytes, what: str = "verify_reply") -> dict[str, Any]:
     d = unpack(payload, what)
     return {"valid": _get(d, what, "valid", bool), "steps": _get(d, what, "steps", list, False, []),
             "reason": _get(d, what, "reason", str, False, "")}
@@ -436,7 +455,7 @@ def encode_agent_info(name: str, rules: list[str]) -> bytes:
     return pack({"name": name, "rules": sorted(rules)})
 
 
-def decode_agent_info(payload: bytes, what: str = "agent_info") -> dict:
+def decode_agent_info(payload: bytes, what: str = "agent_info") -> dict[str, Any]:
     d = unpack(payload, what)
     rules = _get(d, what, "rules", list)
     if not all(isinstance(r, str) for r in rules):

@@ -44,7 +44,7 @@ def make_tls(out: Path, hosts: list[str], days: int = 365) -> None:
     now = datetime.datetime.now(datetime.UTC)
     start, end = now - datetime.timedelta(minutes=5), now + datetime.timedelta(days=days)
 
-    def pem_key(k) -> bytes:
+    def pem_key(k: ec.EllipticCurvePrivateKey) -> bytes:
         return k.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
                                serialization.NoEncryption())
 
@@ -57,7 +57,7 @@ def make_tls(out: Path, hosts: list[str], days: int = 365) -> None:
                                        data_encipherment=False, key_agreement=False, key_cert_sign=True,
                                        crl_sign=True, encipher_only=False, decipher_only=False), critical=True)
           .sign(ca_key, hashes.SHA256()))
-    sans = []
+    sans: list[x509.GeneralName] = []
     for h in hosts:
         try:
             sans.append(x509.IPAddress(ipaddress.ip_address(h)))

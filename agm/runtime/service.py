@@ -9,12 +9,14 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
+from types import FrameType
+from typing import Any
 
 from .config import component_spec
 from .settings import Settings, SettingsError, load_settings
 
 
-def spec_for(settings: Settings, comp: dict) -> dict:
+def spec_for(settings: Settings, comp: dict[str, Any]) -> dict[str, Any]:
     sec = settings.security(comp.get("zenoh_user", comp["name"]), comp["role"])
     return component_spec(settings.endpoint, comp["role"], comp.get("mode", settings.mode), settings.listen, sec)
 
@@ -33,7 +35,7 @@ class _Stop(threading.Event):
         return True
 
 
-def service_main(role: str, run: Callable[[Settings, dict, threading.Event], int | None],
+def service_main(role: str, run: Callable[[Settings, dict[str, Any], threading.Event], int | None],
                  argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog=f"services.{role}")
     ap.add_argument("settings", help="the stack's settings file (configs/*.toml)")
@@ -53,7 +55,7 @@ def service_main(role: str, run: Callable[[Settings, dict, threading.Event], int
         return 2
     stop = _Stop()
 
-    def on_signal(signum, _frame):
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
         log.info("stopping (%s)", signal.Signals(signum).name)
         # Not stop.set() here: the handler runs in the main thread, which may be inside
         # stop.wait() holding the Event's (non-reentrant) lock, and would deadlock on it.

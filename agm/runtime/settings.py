@@ -33,6 +33,7 @@ import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from .protocol import ROLES, ProtocolError, check_name
 
@@ -51,20 +52,20 @@ class Settings:
     state_dir: Path
     endpoint: str
     mode: str
-    components: list[dict] = field(default_factory=list)
+    components: list[dict[str, Any]] = field(default_factory=list)
     listen: str | None = None
     secrets_dir: Path | None = None
     access_control: Path | None = None
 
-    def component(self, name: str) -> dict:
+    def component(self, name: str) -> dict[str, Any]:
         for c in self.components:
             if c["name"] == name:
                 return c
         raise SettingsError(f"{self.path}: no component named {name!r}")
 
-    def security(self, user: str | None, role: str) -> dict:
+    def security(self, user: str | None, role: str) -> dict[str, Any]:
         """The secure profile's part of a component's zenoh spec ({} when off)."""
-        out: dict = {}
+        out: dict[str, Any] = {}
         if self.secrets_dir is not None:
             d = self.secrets_dir
             out["tls_root_ca"] = str(d / "ca.pem")
@@ -85,7 +86,7 @@ class Settings:
             out["access_control"] = str(self.access_control)
         return out
 
-    def tool_security(self) -> dict:
+    def tool_security(self) -> dict[str, Any]:
         return self.security(os.environ.get("AGM_ZENOH_USER", "operator"), "tool")
 
     @property
@@ -93,7 +94,7 @@ class Settings:
         return self.state_dir / "launcher.json"
 
 
-def load_settings(path: str | os.PathLike) -> Settings:
+def load_settings(path: str | os.PathLike[str]) -> Settings:
     p = Path(path).resolve()
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
@@ -109,7 +110,7 @@ def load_settings(path: str | os.PathLike) -> Settings:
     z = data.get("zenoh", {})
     endpoint = os.environ.get("AGM_ZENOH_ENDPOINT") or z.get("endpoint", DEFAULT_ENDPOINT)
     state_dir = Path(os.environ.get("AGM_STATE_DIR") or base / data.get("state_dir", f"state/{robot}"))
-    comps = []
+    comps: list[dict[str, Any]] = []
     for i, c in enumerate(data.get("component", [])):
         at = f"{p}: component[{i}]"
         if not isinstance(c, dict) or "name" not in c or "role" not in c:

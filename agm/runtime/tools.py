@@ -8,7 +8,11 @@ import json
 import os
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
+
+import zenoh
 
 from ..worldio import load_world
 from .node import Node
@@ -30,12 +34,12 @@ class ToolError(RuntimeError):
     """Nothing answered, or the answer was not what the protocol says."""
 
 
-def tool_node(robot: str, endpoint: str, security: dict | None = None) -> Node:
+def tool_node(robot: str, endpoint: str, security: dict[str, Any] | None = None) -> Node:
     spec = {"mode": "client", "connect": [endpoint], **(security or {})}
     return Node(robot, spec, "tool", f"tool-{os.getpid()}", token=False)
 
 
-def _one(node: Node, key: str, payload: bytes | None = None, timeout: float = 3.0):
+def _one(node: Node, key: str, payload: bytes | None = None, timeout: float = 3.0) -> bytes:
     a = node.get_one(key, payload, timeout)
     if a is None:
         raise ToolError(f"nothing answered on {key} within {timeout:g} s (is the executive running?)")
@@ -44,37 +48,38 @@ def _one(node: Node, key: str, payload: bytes | None = None, timeout: float = 3.
     return a.payload
 
 
-def get_model(node: Node) -> dict:
+def get_model(node: Node) -> dict[str, Any]:
     return decode_model(_one(node, node.keys.model)).to_dict()
 
 
-def get_plan(node: Node) -> dict:
+def get_plan(node: Node) -> dict[str, Any]:
     return decode_plan(_one(node, node.keys.plan)).to_dict()
 
 
-def status(node: Node, pid_file: Path | None) -> dict:
+def status(node: Node, pid_file: Path | None) -> dict[str, Any]:
     k = node.keys
-    out = {"robot": k.robot, "version": None, "mission_achieved": None, "components": []}
+    components: list[dict[str, Any]] = []
+    out: dict[str, Any] = {"robot": k.robot, "version": None, "mission_achieved": None, "components": components}
     try:
         out["version"] = get_model(node)["version"]
         out["mission_achieved"] = get_plan(node)["mission_achieved"]
     except ToolError as e:
         out["error"] = str(e)
-    live = {k.parse_alive(key) for key in node.alive()}
-    live.discard(None)
-    listed = set()
+    live = {p for p in map(k.parse_alive, node.alive()) if p is not None}
+    listed: set[tuple[str, str]] = set()
     if pid_file is not None and pid_file.exists():
         for c in json.loads(pid_file.read_text()).get("components", []):
             listed.add((c["role"], c["name"]))
-            out["components"].append({"name": c["name"], "role": c["role"], "pid": c["pid"],
-                                      "alive": (c["role"], c["name"]) in live})
+            components.append({"name": c["name"], "role": c["role"], "pid": c["pid"],
+                               "alive": (c["role"], c["name"]) in live})
     for role, name in sorted(live - listed):
         if role != "tool":
-            out["components"].append({"name": name, "role": role, "pid": None, "alive": True})
+            components.append({"name": name, "role": role, "pid": None, "alive": True})
     return out
 
 
-def propose(node: Node, world_file: str, base_version: int | None = None, agent: str = "operator") -> dict:
+def propose(node: Node, world_file: str, base_version: int | None = None,
+            agent: str = "operator") -> dict[str, Any]:
     model = load_world(world_file)
     if base_version is None:
         base_version = get_model(node)["version"]
@@ -82,7 +87,7 @@ def propose(node: Node, world_file: str, base_version: int | None = None, agent:
     return decode_proposal_reply(_one(node, node.keys.proposal, payload, timeout=10.0)).to_dict()
 
 
-def mission(node: Node, mission_file: str | None = None) -> dict:
+def mission(node: Node, mission_file: str | None = None) -> dict[str, Any]:
     if mission_file is None:
         payload = _one(node, node.keys.mission)
         return {"text": decode_mission(payload)}
@@ -90,12 +95,13 @@ def mission(node: Node, mission_file: str | None = None) -> dict:
     return decode_mission_reply(_one(node, node.keys.mission, encode_mission(text), timeout=10.0))
 
 
-def watch(node: Node, on_event, count: int | None = None, timeout: float | None = None) -> int:
+def watch(node: Node, on_event: Callable[[dict[str, Any]], object], count: int | None = None,
+          timeout: float | None = None) -> int:
     """Call on_event(dict) for each event until ``count`` events or ``timeout`` s."""
     done = threading.Event()
     seen = [0]
 
-    def on(sample):
+    def on(sample: zenoh.Sample) -> None:
         try:
             e = decode_event(sample.payload.to_bytes()).to_dict()
         except ProtocolError as err:
@@ -113,7 +119,7 @@ def watch(node: Node, on_event, count: int | None = None, timeout: float | None 
     return seen[0]
 
 
-def format_event(e: dict) -> str:
+def format_event(e: dict[str, Any]) -> str:
     t = time.strftime("%H:%M:%S", time.localtime(e.get("time", 0)))
     detail = " ".join(f"{k}={v}" for k, v in e.get("detail", {}).items())
     return f"{t} v{e.get('version', '?')} {e.get('source', '?')}: {e.get('event')} {detail}".rstrip()

@@ -21,18 +21,19 @@ import json
 import msgpack
 
 
-def _plain(o):
+def _plain(o: object) -> dict[str, str]:
     if isinstance(o, bytes):
         return {"$bytes": base64.b64encode(o).decode()}
     raise TypeError(f"{type(o).__name__} is not JSON serialisable")
 
 
-def decode_msgpack(key, value: bytes) -> str:
+def decode_msgpack(key: str, value: bytes) -> str:
     """msgpack bytes -> one line of JSON."""
-    data = msgpack.unpackb(value, raw=False, strict_map_key=False)
+    data = msgpack.unpackb(value, raw=False, strict_map_key=False)  # msgpack ships no stubs: Any
     return json.dumps(data, default=_plain, sort_keys=True)
 
 
-def encode_msgpack(key, value: str) -> bytes:
+def encode_msgpack(key: str, value: str) -> bytes:
     """JSON text -> msgpack bytes (for ``put`` / ``get -v``)."""
-    return msgpack.packb(json.loads(value), use_bin_type=True)
+    packed: bytes = msgpack.packb(json.loads(value), use_bin_type=True)  # msgpack ships no stubs: Any
+    return packed

@@ -8,7 +8,9 @@ copy).  docs/protocol.md describes them.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any, SupportsFloat
 
 import numpy as np
 
@@ -31,24 +33,24 @@ class Cloud:
         return self.camera[:3, 3]
 
 
-def _floats(d: dict, what: str, name: str, n: int) -> list[float]:
+def _floats(d: dict[Any, Any], what: str, name: str, n: int) -> list[float]:
     v = d.get(name)
     if not isinstance(v, (list, tuple)) or len(v) != n or not all(isinstance(x, (int, float)) for x in v):
         raise ProtocolError(f"{what}.{name}", f"expected {n} numbers, got {v!r:.60}")
     return [float(x) for x in v]
 
 
-def _number(d: dict, what: str, name: str) -> float:
+def _number(d: dict[Any, Any], what: str, name: str) -> float:
     v = d.get(name)
     if not isinstance(v, (int, float)) or isinstance(v, bool):
         raise ProtocolError(f"{what}.{name}", f"expected a number, got {v!r:.60}")
     return float(v)
 
 
-def encode_cloud(points: np.ndarray, odometry, head, camera: np.ndarray, width: int, height: int,
-                 stamp: float, rgb: np.ndarray | None = None) -> bytes:
+def encode_cloud(points: np.ndarray, odometry: Iterable[SupportsFloat], head: Iterable[SupportsFloat],
+                 camera: np.ndarray, width: int, height: int, stamp: float, rgb: np.ndarray | None = None) -> bytes:
     pts = np.ascontiguousarray(points, dtype="<f4").reshape(-1, 3)
-    d = {"stamp": float(stamp), "frame": "odom", "odometry": [float(v) for v in odometry],
+    d: dict[str, object] = {"stamp": float(stamp), "frame": "odom", "odometry": [float(v) for v in odometry],
          "head": [float(v) for v in head], "camera": [float(v) for v in np.asarray(camera).ravel()],
          "width": int(width), "height": int(height), "n": len(pts), "points": pts.tobytes()}
     if rgb is not None:
@@ -72,17 +74,18 @@ def decode_cloud(payload: bytes) -> Cloud:
     if not np.isfinite(pts).all():
         raise ProtocolError(f"{what}.points", "not all finite")
     cam = np.array(_floats(d, what, "camera", 16)).reshape(4, 4)
-    size = [d.get("width"), d.get("height")]
-    if not all(isinstance(v, int) and v > 0 for v in size):
-        raise ProtocolError(f"{what}.width", f"expected positive image sizes, got {size}")
+    width, height = d.get("width"), d.get("height")
+    if not (isinstance(width, int) and width > 0 and isinstance(height, int) and height > 0):
+        raise ProtocolError(f"{what}.width", f"expected positive image sizes, got {[width, height]}")
     rgb = d.get("rgb")
     if rgb is not None:
         if not isinstance(rgb, bytes) or len(rgb) != n * 3:
             size = len(rgb) if isinstance(rgb, bytes) else type(rgb).__name__
             raise ProtocolError(f"{what}.rgb", f"expected {n} x 3 bytes ({n * 3}), got {size}")
         rgb = np.frombuffer(rgb, dtype=np.uint8).reshape(n, 3)
-    return Cloud(pts, tuple(_floats(d, what, "odometry", 3)), tuple(_floats(d, what, "head", 2)), cam,
-                 size[0], size[1], _number(d, what, "stamp"), rgb)
+    x, y, yaw = _floats(d, what, "odometry", 3)
+    head_yaw, head_pitch = _floats(d, what, "head", 2)
+    return Cloud(pts, (x, y, yaw), (head_yaw, head_pitch), cam, width, height, _number(d, what, "stamp"), rgb)
 
 
 # -- commands -------------------------------------------------------------------------
@@ -91,7 +94,7 @@ def encode_command(head: tuple[float, float] | None = None,
                    drive: list[tuple[float, float, float]] | None = None) -> bytes:
     """Turn the head to (yaw, pitch) and/or drive the base: each segment is
     (v m/s, w rad/s, seconds), run in order.  The reply comes when it is done."""
-    d = {}
+    d: dict[str, object] = {}
     if head is not None:
         d["head"] = [float(v) for v in head]
     if drive is not None:
@@ -99,7 +102,8 @@ def encode_command(head: tuple[float, float] | None = None,
     return pack(d)
 
 
-def decode_command(payload: bytes) -> dict:
+def decode_command(payload: bytes) -> dict[str, Any]:
+    """``{"head": (yaw, pitch), "drive": [(v, w, seconds), ...]}``, each only when sent."""
     what = "command"
     d = unpack(payload, what)
     unknown = sorted(set(d) - {"head", "drive"})
@@ -107,31 +111,34 @@ def decode_command(payload: bytes) -> dict:
         raise ProtocolError(f"{what}.{unknown[0]}", "unknown field (expected head, drive)")
     if not d:
         raise ProtocolError(what, "empty command (expected head and/or drive)")
-    out = {}
+    out: dict[str, Any] = {}
     if "head" in d:
         out["head"] = tuple(_floats(d, what, "head", 2))
     if "drive" in d:
         segs = d["drive"]
         if not isinstance(segs, list):
             raise ProtocolError(f"{what}.drive", "expected a list of [v, w, seconds]")
-        out["drive"] = []
+        drive: list[tuple[float, ...]] = []
+        out["drive"] = drive
         for i, seg in enumerate(segs):
             v = _floats({"s": seg}, f"{what}.drive[{i}]", "s", 3)
             if v[2] < 0 or v[2] > 120:
                 raise ProtocolError(f"{what}.drive[{i}]", f"duration {v[2]} s is not in [0, 120]")
-            out["drive"].append(tuple(v))
+            drive.append(tuple(v))
     return out
 
 
-def encode_state(odometry, head, sim_time: float, collided: str | None = None) -> bytes:
+def encode_state(odometry: Iterable[SupportsFloat], head: Iterable[SupportsFloat], sim_time: float,
+                 collided: str | None = None) -> bytes:
     """The body after a command; ``collided`` names what the base ran into, if it did."""
-    d = {"odometry": [float(v) for v in odometry], "head": [float(v) for v in head], "sim_time": float(sim_time)}
+    d: dict[str, object] = {"odometry": [float(v) for v in odometry], "head": [float(v) for v in head],
+                            "sim_time": float(sim_time)}
     if collided is not None:
         d["collided"] = str(collided)
     return pack(d)
 
 
-def decode_state(payload: bytes) -> dict:
+def decode_state(payload: bytes) -> dict[str, Any]:
     d = unpack(payload, "state")
     collided = d.get("collided")
     if collided is not None and not isinstance(collided, str):
@@ -140,11 +147,11 @@ def decode_state(payload: bytes) -> dict:
             "sim_time": _number(d, "state", "sim_time"), "collided": collided}
 
 
-def encode_truth(truth: dict) -> bytes:
+def encode_truth(truth: dict[str, Any]) -> bytes:
     return pack(truth)
 
 
-def decode_truth(payload: bytes) -> dict:
+def decode_truth(payload: bytes) -> dict[str, Any]:
     d = unpack(payload, "truth")
     for k in ("layout", "robot", "start"):
         if k not in d:

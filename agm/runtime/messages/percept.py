@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, fields
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -83,38 +84,54 @@ class Percept:
     timings: dict[str, float] = field(default_factory=dict)   # stage -> ms
     points: int = 0                                          # finite input points
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> Percept:
+    def from_dict(cls, d: dict[str, Any]) -> Percept:
         """Inverse of to_dict (trusts its input: percept_from_dict validates first)."""
-        def build(kind, x):
-            return kind(**{f.name: tuple(float(c) for c in x[f.name]) if isinstance(x[f.name], (list, tuple))
-                           else x[f.name] for f in fields(kind)})
-        return cls(*[[build(kind, x) for x in d[name]] for name, kind in ELEMENTS.items()],
-                   {str(k): float(v) for k, v in d["timings"].items()}, int(d["points"]))
+        def build(kind: type[Element], x: dict[str, Any]) -> Element:
+            kw: dict[str, Any] = {f.name: tuple(float(c) for c in x[f.name]) if isinstance(x[f.name], (list, tuple))
+                                  else x[f.name] for f in fields(kind)}   # lists back to the fields' tuples
+            return kind(**kw)
+        # name -> elements: each list is of the kind ELEMENTS names, for the field of that name
+        lists: dict[str, list[Any]] = {name: [build(kind, x) for x in d[name]] for name, kind in ELEMENTS.items()}
+        return cls(**lists, timings={str(k): float(v) for k, v in d["timings"].items()}, points=int(d["points"]))
 
 
-ELEMENTS = {"floor": Floor, "walls": Wall, "tables": Table, "objects": Object, "obstacles": Obstacle}
+Element = Floor | Wall | Table | Object | Obstacle
+ELEMENTS: dict[str, type[Element]] = {"floor": Floor, "walls": Wall, "tables": Table, "objects": Object,
+                                      "obstacles": Obstacle}   # Percept's lists, in its field order
 
 
 KINDS = ("cylinder", "sphere", "unknown")
 
 
-def _number(v, where: str) -> float:
+def _number(v: object, where: str) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise ProtocolError(where, f"expected a finite number, got {v!r:.60}")
     return float(v)
 
 
-def _vector(v, n: int, where: str) -> tuple:
+@overload
+def _vector(v: object, n: Literal[2], where: str) -> Vec2: ...
+@overload
+def _vector(v: object, n: Literal[3], where: str) -> Vec3: ...
+@overload
+def _vector(v: object, n: int, where: str) -> tuple[float, ...]: ...
+def _vector(v: object, n: int, where: str) -> tuple[float, ...]:
     if not isinstance(v, (list, tuple)) or len(v) != n:
         raise ProtocolError(where, f"expected {n} numbers, got {v!r:.60}")
     return tuple(_number(x, where) for x in v)
 
 
-def _value(v, kind: str, where: str):
+def _int(v: object, where: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ProtocolError(where, f"expected an integer, got {v!r:.60}")
+    return v
+
+
+def _value(v: object, kind: str, where: str) -> object:
     """Check one field against its annotation in agm.runtime.messages.percept (a string, e.g. 'Vec3 | None')."""
     if kind.endswith(" | None"):
         return None if v is None else _value(v, kind[:-7], where)
@@ -125,9 +142,7 @@ def _value(v, kind: str, where: str):
     if kind == "float":
         return _number(v, where)
     if kind == "int":
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise ProtocolError(where, f"expected an integer, got {v!r:.60}")
-        return v
+        return _int(v, where)
     if kind == "str":
         if not isinstance(v, str):
             raise ProtocolError(where, f"expected a string, got {v!r:.60}")
@@ -135,20 +150,22 @@ def _value(v, kind: str, where: str):
     raise TypeError(f"agm.runtime.messages.percept: no check for field type {kind!r}")  # a scene.py change
 
 
-def percept_from_dict(d, what: str = "percept") -> Percept:
+def percept_from_dict(d: object, what: str = "percept") -> Percept:
     if not isinstance(d, dict):
         raise ProtocolError(what, "missing" if d is None else f"expected a map, got {type(d).__name__}")
-    lists = {}
+    lists: dict[str, list[Any]] = {}   # as in Percept.from_dict
     for name, cls in ELEMENTS.items():
         items = d.get(name)
         if not isinstance(items, list):
             raise ProtocolError(f"{what}.{name}", "missing" if items is None else "expected a list")
-        out = []
+        out: list[Element] = []
         for i, x in enumerate(items):
             at = f"{what}.{name}[{i}]"
             if not isinstance(x, dict):
                 raise ProtocolError(at, f"expected a map, got {type(x).__name__}")
-            out.append(cls(**{f.name: _value(x.get(f.name), f.type, f"{at}.{f.name}") for f in fields(cls)}))
+            # f.type is the annotation's text: this module postpones annotations
+            kw: dict[str, Any] = {f.name: _value(x.get(f.name), str(f.type), f"{at}.{f.name}") for f in fields(cls)}
+            out.append(cls(**kw))
         lists[name] = out
     if len(lists["floor"]) > 1:
         raise ProtocolError(f"{what}.floor", "more than one floor")
@@ -165,7 +182,7 @@ def percept_from_dict(d, what: str = "percept") -> Percept:
     if not isinstance(timings, dict) or not all(isinstance(k, str) for k in timings):
         raise ProtocolError(f"{what}.timings", "expected a map of stage -> ms")
     return Percept(**lists, timings={k: _number(v, f"{what}.timings.{k}") for k, v in timings.items()},
-                   points=_value(d.get("points", 0), "int", f"{what}.points"))
+                   points=_int(d.get("points", 0), f"{what}.points"))
 
 
 def encode_percept(p: Percept) -> bytes:
