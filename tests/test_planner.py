@@ -323,3 +323,27 @@ pick : active(1)
     rules = [(s.rule, s.hierarchical) for s in res.steps]
     assert rules == [("step", False), ("step", False), ("pick", False), ("goThere", True)], rules
     assert res.cost == 3 + 3 + 1 + 1
+
+
+def test_a_hierarchical_combo_first_in_the_plan_is_replanned_not_a_crash():
+    """A combo marked hierarchical cannot be decomposed like a rule (it has no RHS of its
+    own): the planner forbids it and replans; it used to raise AttributeError."""
+    g = grammar("""
+move : active(1)
+{
+	{ r:robot a:place b:place r->a(in) a->b(way) }
+	=>
+	{ r:robot a:place b:place r->b(in) a->b(way) }
+}
+hierarchical twice : active(1)
+{
+	move as m1
+	move as m2
+	where:
+	m1.b = m2.a
+}
+""")
+    w = model_from_structure({1: "robot", 2: "place", 3: "place", 4: "place"},
+                             [(1, 2, "in"), (2, 3, "way"), (3, 4, "way")])
+    res = plan(g, w, parse_mission("{ 1:robot 4:place 1->4(in) }"))
+    assert res.solved and [s.rule for s in res.steps] == ["move", "move"]
