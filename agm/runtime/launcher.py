@@ -63,6 +63,8 @@ class Launcher:
     def __init__(self, settings: Settings, out: TextIO | None = None):
         self.settings = settings
         self.out = out or sys.stdout
+        # where the running agm package lives (a checkout or site-packages): children import
+        # the same code, from wherever the settings file is
         self.root = Path(agm.__file__).resolve().parent.parent
         self.children = [Child(c) for c in settings.components]
         for c in self.children:
@@ -83,7 +85,8 @@ class Launcher:
     def start(self, child: Child) -> None:
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(self.root), env.get("PYTHONPATH")]))
-        child.proc = subprocess.Popen(self.command(child.comp), cwd=self.root, env=env, stdin=subprocess.DEVNULL,
+        child.proc = subprocess.Popen(self.command(child.comp), cwd=self.settings.path.parent, env=env,
+                                      stdin=subprocess.DEVNULL,
                                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                       preexec_fn=die_with_parent if sys.platform == "linux" else None)
         child.started = time.monotonic()
