@@ -433,6 +433,16 @@ class RelaxedHeuristic:
                 self.pre_of[f].append(ai)
             if not pre:
                 self.free.append(ai)
+        # The facts an estimate can use: the goal and the relevant actions'
+        # preconditions.  A state's other facts (a big world's rooms and walls)
+        # are dropped from its abstraction, so evaluation does not seed them.
+        self.used = bytearray(n)
+        self.used[self.goal] = 1
+        for pre, _add, _cost in self.actions:
+            for f in pre:
+                self.used[f] = 1
+        self.eval_fid = {k: v for k, v in self.fact_id.items() if self.used[v]}
+        self.eval_labels = sorted({k[2] for k in self.eval_fid if k[0] == "L"})
 
     def _keep_relevant(self) -> None:
         """Drop the relaxed actions that cannot contribute to the goal (none
@@ -463,7 +473,7 @@ class RelaxedHeuristic:
 
     def _counts(self, state: State) -> dict[int, int]:
         """How many concrete facts of ``state`` map to each known abstract fact."""
-        fid = self.fact_id
+        fid = self.eval_fid
         types = state.types
         lab = self._labels(state)
         counts: dict[int, int] = {}
@@ -484,7 +494,7 @@ class RelaxedHeuristic:
             self._pc_state = parent
             kept = self._recent.pop(id(parent), None)
             self._pc = kept[1] if kept is not None and kept[0] is parent else self._counts(parent)
-        fid = self.fact_id
+        fid = self.eval_fid
         consts = self.consts
         pt, ct = parent.types, state.types
         counts = dict(self._pc)
@@ -513,14 +523,14 @@ class RelaxedHeuristic:
             # all its links from one abstract node to another.
             moved = {i for i, _ in t_gone if i in ct and i not in consts and i not in po}
             if moved:
+                # Only labels of used facts can change a count: probe those,
+                # not every link of the state.
                 pout, pinc = parent.out, parent.inc
                 extra: set[LinkKey] = set()
-                for (s, l), ds in pout.items():
-                    if s in moved:
-                        extra.update((s, d, l) for d in ds)
-                for (d, l), ss in pinc.items():
-                    if d in moved:
-                        extra.update((s, d, l) for s in ss)
+                for i in moved:
+                    for l in self.eval_labels:
+                        extra.update((i, d, l) for d in pout.get((i, l), ()))
+                        extra.update((s, i, l) for s in pinc.get((i, l), ()))
                 removed = removed | extra
                 added = added | (extra & clinks)
             for i, t in t_gone:

@@ -21,7 +21,7 @@ import heapq
 import itertools
 import threading
 import time
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from math import inf
 from typing import Protocol, TypedDict, Unpack
 
@@ -84,8 +84,8 @@ def deadline_passed(deadline: float | None) -> bool:
     return deadline is not None and time.perf_counter() > deadline
 
 
-def bounded(engine: Engine, start: State, goal: Goal, h: Heuristic, mode: str, deadline: float | None,
-            cancel: threading.Event | None, max_new_symbols: int = MAX_NEW_SYMBOLS,
+def bounded(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuristic, mode: str,
+            deadline: float | None, cancel: threading.Event | None, max_new_symbols: int = MAX_NEW_SYMBOLS,
             **kw: Unpack[_SearchOptions]) -> PlanResult:
     """``search`` with world growth bounded by ``max_new_symbols``: an
     exhausted space is UNSOLVABLE only if the bound cut nothing off, BOUND
@@ -102,7 +102,7 @@ def bounded(engine: Engine, start: State, goal: Goal, h: Heuristic, mode: str, d
     return res
 
 
-def search(engine: Engine, start: State, goal: Goal, h: Heuristic, mode: str, deadline: float | None,
+def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuristic, mode: str, deadline: float | None,
            cancel: threading.Event | None, active_only: bool = True,
            include_hierarchical: bool = True, forbidden: set[StepKey] | None = None,
            max_growth: int | None = None) -> tuple[PlanResult, float | None]:

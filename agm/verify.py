@@ -6,8 +6,13 @@ which every rule application moves the model toward the proposal (deletes
 only what the proposal lacks, creates only what it has, retypes only to the
 proposed type).  Candidate matches are anchored on the symbols that differ, so
 the cost is independent of how big the rest of the world is.  Only if that
-fails does a bounded general search (allowing detours) run.  When no sequence
-exists, the answer names the differences no rule can explain.
+fails does a bounded general search (allowing detours) run, and then, with
+the time left, a complete one: the planner's A* toward the proposal itself
+(``_exhaustive``: its heuristic is the relaxed cost of what the proposal adds,
+its goal the proposal up to the names of created symbols).  When no sequence
+exists, the answer names the differences no rule can explain; when the time
+limit ends the search first, the answer says so (``timed_out``), never
+"invalid".
 """
 
 from __future__ import annotations
@@ -19,10 +24,14 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+import networkx as nx
+
+from .aggl import parse_mission
 from .grammar import Grammar
 from .matching import Binding
-from .model import WorldModel
-from .plans import Step
+from .mission import retype_closure
+from .model import LinkKey, WorldModel
+from .plans import Status, Step
 from .rewrite import CompiledRule, Engine
 from .state import State
 
@@ -37,10 +46,11 @@ class VerifyResult:
     reason: str = ""
     seconds: float = 0.0
     expanded: int = 0
+    timed_out: bool = False   # the time limit ended the search: neither valid nor proven invalid
 
     def to_dict(self) -> dict[str, Any]:  # plain data (JSON): values of mixed types
         return {"valid": self.valid, "steps": [s.to_dict() for s in self.steps], "reason": self.reason,
-                "seconds": self.seconds}
+                "seconds": self.seconds, "timed_out": self.timed_out}
 
 
 def _diff_size(a: State, b: State) -> int:
@@ -87,15 +97,37 @@ class Verifier:
         start = State(cur.types, cur.links, max([cur.next_id, *[i + 1 for i in new_ids]]), cur.base,
                       cur.activated)
         found, best, expanded = self._search(start, prop, new_ids, direct=True, deadline=deadline)
-        if found is None:
-            f2, b2, e2 = self._search(start, prop, new_ids, direct=False, deadline=deadline)
-            expanded += e2
-            found = f2
-            if b2 is not None and (best is None or b2[0] < best[0]):
-                best = b2
         if found is not None:
             return VerifyResult(True, found, expanded=expanded)
-        return VerifyResult(False, reason=self._explain(cur, prop, best), expanded=expanded)
+        why = self._explain(cur, prop, best)
+        if why.startswith(_NO_SEQUENCE):       # nothing obviously impossible: search completely
+            steps, status = self._exhaustive(start, prop, new_ids, deadline)
+            if steps is not None:
+                return VerifyResult(True, steps, expanded=expanded)
+            if status is Status.TIMEOUT:
+                return VerifyResult(False, reason=f"verification time limit reached before an explanation was "
+                                                  f"found or ruled out ({_describe(cur, prop)})",
+                                    expanded=expanded, timed_out=True)
+            if status is Status.BOUND:
+                why = (f"no sequence of rules produces the proposal without adding more than "
+                       f"{len(new_ids) + EXTRA_SYMBOLS} symbols on the way; changes: {_describe(cur, prop)}")
+        return VerifyResult(False, reason=why, expanded=expanded)
+
+    def _exhaustive(self, start: State, prop: State, new_ids: list[int],
+                    deadline: float | None) -> tuple[list[Step] | None, Status]:
+        """A* from ``start`` to exactly ``prop`` (created symbols up to renaming),
+        on the relaxed cost of the proposal's additions; at most
+        ``EXTRA_SYMBOLS`` temporary symbols beyond those the proposal adds."""
+        from .heuristic import RelaxedHeuristic
+        from .planner import bounded
+
+        if deadline is not None and time.perf_counter() > deadline:
+            return None, Status.TIMEOUT
+        mission = parse_mission(_additions(start, prop, new_ids), "proposal")
+        h = RelaxedHeuristic(self.grammar, mission, start, distinct="auto")
+        res = bounded(self.engine, start, _Exactly(prop, start.base), h, "fast", deadline, None,
+                      len(new_ids) + EXTRA_SYMBOLS)
+        return (res.steps if res.solved else None), res.status
 
     def _search(self, start: State, prop: State, new_ids: list[int], direct: bool,
                 deadline: float | None) -> tuple[list[Step] | None, Best, int]:
@@ -115,9 +147,11 @@ class Verifier:
             expanded += 1
             if budget is not None and expanded > budget:
                 break
-            if deadline is not None and expanded & 15 == 0 and time.perf_counter() > deadline:
+            if deadline is not None and time.perf_counter() > deadline:
                 break
             for step, nxt in self._successors(st, prop, new_ids, direct):
+                if deadline is not None and time.perf_counter() > deadline:
+                    break     # one expansion may try many id orderings: the limit holds inside it
                 k = (frozenset(nxt.types.items()), nxt.links)
                 if k in seen:
                     continue
@@ -180,8 +214,11 @@ class Verifier:
                 problems.append(f"link {s}->{d}({l}) is new, but no rule creates a '{l}' link from "
                                 f"'{ptype(prop, s)}' to '{ptype(prop, d)}'")
         for s, d, l in sorted(cur.links - prop.links):
-            if s in prop.types and d in prop.types and not self._link_change(
-                    cur.types[s], l, cur.types[d], create=False):
+            # the link may go while an end has any type rules can give it on the way
+            if s in prop.types and d in prop.types and not any(
+                    self._link_change(ts, l, td, create=False)
+                    for ts in retype_closure(self.grammar, cur.types[s])
+                    for td in retype_closure(self.grammar, cur.types[d])):
                 problems.append(f"link {s}->{d}({l}) is gone, but no rule deletes a '{l}' link from "
                                 f"'{cur.types[s]}' to '{cur.types[d]}'")
         if problems:
@@ -189,9 +226,9 @@ class Verifier:
         diffs = _describe(cur, prop)
         if best and best[1]:
             partial = ", ".join(s.rule for s in best[1])
-            return (f"no sequence of rules produces the proposal; the closest ({partial}) still leaves "
+            return (f"{_NO_SEQUENCE}; the closest ({partial}) still leaves "
                     f"{best[0]} difference(s); changes: {diffs}")
-        return f"no rule application matches the changes ({diffs}) in the current model"
+        return f"{_NO_SEQUENCE}: no rule application matches the changes ({diffs}) in the current model"
 
     def _creatable(self, cr: CompiledRule) -> set[str]:
         return {t for _, t in cr.created}
@@ -254,6 +291,68 @@ class Verifier:
                         out.add(cr.rule.lhs.nodes[n].type)
                         out.update(x for x in th.names() if th.is_a(x, cr.rule.lhs.nodes[n].type))
         return out
+
+
+_NO_SEQUENCE = "no sequence of rules produces the proposal"
+EXTRA_SYMBOLS = 4   # temporary symbols the complete search may create and delete on the way
+
+
+def _additions(start: State, prop: State, new_ids: list[int]) -> str:
+    """The proposal's additions as a mission: new symbols (variables), retyped ones and
+    the ends of new links (constants), new links."""
+    new = set(new_ids)
+    links = sorted(prop.links - start.links)
+    ids = {i for i, t in prop.types.items() if start.types.get(i) != t} | {x for s, d, _ in links for x in (s, d)}
+    if not ids:      # only deletions: any kept symbol makes a (trivially reached) mission
+        ids = {next(i for i in prop.types if i not in new)} if len(prop.types) > len(new) else set()
+    name = {i: (f"n{i}" if i in new else str(i)) for i in ids}
+    nodes = " ".join(f"{name[i]}:{prop.types[i]}" for i in sorted(ids))
+    edges = " ".join(f"{name[s]}->{name[d]}({l})" for s, d, l in links)
+    return f"{{ {nodes} {edges} }}"
+
+
+class _Exactly:
+    """Is a state the proposal, up to the ids of the symbols created on the way?"""
+
+    def __init__(self, prop: State, base: int):
+        self.base = base
+        self.prop = prop
+        self.kept = {i: t for i, t in prop.types.items() if i < base}
+        self.kept_links = frozenset(k for k in prop.links if k[0] < base and k[1] < base)
+        self.graph = _created_part(prop.types, prop.links, base)
+
+    def __call__(self, st: State) -> bool:
+        if len(st.types) != len(self.prop.types) or len(st.links) != len(self.prop.links):
+            return False
+        base = self.base
+        if any(self.kept.get(i) != t for i, t in st.types.items() if i < base):
+            return False
+        if sum(1 for i in st.types if i < base) != len(self.kept):
+            return False
+        if frozenset(k for k in st.links if k[0] < base and k[1] < base) != self.kept_links:
+            return False
+        return bool(nx.is_isomorphic(_created_part(st.types, st.links, base), self.graph,
+                                     node_match=lambda a, b: a["t"] == b["t"],
+                                     edge_match=lambda a, b: a["l"] == b["l"]))
+
+
+def _created_part(types: dict[int, str], links: frozenset[LinkKey], base: int) -> nx.DiGraph:
+    """The created symbols with their links (an edge holds the set of its labels); a
+    kept symbol they link to is a node labelled by its id, so isomorphism keeps it fixed."""
+    g = nx.DiGraph()
+    for i, t in types.items():
+        if i >= base:
+            g.add_node(i, t=t)
+    labels: dict[tuple[int, int], set[str]] = {}
+    for s, d, l in links:
+        if s >= base or d >= base:
+            for x in (s, d):
+                if x < base:
+                    g.add_node(x, t=f"#{x}")
+            labels.setdefault((s, d), set()).add(l)
+    for (s, d), ls in labels.items():
+        g.add_edge(s, d, l=frozenset(ls))
+    return g
 
 
 def _touched(st: State, prop: State) -> set[int]:

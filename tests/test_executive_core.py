@@ -26,8 +26,8 @@ class InProcess:
 
     def __call__(self, current, proposed) -> Verdict:
         self.calls += 1
-        valid, reason, steps = verify_proposal(self.verifier, current, proposed)
-        return Verdict(valid, reason, "in-process verifier", tuple(s["rule"] for s in steps))
+        r = verify_proposal(self.verifier, current, proposed)
+        return Verdict(r.valid, r.reason, "in-process verifier", tuple(s.rule for s in r.steps), r.timed_out)
 
 
 @pytest.fixture
@@ -143,3 +143,12 @@ def test_attribute_updates_survive_a_proposal_built_before_them(setup):
     stale_view = core.structural.copy()          # what an agent saw at this version
     assert core.model.symbols[robot].attributes["pose"] == "4 5 6"
     assert stale_view.symbols[robot].attributes["pose"] == "1 2 3"
+
+
+def test_a_verification_that_ran_out_of_time_is_a_timeout_reply_not_a_rejection(setup):
+    from agm.runtime.protocol import TIMEOUT
+    _, core, _, _, proposed, _ = setup
+    d = core.commit(Proposal("yaw", core.version, proposed),
+                    Verdict(False, "verification time limit reached", "planner service", timed_out=True))
+    assert d.reply.code == TIMEOUT and not d.reply.accepted and "not verified" in d.reply.reason
+    assert core.version == 0

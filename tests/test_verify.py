@@ -1,12 +1,18 @@
 """Verification of proposals: reachable by the grammar, or why not."""
 
+from pathlib import Path
+
+import pytest
 from conftest import grammar
 
-from agm.model import model_from_structure
+from agm.aggl import load_grammar, parse_mission
+from agm.model import WorldModel, model_from_structure
 from agm.planner import plan
 from agm.rewrite import Engine
 from agm.state import State
 from agm.verify import Verifier
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def mug_state_after(g, w, m, n):
@@ -178,3 +184,43 @@ settle : active(1)
     assert out.valid and [(s.rule, s.params) for s in out.steps] == [("settle", {"self": 1})], out.reason
     wrong = model_from_structure({1: "obj", 2: "obj", 3: "obj"}, [(1, 1, "done"), (2, 2, "reach")])
     assert not Verifier(g).verify(cur, wrong).valid
+
+
+def _rooms(k: int) -> tuple[WorldModel, str]:
+    w = model_from_structure({1: "robot", **{2 + i: "floor" for i in range(k)}},
+                             [(1, 2, "in"), *((2 + i, 3 + i, "door") for i in range(k - 1))])
+    body = " ".join(f"{2 + i}:room" for i in range(k))
+    return w, f"{{ 1:robot {body} t:table m:mug m->t(in) t->{k + 1}(in) }}"
+
+
+@pytest.mark.parametrize("k", [2, 3])
+def test_a_whole_multi_room_plan_as_one_proposal_is_accepted(k):
+    """The robot leaves floor 2 through a door after that floor became a room: a link whose
+    end is retyped on the way.  The check used to look at the current types only and
+    rejected the plan ("no rule deletes a 'in' link from 'robot' to 'floor'")."""
+    g = load_grammar(ROOT / "grammars" / "mug-rooms.aggl")
+    w, mission = _rooms(k)
+    res = plan(g, w, parse_mission(mission), mode="fast")
+    assert res.solved
+    st = State.from_model(w)
+    eng = Engine(g)
+    for s in res.steps:
+        st = eng.apply_step(st, s)
+    r = Verifier(g).verify(w, st.to_model(), time_limit=60)
+    assert r.valid, r.reason
+    replayed = State.from_model(w)
+    for s in r.steps:
+        replayed = eng.apply_step(replayed, s)
+    assert replayed.key() == st.key()        # the steps found explain the proposal exactly
+
+
+def test_a_verification_cut_by_its_time_limit_says_so_and_is_not_invalid():
+    g = load_grammar(ROOT / "grammars" / "mug-rooms.aggl")
+    w, mission = _rooms(3)
+    res = plan(g, w, parse_mission(mission), mode="fast")
+    st = State.from_model(w)
+    eng = Engine(g)
+    for s in res.steps:
+        st = eng.apply_step(st, s)
+    r = Verifier(g).verify(w, st.to_model(), time_limit=1e-4)
+    assert not r.valid and r.timed_out and "time limit" in r.reason

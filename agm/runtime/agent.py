@@ -29,6 +29,7 @@ from ..rewrite import Engine, apply_to_model
 from .node import Node
 from .protocol import (
     STALE,
+    TIMEOUT,
     AttributeUpdate,
     PlanMsg,
     Proposal,
@@ -233,7 +234,7 @@ class Agent:
                 self.refresh()
                 return
             log.info("agent %s: proposal %s (%s) -> v%d", self.name, reply.code, reply.reason, reply.version)
-            if reply.code != STALE:
+            if reply.code not in (STALE, TIMEOUT):   # both: refresh and try again
                 self.view.done = key
                 return
             self.refresh()

@@ -9,7 +9,6 @@ for the achievement test and the search.
 from __future__ import annotations
 
 import threading
-from typing import Any
 
 from ..aggl import parse_mission
 from ..grammar import Grammar, Mission
@@ -19,7 +18,7 @@ from ..planner import plan
 from ..plans import Status
 from ..problem import align_types
 from ..state import State
-from ..verify import Verifier
+from ..verify import Verifier, VerifyResult
 from .protocol import PlanMsg
 
 
@@ -59,6 +58,5 @@ def make_plan(grammar: Grammar, model: WorldModel, mission: Mission | Goal, mode
 
 
 def verify_proposal(verifier: Verifier, current: WorldModel, proposed: WorldModel,
-                    time_limit: float = 1.0) -> tuple[bool, str, list[dict[str, Any]]]:
-    res = verifier.verify(current, proposed, time_limit=time_limit)
-    return res.valid, res.reason, [s.to_dict() for s in res.steps]
+                    time_limit: float = 1.0) -> VerifyResult:
+    return verifier.verify(current, proposed, time_limit=time_limit)

@@ -12,6 +12,7 @@ Every payload is a msgpack map; every put and reply carries the encoding
 
 from __future__ import annotations
 
+import math
 import re
 import time
 from dataclasses import dataclass, field
@@ -27,7 +28,8 @@ PROTOCOL_VERSION = 1
 
 # Reply codes of a proposal.
 ACCEPTED, STALE, INVALID, MALFORMED = "accepted", "stale", "invalid", "malformed"
-PROPOSAL_CODES = (ACCEPTED, STALE, INVALID, MALFORMED)
+TIMEOUT = "timeout"   # verification ran out of time: neither accepted nor proven invalid
+PROPOSAL_CODES = (ACCEPTED, STALE, INVALID, MALFORMED, TIMEOUT)
 ROLES = ("router", "executive", "planner", "agent", "tool", "sim", "perception", "webview")
 
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
@@ -429,17 +431,25 @@ def decode_verify_request(payload: bytes, what: str = "verify_request") -> dict[
     d = unpack(payload, what)
     return {"current": _model(_get(d, what, "current", dict), f"{what}.current"),
             "proposed": _model(_get(d, what, "proposed", dict), f"{what}.proposed"),
-            "time_limit": float(_get(d, what, "time_limit", (int, float), False, 1.0))}
+            "time_limit": _time_limit(_get(d, what, "time_limit", (int, float), False, 1.0), f"{what}.time_limit")}
 
 
-def encode_verify_reply(valid: bool, steps: list[dict[str, Any]], reason: str, seconds: float = 0.0) -> bytes:
-    return pack({"valid": valid, "steps": steps, "reason": reason, "seconds": seconds})
+def _time_limit(v: float, where: str) -> float:
+    if not (math.isfinite(v) and v > 0):
+        raise ProtocolError(where, f"expected a positive number of seconds, got {v!r}")
+    return float(v)
+
+
+def encode_verify_reply(valid: bool, steps: list[dict[str, Any]], reason: str, seconds: float = 0.0,
+                        timed_out: bool = False) -> bytes:
+    return pack({"valid": valid, "steps": steps, "reason": reason, "seconds": seconds, "timed_out": timed_out})
 
 
 def decode_verify_reply(payload: bytes, what: str = "verify_reply") -> dict[str, Any]:
     d = unpack(payload, what)
     return {"valid": _get(d, what, "valid", bool), "steps": _get(d, what, "steps", list, False, []),
-            "reason": _get(d, what, "reason", str, False, "")}
+            "reason": _get(d, what, "reason", str, False, ""),
+            "timed_out": _get(d, what, "timed_out", bool, False, False)}
 
 
 # -- errors on the wire --------------------------------------------------------------

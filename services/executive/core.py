@@ -26,7 +26,16 @@ from agm.mission import MissionError
 from agm.model import WorldModel, rebase_attributes
 from agm.runtime.journal import Journal
 from agm.runtime.planning import load_mission_text
-from agm.runtime.protocol import ACCEPTED, INVALID, STALE, AttributeUpdate, Proposal, ProposalReply, ProtocolError
+from agm.runtime.protocol import (
+    ACCEPTED,
+    INVALID,
+    STALE,
+    TIMEOUT,
+    AttributeUpdate,
+    Proposal,
+    ProposalReply,
+    ProtocolError,
+)
 
 log = logging.getLogger("agm.executive")
 
@@ -38,6 +47,7 @@ class Verdict:
     reason: str
     via: str                       # who verified: "planner service", "in-process verifier"
     rules: tuple[str, ...] = ()    # the rules of the step sequence that explains the change
+    timed_out: bool = False        # the time limit ended verification: not proven either way
 
 
 # verify(current, proposed) -> Verdict
@@ -105,6 +115,9 @@ class ExecutiveCore:
             return Decision(ProposalReply(False, self.version, f"stale: proposal is based on v{p.base_version}, "
                                                                f"the model is at v{self.version}", STALE),
                             p.agent, seconds=seconds)
+        if verdict.timed_out:
+            return Decision(ProposalReply(False, self.version, f"not verified ({verdict.via}): {verdict.reason}",
+                                          TIMEOUT), p.agent, seconds=seconds)
         if not verdict.valid:
             return Decision(ProposalReply(False, self.version, f"rejected by the grammar ({verdict.via}): "
                                                                f"{verdict.reason}", INVALID), p.agent,

@@ -102,11 +102,13 @@ class ExecutiveService:
             try:
                 r = decode_verify_reply(a.payload)
                 return Verdict(r["valid"], r["reason"], "planner service",
-                               tuple(str(st.get("rule")) for st in r["steps"] if isinstance(st, dict)))
+                               tuple(str(st.get("rule")) for st in r["steps"] if isinstance(st, dict)),
+                               r["timed_out"])
             except ProtocolError as e:
                 log.warning("planner service sent a bad verify reply (%s); verifying in-process", e)
-        valid, reason, steps = verify_proposal(self.verifier, current, proposed)
-        return Verdict(valid, reason, "in-process verifier", tuple(st["rule"] for st in steps))
+        res = verify_proposal(self.verifier, current, proposed)
+        return Verdict(res.valid, res.reason, "in-process verifier", tuple(s.rule for s in res.steps),
+                       res.timed_out)
 
     def _on_agent_token(self, key: str, alive: bool) -> None:
         role_name = self.node.keys.parse_alive(key)

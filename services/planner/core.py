@@ -24,7 +24,7 @@ from agm.model import WorldModel
 from agm.plans import Status
 from agm.runtime.planning import make_plan, pose_mission, verify_proposal
 from agm.runtime.protocol import PlanMsg
-from agm.verify import Verifier
+from agm.verify import Verifier, VerifyResult
 
 log = logging.getLogger("agm.planner")
 
@@ -82,7 +82,6 @@ class PlannerCore:
                 if not evs:
                     self.jobs.pop(model.version, None)
 
-    def verify(self, current: WorldModel, proposed: WorldModel,
-               time_limit: float = 1.0) -> tuple[bool, str, list[dict]]:
+    def verify(self, current: WorldModel, proposed: WorldModel, time_limit: float = 1.0) -> VerifyResult:
         with self.verify_lock:
             return verify_proposal(self.verifier, current, proposed, time_limit)

@@ -60,10 +60,13 @@ class PlannerService:
             log.warning("malformed verify request: %s", e)
             self.node.reply_err(query, encode_error(MALFORMED, str(e)))
             return
-        valid, reason, steps = self.core.verify(req["current"], req["proposed"], req["time_limit"])
-        log.info("verify v%d -> proposal: %s%s", req["current"].version, "valid" if valid else "invalid",
-                 f" ({reason})" if reason and not valid else "")
-        self.node.reply(query, self.node.keys.planner_verify, encode_verify_reply(valid, steps, reason))
+        r = self.core.verify(req["current"], req["proposed"], req["time_limit"])
+        verdict = "valid" if r.valid else "timed out" if r.timed_out else "invalid"
+        log.info("verify v%d -> proposal: %s in %.1f ms%s", req["current"].version, verdict, r.seconds * 1000,
+                 f" ({r.reason})" if r.reason and not r.valid else "")
+        self.node.reply(query, self.node.keys.planner_verify,
+                        encode_verify_reply(r.valid, [s.to_dict() for s in r.steps], r.reason, r.seconds,
+                                            r.timed_out))
 
 
 def run(settings, comp, stop):
