@@ -49,7 +49,9 @@ _Node = TypeVar("_Node", bound=_Closing)
 
 EXIT_OK, EXIT_INVALID, EXIT_BAD_INPUT, EXIT_UNSOLVABLE, EXIT_TIMEOUT, EXIT_UNSUPPORTED = 0, 1, 2, 3, 4, 5
 EXIT_BOUND = 6
+EXIT_UNREACHABLE = 7      # operator tools: no router, or nothing answered (the stack is not up)
 EXIT_INTERNAL = 70
+EXIT_INTERRUPTED = 130    # Ctrl-C
 
 STATUS_EXIT = {"solved": EXIT_OK, "unsolvable": EXIT_UNSOLVABLE, "timeout": EXIT_TIMEOUT,
                "cancelled": EXIT_TIMEOUT, "unsupported": EXIT_UNSUPPORTED, "bound reached": EXIT_BOUND}
@@ -285,16 +287,28 @@ def _connect(args: argparse.Namespace,
 
 def _runtime(args: argparse.Namespace, fn: Callable[[_Node, Path | None], int],
              tool_node: Callable[[str, str, dict[str, Any]], _Node]) -> int:
-    from .runtime.tools import ToolError
+    from .runtime.tools import ToolError, Unreachable
 
-    node, pid_file = _connect(args, tool_node)
+    try:
+        node, pid_file = _connect(args, tool_node)
+    except Unreachable as e:
+        return _fail(args, str(e), EXIT_UNREACHABLE)
     try:
         return fn(node, pid_file)
+    except Unreachable as e:
+        return _fail(args, str(e), EXIT_UNREACHABLE)
     except ToolError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _fail(args, str(e), EXIT_BAD_INPUT)
     finally:
         node.close()
+
+
+def _fail(args: argparse.Namespace, message: str, code: int) -> int:
+    """Report a failure: a line on stderr, and with --json also ``{"error", "exit"}`` on stdout."""
+    print(f"error: {message}", file=sys.stderr)
+    if getattr(args, "json", False):
+        print(json.dumps({"error": message, "exit": code}))
+    return code
 
 
 def cmd_up(args: argparse.Namespace) -> int:
@@ -450,7 +464,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="agm", description="Active Grammar-based Modeling tools",
                                 epilog="exit codes: 0 ok, 1 invalid, 2 bad input, 3 unsolvable, "
                                        "4 time limit, 5 unsupported feature, 6 bound reached, "
-                                       "70 internal error")
+                                       "7 stack unreachable, 70 internal error, 130 interrupted")
     sub = p.add_subparsers(dest="command", required=True)
 
     def common(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -514,9 +528,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rc: int = args.func(args)   # a cmd_* function, by set_defaults
         return rc
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except (GrammarError, ModelError, MissionError, PlanFileError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return _fail(args, str(e), EXIT_BAD_INPUT)
     except Exception as e:  # noqa: BLE001 - sort expected failures from bugs
         unsupported: tuple[type[Exception], ...]
         try:
@@ -525,12 +541,10 @@ def main(argv: list[str] | None = None) -> int:
         except ImportError:  # pragma: no cover
             unsupported = ()
         if unsupported and isinstance(e, unsupported):
-            print(f"unsupported: {e}", file=sys.stderr)
-            return EXIT_UNSUPPORTED
+            return _fail(args, f"unsupported: {e}", EXIT_UNSUPPORTED)
         import traceback
         traceback.print_exc()
-        print(f"internal error: {e.__class__.__name__}: {e}", file=sys.stderr)
-        return EXIT_INTERNAL
+        return _fail(args, f"internal error: {e.__class__.__name__}: {e}", EXIT_INTERNAL)
 
 
 if __name__ == "__main__":

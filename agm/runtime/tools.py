@@ -31,18 +31,33 @@ from .protocol import (
 
 
 class ToolError(RuntimeError):
-    """Nothing answered, or the answer was not what the protocol says."""
+    """The answer was not what the protocol says."""
+
+
+class Unreachable(ToolError):
+    """No router to connect to, or nothing answered on a key: the stack is not up."""
+
+
+# An operator tool gives up on a router that does not answer after this long
+# (seconds; AGM_CONNECT_TIMEOUT overrides), instead of waiting forever.
+CONNECT_TIMEOUT = 3.0
 
 
 def tool_node(robot: str, endpoint: str, security: dict[str, Any] | None = None) -> Node:
-    spec = {"mode": "client", "connect": [endpoint], **(security or {})}
-    return Node(robot, spec, "tool", f"tool-{os.getpid()}", token=False)
+    timeout = float(os.environ.get("AGM_CONNECT_TIMEOUT") or CONNECT_TIMEOUT)
+    spec = {"mode": "client", "connect": [endpoint], "connect_timeout_ms": int(timeout * 1000),
+            **(security or {})}
+    try:
+        return Node(robot, spec, "tool", f"tool-{os.getpid()}", token=False)
+    except zenoh.ZError as e:
+        raise Unreachable(f"no Zenoh router answered at {endpoint} within {timeout:g} s "
+                          f"(is the stack up? `agm up SETTINGS`): {str(e).split(' at ')[0]}") from None
 
 
 def _one(node: Node, key: str, payload: bytes | None = None, timeout: float = 3.0) -> bytes:
     a = node.get_one(key, payload, timeout)
     if a is None:
-        raise ToolError(f"nothing answered on {key} within {timeout:g} s (is the executive running?)")
+        raise Unreachable(f"nothing answered on {key} within {timeout:g} s (is the executive running?)")
     if not a.ok:
         raise ToolError(f"{key}: error reply: {a.payload[:300]!r}")
     return a.payload

@@ -1,0 +1,57 @@
+"""Operator tools fail fast and say why (issue 10): no stack up is exit 7 within seconds,
+Ctrl-C is exit 130 without a traceback, and --json errors are JSON.  Real processes."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from harness import agm_cmd, clean_env, free_port
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize("command", [["status"], ["model"], ["watch", "--count", "1"], ["plan-show"]])
+def test_a_tool_with_no_stack_up_fails_within_seconds_naming_the_endpoint(command):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    env = {**clean_env(), "AGM_CONNECT_TIMEOUT": "1.5"}
+    r = subprocess.run(agm_cmd(*command, "--robot", "nobody", "--connect", endpoint), capture_output=True,
+                       text=True, env=env, timeout=30, cwd=ROOT)
+    assert r.returncode == 7, (r.returncode, r.stderr)
+    assert f"no Zenoh router answered at {endpoint}" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_json_errors_are_json():
+    r = subprocess.run(agm_cmd("status", "--robot", "nobody", "--connect", f"tcp/127.0.0.1:{free_port()}",
+                               "--json"), capture_output=True, text=True, timeout=30, cwd=ROOT,
+                       env={**clean_env(), "AGM_CONNECT_TIMEOUT": "1"})
+    out = json.loads(r.stdout)
+    assert out["exit"] == 7 == r.returncode and "no Zenoh router" in out["error"]
+    r = subprocess.run(agm_cmd("plan", str(ROOT / "grammars" / "mug.aggl"), str(ROOT / "grammars" / "mug-world.xml"),
+                               str(ROOT / "no-such-mission.aggt"), "--json"),
+                       capture_output=True, text=True, timeout=30, cwd=ROOT, env=clean_env())
+    out = json.loads(r.stdout)
+    assert r.returncode == 2 == out["exit"] and "no-such-mission.aggt" in out["error"]
+
+
+def test_ctrl_c_in_a_long_plan_is_exit_130_without_a_traceback(tmp_path):
+    k = 7                                      # minutes of optimal search
+    world = tmp_path / "rooms.xml"
+    floors = "".join(f'<symbol id="{2 + i}" type="floor"/>' for i in range(k))
+    doors = "".join(f'<link src="{2 + i}" dst="{3 + i}" label="door"/>' for i in range(k - 1))
+    world.write_text(f'<AGMModel><symbol id="1" type="robot"/>{floors}<link src="1" dst="2" label="in"/>'
+                     f'{doors}</AGMModel>')
+    mission = tmp_path / "rooms.aggt"
+    body = " ".join(f"{2 + i}:room" for i in range(k))
+    mission.write_text(f"{{ 1:robot {body} t:table m:mug m->t(in) t->{k + 1}(in) }}")
+    p = subprocess.Popen(agm_cmd("plan", str(ROOT / "grammars" / "mug-rooms.aggl"), str(world), str(mission)),
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=clean_env())
+    time.sleep(3)       # kept: the search must be under way when the interrupt comes
+    assert p.poll() is None, p.communicate()
+    os.kill(p.pid, signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
