@@ -46,7 +46,8 @@ def test_an_accepted_proposal_is_journaled_before_the_decision_and_names_its_rul
     assert isinstance(d, Decision) and d.reply.code == ACCEPTED and d.agent == "yaw"
     assert d.rules == (first.rule,) and d.seconds > 0 and verify.calls == 1
     assert core.version == 1 and core.model.same_structure(proposed)
-    again = ExecutiveCore(p.grammar, p.world, "", Journal(tmp), verify)   # a restart resumes it
+    core.journal.close()                                                    # a restart ...
+    again = ExecutiveCore(p.grammar, p.world, "", Journal(tmp), verify)     # ... resumes it
     assert again.resumed and again.version == 1 and again.model.same_structure(proposed)
     assert again.mission_text == MISSION.read_text()
 
@@ -84,13 +85,14 @@ def test_attribute_updates_merge_without_a_new_version_and_survive_a_restart(set
     u = core.update_attributes(AttributeUpdate("body", {sid: {"pose": "1 2 3"}}))
     assert u.version == 0 and core.model.symbols[sid].attributes["pose"] == "1 2 3"
     core.journal.sync()
+    core.journal.close()
     again = ExecutiveCore(p.grammar, p.world, "", Journal(tmp), verify)
     assert again.model.symbols[sid].attributes["pose"] == "1 2 3"
     with pytest.raises(ProtocolError, match="stale"):
-        core.update_attributes(AttributeUpdate("body", {sid: {"pose": "0"}}, base_version=7))
+        again.update_attributes(AttributeUpdate("body", {sid: {"pose": "0"}}, base_version=7))
     with pytest.raises(ProtocolError, match="no symbol 999"):
-        core.update_attributes(AttributeUpdate("body", {999: {"pose": "0"}}))
-    assert core.model.symbols[sid].attributes["pose"] == "1 2 3"
+        again.update_attributes(AttributeUpdate("body", {999: {"pose": "0"}}))
+    assert again.model.symbols[sid].attributes["pose"] == "1 2 3"
 
 
 def test_a_bad_mission_is_refused_with_the_reason_and_the_old_one_kept(setup):
@@ -152,3 +154,12 @@ def test_a_verification_that_ran_out_of_time_is_a_timeout_reply_not_a_rejection(
                     Verdict(False, "verification time limit reached", "planner service", timed_out=True))
     assert d.reply.code == TIMEOUT and not d.reply.accepted and "not verified" in d.reply.reason
     assert core.version == 0
+
+
+def test_a_second_executive_on_the_same_journal_is_refused(setup):
+    from agm.runtime.journal import JournalError
+    p, core, verify, _, _, tmp = setup
+    with pytest.raises(JournalError, match="in use by pid .*a second executive"):
+        ExecutiveCore(p.grammar, p.world, "", Journal(tmp), verify)
+    core.journal.close()
+    assert ExecutiveCore(p.grammar, p.world, "", Journal(tmp), verify).resumed

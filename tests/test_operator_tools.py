@@ -55,3 +55,19 @@ def test_ctrl_c_in_a_long_plan_is_exit_130_without_a_traceback(tmp_path):
     os.kill(p.pid, signal.SIGINT)
     out, err = p.communicate(timeout=30)
     assert p.returncode == 130 and "interrupted" in err and "Traceback" not in err, err
+
+
+def test_a_second_agm_up_on_the_same_settings_is_refused_and_the_first_keeps_running(tmp_path):
+    """It used to start a second executive on the same journal and robot, and on exit
+    delete launcher.json, so the first stack's `agm status` showed `pid None`."""
+    from harness import Stack, executive, planner
+    with Stack(tmp_path, "lockbot", [executive(), planner()]) as st:
+        st.wait_up(timeout=60)
+        before = st.launcher_state()
+        second = subprocess.run(agm_cmd("up", st.settings), capture_output=True, text=True, env=st.env,
+                                timeout=60, cwd=ROOT)
+        assert second.returncode == 2, second.stderr
+        assert "another `agm up` runs on these settings" in second.stderr and str(before["launcher_pid"]) in \
+            second.stderr
+        assert st.launcher_state() == before                  # the first stack's pid file is untouched
+        assert st.model().version == 0                         # and its executive still answers

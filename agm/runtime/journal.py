@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from ..model import ModelError, WorldModel
+from .lock import Locked, hold
 
 log = logging.getLogger("agm.journal")
 
@@ -45,6 +46,7 @@ class Journal:
     def __init__(self, state_dir: str | os.PathLike[str], snapshot_every: int = 20):
         self.dir = Path(state_dir)
         self.dir.mkdir(parents=True, exist_ok=True)
+        self._lock: IO[str] | None = None   # the writer's: taken by recover() or the first write
         self.journal_path = self.dir / "journal.jsonl"
         self.snapshot_path = self.dir / "snapshot.json"
         self.snapshot_every = max(1, snapshot_every)
@@ -55,8 +57,18 @@ class Journal:
         self.deltas_since_full = 0
 
     # -- recovery ----------------------------------------------------------------
+    def _own(self) -> None:
+        """Become the journal's one writer (until close() or the process ends)."""
+        if self._lock is None:
+            try:
+                self._lock = hold(self.dir / "journal.lock", f"journal {self.dir}")
+            except Locked as e:
+                raise JournalError(f"{e}: a second executive on the same state") from None
+
     def recover(self) -> dict[str, Any] | None:
-        """The last durable record, or None for a fresh state directory."""
+        """The last durable record, or None for a fresh state directory.  Makes this
+        Journal the directory's writer: a second live one is a JournalError."""
+        self._own()
         # model: the last record's, while deltas are merged into it
         last: dict[str, Any] | None = None
         model: WorldModel | None = None
@@ -107,6 +119,7 @@ class Journal:
     # -- writing -----------------------------------------------------------------
     def _write(self, rec: dict[str, Any]) -> None:
         if self._fh is None:
+            self._own()
             self._fh = open(self.journal_path, "ab")
         self._fh.write(json.dumps(rec, separators=(",", ":")).encode() + b"\n")
 
@@ -175,6 +188,9 @@ class Journal:
         if self._fh is not None:
             self._fh.close()
             self._fh = None
+        if self._lock is not None:
+            self._lock.close()      # releases the writer's lock
+            self._lock = None
 
 
 def apply_delta(model: dict[str, Any], delta: dict[str, Any]) -> dict[str, Any]:

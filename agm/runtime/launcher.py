@@ -23,10 +23,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import Any, TextIO
+from typing import IO, Any, TextIO
 
 import agm
 
+from .lock import Locked, hold
 from .settings import Settings, load_settings
 
 MODULES = {"router": "services.router", "executive": "services.executive", "planner": "services.planner",
@@ -71,6 +72,7 @@ class Launcher:
             if c.comp.get("restart", "on-failure") not in POLICIES:
                 raise ValueError(f"{settings.path}: component {c.name}: restart must be one of {POLICIES}")
         self.stopping = threading.Event()
+        self.lock: IO[str] | None = None     # the state directory's, held by `up` while running
         self._print_lock = threading.Lock()
 
     def say(self, line: str) -> None:
@@ -179,7 +181,16 @@ def _host_port(endpoint: str) -> tuple[str, int]:
 
 
 def up(settings_path: str) -> int:
-    launcher = Launcher(load_settings(settings_path))
+    settings = load_settings(settings_path)
+    try:
+        # held until this process ends: a second `agm up` on the same state would start a
+        # second executive on the same journal and robot
+        lock = hold(settings.state_dir / "launcher.lock", f"state directory {settings.state_dir}")
+    except Locked as e:
+        print(f"error: another `agm up` runs on these settings: {e}", file=sys.stderr)
+        return 2
+    launcher = Launcher(settings)
+    launcher.lock = lock
 
     def on_signal(signum: int, _frame: FrameType | None) -> None:
         launcher.stopping.set()
