@@ -47,6 +47,8 @@ class Journal:
         self.dir = Path(state_dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         self._lock: IO[str] | None = None   # the writer's: taken by recover() or the first write
+        self._size = 0                      # bytes written to the journal file
+        self._durable = 0                   # ... of which fsynced
         self.journal_path = self.dir / "journal.jsonl"
         self.snapshot_path = self.dir / "snapshot.json"
         self.snapshot_every = max(1, snapshot_every)
@@ -121,11 +123,36 @@ class Journal:
         if self._fh is None:
             self._own()
             self._fh = open(self.journal_path, "ab")
-        self._fh.write(json.dumps(rec, separators=(",", ":")).encode() + b"\n")
+            self._size = self._durable = self._fh.tell()
+        data = json.dumps(rec, separators=(",", ":")).encode() + b"\n"
+        try:
+            self._fh.write(data)
+            self._fh.flush()
+        except OSError:
+            self._undo(self._size)     # no half record stays behind (a full disk, a size limit)
+            raise
+        self._size += len(data)
+
+    def _undo(self, size: int) -> None:
+        """Cut the journal back to ``size`` bytes (the end of a record) after a failed
+        write; the records after it were never acknowledged.  seq follows."""
+        if self._fh is not None:
+            try:
+                self._fh.close()
+            except OSError:
+                pass                   # the buffer that failed to flush is dropped
+            self._fh = None
+        os.truncate(self.journal_path, size)
+        self.pending = 0
+        self.seq = 0
+        self.recover()                 # sets seq to the last record's
 
     def append(self, kind: str, state: dict[str, Any], **detail: Any) -> dict[str, Any]:
         """Write one full record durably (with any pending deltas before it);
-        ``state`` holds 'model' and 'mission'."""
+        ``state`` holds 'model' and 'mission'.  On OSError (a full disk) the
+        journal is cut back to its last durable record, pending deltas
+        included, and the error is raised: the caller acknowledges nothing and
+        reloads its state with ``recover()``."""
         self.seq += 1
         rec = {"seq": self.seq, "time": time.time(), "kind": kind, **state, "detail": detail}
         self._write(rec)
@@ -133,7 +160,11 @@ class Journal:
         self.deltas_since_full = 0
         self._since_snapshot += 1
         if self._since_snapshot >= self.snapshot_every:
-            self.snapshot(rec)
+            try:
+                self.snapshot(rec)
+            except OSError as e:        # the record itself is durable; snapshot again next time
+                log.warning("%s: snapshot failed (%s); the journal keeps growing until one succeeds",
+                            self.dir, e.strerror)
         return rec
 
     def append_delta(self, kind: str, delta: dict[str, Any], **detail: Any) -> dict[str, Any]:
@@ -147,19 +178,29 @@ class Journal:
         return rec
 
     def sync(self, force: bool = False) -> None:
-        """Make everything written so far durable (one fsync)."""
+        """Make everything written so far durable (one fsync).  On OSError the
+        journal is cut back to what was durable before, and the error raised."""
         if self._fh is None or not (self.pending or force):
             return
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+        try:
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+        except OSError:
+            self._undo(self._durable)
+            raise
         self.pending = 0
+        self._durable = self._size
 
     def snapshot(self, rec: dict[str, Any]) -> None:
         tmp = self.snapshot_path.with_suffix(".json.tmp")
-        with open(tmp, "wb") as f:
-            f.write(json.dumps(rec).encode())
-            f.flush()
-            os.fsync(f.fileno())
+        try:
+            with open(tmp, "wb") as f:
+                f.write(json.dumps(rec).encode())
+                f.flush()
+                os.fsync(f.fileno())
+        except OSError:
+            tmp.unlink(missing_ok=True)
+            raise
         os.replace(tmp, self.snapshot_path)
         _fsync_dir(self.dir)
         # The snapshot is durable and covers every record so far: the journal

@@ -29,7 +29,8 @@ PROTOCOL_VERSION = 1
 # Reply codes of a proposal.
 ACCEPTED, STALE, INVALID, MALFORMED = "accepted", "stale", "invalid", "malformed"
 TIMEOUT = "timeout"   # verification ran out of time: neither accepted nor proven invalid
-PROPOSAL_CODES = (ACCEPTED, STALE, INVALID, MALFORMED, TIMEOUT)
+UNAVAILABLE = "unavailable"   # the executive cannot make the change durable (a full disk): retry later
+PROPOSAL_CODES = (ACCEPTED, STALE, INVALID, MALFORMED, TIMEOUT, UNAVAILABLE)
 ROLES = ("router", "executive", "planner", "agent", "tool", "sim", "perception", "webview")
 
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")

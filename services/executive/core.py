@@ -31,6 +31,7 @@ from agm.runtime.protocol import (
     INVALID,
     STALE,
     TIMEOUT,
+    UNAVAILABLE,
     AttributeUpdate,
     Proposal,
     ProposalReply,
@@ -124,12 +125,14 @@ class ExecutiveCore:
                             seconds=seconds)
         new = rebase_attributes(p.model, self.structural, self.model)
         new.version = self.version + 1
-        previous, self.model = self.model, new
+        self.model = new
         try:
             self._write("proposal", agent=p.agent, base_version=p.base_version)
-        except OSError:
-            self.model = previous
-            raise
+        except OSError as e:
+            self.restore()
+            return Decision(ProposalReply(False, self.version, f"not accepted: the change cannot be made durable "
+                                                               f"({e.strerror or e}); nothing changed, retry later",
+                                          UNAVAILABLE), p.agent, seconds=seconds)
         self.structural = new.copy()
         return Decision(ProposalReply(True, self.version, f"verified ({verdict.via})", ACCEPTED), p.agent,
                         verdict.rules, seconds)
@@ -145,7 +148,7 @@ class ExecutiveCore:
                                 f"stale: update is based on v{u.base_version}, the model is at v{self.version}")
         new = self.model.copy()
         u.apply_to(new)
-        previous, self.model = self.model, new
+        self.model = new
         try:
             if self.journal.deltas_since_full + 1 >= self.checkpoint_every:
                 self._write("attributes", agent=u.agent)       # a full record: recovery replays few deltas
@@ -154,10 +157,30 @@ class ExecutiveCore:
                 self.journal.append_delta("attributes", {"symbols": d["symbols"], "links": d["links"]},
                                           agent=u.agent)
         except OSError:
-            self.model = previous
+            self.restore()
             raise
         u.version = self.version
         return u
+
+    def sync(self) -> None:
+        """Make the attribute updates journaled so far durable; on OSError (a full
+        disk) the unsynced ones are dropped from the journal and the model alike,
+        and the error is raised: the caller republishes nothing."""
+        try:
+            self.journal.sync()
+        except OSError:
+            self.restore()
+            raise
+
+    def restore(self) -> None:
+        """Back to the journal's last durable state (after a write failed)."""
+        rec = self.journal.recover()
+        if rec is not None:
+            self.model = WorldModel.from_dict(rec["model"], where=f"{self.journal.dir} record {rec['seq']}")
+            if rec["mission"] != self.mission_text:
+                self.mission_text = rec["mission"]
+                self.mission = load_mission_text(self.grammar, self.model, self.mission_text)
+        log.warning("journal write failed: back to model v%d as journaled", self.version)
 
     # -- mission ------------------------------------------------------------------
     def set_mission(self, text: str) -> tuple[bool, str]:
@@ -165,6 +188,12 @@ class ExecutiveCore:
             m = load_mission_text(self.grammar, self.model, text)
         except (GrammarError, MissionError) as e:
             return False, str(e)
+        old = self.mission, self.mission_text
         self.mission, self.mission_text = m, text
-        self._write("mission")
+        try:
+            self._write("mission")
+        except OSError as e:
+            self.restore()
+            self.mission, self.mission_text = old
+            return False, f"the mission cannot be made durable ({e.strerror or e}); the old one stays"
         return True, "mission set"

@@ -200,9 +200,15 @@ class ExecutiveService:
         """Make the batch of attribute updates durable (one fsync), then republish it."""
         if not self.pending_attributes:
             return
-        self.core.journal.sync()
-        self.model_bytes = encode_model(self.core.model)
         batch, self.pending_attributes = self.pending_attributes, []
+        try:
+            self.core.sync()
+        except OSError as e:      # a full disk: the batch is dropped, never republished
+            log.error("attribute updates not durable (%s): %d dropped", e.strerror or e, len(batch))
+            self.event("attributes_rejected", reason=f"cannot be made durable ({e.strerror or e}); "
+                                                     f"{len(batch)} updates dropped")
+            return
+        self.model_bytes = encode_model(self.core.model)
         for b in batch:
             self.node.put(self.node.keys.model_attributes, b)
 
@@ -224,6 +230,11 @@ class ExecutiveService:
         except ProtocolError as e:
             log.warning("attribute update rejected: %s", e)
             self.event("attributes_rejected", reason=str(e))
+            return
+        except OSError as e:      # a full disk: the update is not applied
+            log.error("attribute update not durable (%s)", e.strerror or e)
+            self.pending_attributes = []     # restore() dropped the batch's unsynced deltas too
+            self.event("attributes_rejected", reason=f"cannot be made durable ({e.strerror or e})")
             return
         if not self.pending_attributes:
             self.pending_since = time.monotonic()
