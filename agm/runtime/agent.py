@@ -30,6 +30,7 @@ from .node import Node
 from .protocol import (
     STALE,
     TIMEOUT,
+    UNAVAILABLE,
     AttributeUpdate,
     PlanMsg,
     Proposal,
@@ -234,9 +235,11 @@ class Agent:
                 self.refresh()
                 return
             log.info("agent %s: proposal %s (%s) -> v%d", self.name, reply.code, reply.reason, reply.version)
-            if reply.code not in (STALE, TIMEOUT):   # both: refresh and try again
+            if reply.code not in (STALE, TIMEOUT, UNAVAILABLE):   # these: refresh and try again
                 self.view.done = key
                 return
+            if reply.code == UNAVAILABLE:
+                time.sleep(1.0)          # the executive's disk is full: give it time
             self.refresh()
             with self._cv:
                 work = self.view.my_step()
