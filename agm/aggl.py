@@ -353,6 +353,14 @@ def parse_grammar(text: str, source: str = "<string>", search_path: list[str] | 
     """Parse AGGL text.  ``include(...)`` is resolved relative to the including
     file first, then along ``search_path`` (absolute paths from other machines
     are looked up by file name the same way)."""
+    try:
+        return _parse_grammar(text, source, search_path, _seen)
+    except RecursionError:
+        raise GrammarError(f"{source}: formulas nested too deeply (more than Python's recursion allows)") \
+            from None
+
+
+def _parse_grammar(text: str, source: str, search_path: list[str] | None, _seen: tuple[str, ...]) -> Grammar:
     props, body = _split_header(text)
     tree = _parse_tree(body, source)
     try:
@@ -511,6 +519,13 @@ def load_grammar(path: str | os.PathLike[str], search_path: list[str] | None = N
 def parse_mission(text: str, source: str = "<string>") -> Mission:
     """Parse an ``.aggt`` mission: a graph block, optionally followed by
     ``precondition { ... }``."""
+    try:
+        return _parse_mission(text, source)
+    except RecursionError:
+        raise GrammarError(f"{source}: mission precondition nested too deeply") from None
+
+
+def _parse_mission(text: str, source: str) -> Mission:
     props, body = _split_header(text)
     tree = _parse_tree(body, source, start="mission")
     b = _Builder(source)

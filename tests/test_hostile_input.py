@@ -48,3 +48,21 @@ def test_a_world_file_with_such_an_id_is_a_load_error_naming_the_file(tmp_path):
 def test_a_json_world_nested_too_deeply_is_a_load_error_not_a_recursion_error():
     with pytest.raises(WorldFileError, match="deep.json: JSON nested too deeply"):
         world_from_json("[" * 100000 + "]" * 100000, "deep.json")
+
+
+def test_a_mission_or_grammar_nested_too_deeply_is_a_load_error_not_a_crash(tmp_path):
+    """They raised RecursionError (exit 70, and no reply on the wire)."""
+    from agm.aggl import GrammarError, parse_grammar, parse_mission
+    deep = "(not " * 5000 + "(in 1 1)" + ")" * 5000
+    with pytest.raises(GrammarError, match="deep.aggt: mission precondition nested too deeply"):
+        parse_mission("{ 1:robot }\nprecondition\n{\n" + deep + "\n}\n", "deep.aggt")
+    rule = "r : active(1)\n{\n{ a:robot }\n=>\n{ a:robot }\nprecondition\n{\n" + deep.replace("1 1", "a a") + \
+        "\n}\n}\n"
+    with pytest.raises(GrammarError, match="deep.aggl: formulas nested too deeply"):
+        parse_grammar("name=g\n===\n" + rule, "deep.aggl")
+    mission = tmp_path / "deep.aggt"
+    mission.write_text("{ 1:robot }\nprecondition\n{\n" + deep + "\n}\n")
+    r = subprocess.run([sys.executable, "-m", "agm.cli", "plan", str(ROOT / "grammars" / "mug.aggl"),
+                        str(ROOT / "grammars" / "mug-world.xml"), str(mission)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "nested too deeply" in r.stderr and "Traceback" not in r.stderr

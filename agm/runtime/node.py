@@ -62,7 +62,9 @@ class Node:
 
     # -- publish / subscribe ---------------------------------------------------
     def put(self, key: str, payload: bytes) -> None:
-        self.session.put(key, payload, encoding=self.encoding)
+        # BLOCK, not zenoh's default DROP: under load a dropped model, plan or attribute
+        # update is lost for good (nothing resends it); blocking only slows the sender.
+        self.session.put(key, payload, encoding=self.encoding, congestion_control=zenoh.CongestionControl.BLOCK)
 
     def subscribe(self, key: str, callback: Callable[[zenoh.Sample], object]) -> None:
         def safe(sample: zenoh.Sample) -> None:
