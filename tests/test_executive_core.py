@@ -163,3 +163,28 @@ def test_a_second_executive_on_the_same_journal_is_refused(setup):
         ExecutiveCore(p.grammar, p.world, "", Journal(tmp), verify)
     core.journal.close()
     assert ExecutiveCore(p.grammar, p.world, "", Journal(tmp), verify).resumed
+
+
+def test_a_record_changed_on_disk_is_found_not_resumed_from(setup):
+    """No checksums used to mean that a flipped digit resumed silently at the wrong version."""
+    from agm.runtime.journal import JournalError
+    p, core, verify, _, proposed, tmp = setup
+    assert core.propose(Proposal("yaw", 0, proposed)).reply.code == ACCEPTED
+    core.journal.close()
+    path = tmp / "journal.jsonl"
+    text = path.read_text()
+    assert '"version":1' in text
+    path.write_text(text.replace('"version":1', '"version":7'))
+    with pytest.raises(JournalError, match=r"journal.jsonl:2: damaged record: its checksum does not match"):
+        ExecutiveCore(p.grammar, p.world, "", Journal(tmp), verify)
+
+
+def test_history_without_a_snapshot_or_journal_is_not_a_fresh_start(setup):
+    """With journal and snapshot gone it used to restart at v0 although older segments held history."""
+    from agm.runtime.journal import JournalError
+    p, core, verify, first, proposed, tmp = setup
+    core.journal.close()
+    (tmp / "journal-00000005.jsonl").write_text((tmp / "journal.jsonl").read_text())
+    (tmp / "journal.jsonl").unlink()
+    with pytest.raises(JournalError, match="journal segments but no snapshot.json or journal.jsonl"):
+        ExecutiveCore(p.grammar, p.world, "", Journal(tmp), verify)

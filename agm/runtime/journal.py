@@ -29,6 +29,7 @@ import json
 import logging
 import os
 import time
+import zlib
 from pathlib import Path
 from typing import IO, Any
 
@@ -76,9 +77,16 @@ class Journal:
         model: WorldModel | None = None
         if self.snapshot_path.exists():
             try:
-                last = json.loads(self.snapshot_path.read_text(encoding="utf-8"))
+                last = _checked(json.loads(self.snapshot_path.read_text(encoding="utf-8")), str(self.snapshot_path))
             except (OSError, json.JSONDecodeError) as e:
                 raise JournalError(f"{self.snapshot_path}: unreadable snapshot: {e}") from None
+        else:
+            segments = sorted(self.dir.glob("journal-*.jsonl"))
+            if segments and not self.journal_path.exists():
+                # history without a snapshot or a journal: never silently start over at v0
+                raise JournalError(f"{self.dir}: {len(segments)} journal segments but no snapshot.json or "
+                                   f"journal.jsonl: the state was damaged or removed; restore it, or move the "
+                                   f"segments away to start afresh")
         if self.journal_path.exists():
             lines = self.journal_path.read_bytes().split(b"\n")
             torn = lines.pop() if lines and lines[-1] else None  # bytes after the last newline
@@ -90,7 +98,7 @@ class Journal:
                 if not raw.strip():
                     continue
                 try:
-                    rec = json.loads(raw)
+                    rec = _checked(json.loads(raw), f"{self.journal_path}:{n}")
                 except json.JSONDecodeError as e:
                     raise JournalError(f"{self.journal_path}:{n}: damaged record: {e.msg}") from None
                 if last is None or rec["seq"] > last["seq"]:
@@ -124,7 +132,7 @@ class Journal:
             self._own()
             self._fh = open(self.journal_path, "ab")
             self._size = self._durable = self._fh.tell()
-        data = json.dumps(rec, separators=(",", ":")).encode() + b"\n"
+        data = _sealed(rec) + b"\n"
         try:
             self._fh.write(data)
             self._fh.flush()
@@ -195,7 +203,7 @@ class Journal:
         tmp = self.snapshot_path.with_suffix(".json.tmp")
         try:
             with open(tmp, "wb") as f:
-                f.write(json.dumps(rec).encode())
+                f.write(_sealed(rec))
                 f.flush()
                 os.fsync(f.fileno())
         except OSError:
@@ -221,7 +229,8 @@ class Journal:
         out: list[dict[str, Any]] = []
         for path in sorted(self.dir.glob("journal-*.jsonl")) + [self.journal_path]:
             if path.exists():
-                out += [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+                out += [_checked(json.loads(line), f"{path}:{n}")
+                        for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1) if line.strip()]
         return out
 
     def close(self) -> None:
@@ -247,6 +256,22 @@ def _merge(model: WorldModel, delta: dict[str, Any], where: str) -> None:
                                {(d["src"], d["dst"], d["label"]): d["attributes"] for d in delta.get("links", [])})
     except ModelError as e:
         raise JournalError(f"{where}: the delta names what the model lacks: {e}") from None
+
+
+def _sealed(rec: dict[str, Any]) -> bytes:
+    """A record as one JSON line with the CRC-32 of the rest (``crc``), so that a flipped
+    digit on disk is found on recovery instead of resuming at a wrong version."""
+    body = json.dumps(rec, separators=(",", ":"))
+    return (body[:-1] + f',"crc":{zlib.crc32(body.encode())}}}').encode()
+
+
+def _checked(rec: Any, where: str) -> dict[str, Any]:
+    if not isinstance(rec, dict):
+        raise JournalError(f"{where}: damaged record: not a JSON object")
+    crc = rec.pop("crc", None)
+    if crc is not None and zlib.crc32(json.dumps(rec, separators=(",", ":")).encode()) != crc:
+        raise JournalError(f"{where}: damaged record: its checksum does not match (changed on disk)")
+    return rec
 
 
 def _fsync_dir(path: Path) -> None:
