@@ -287,12 +287,15 @@ def _connect(args: argparse.Namespace,
 
 def _runtime(args: argparse.Namespace, fn: Callable[[_Node, Path | None], int],
              tool_node: Callable[[str, str, dict[str, Any]], _Node]) -> int:
+    from .runtime.settings import SettingsError
     from .runtime.tools import ToolError, Unreachable
 
     try:
         node, pid_file = _connect(args, tool_node)
     except Unreachable as e:
         return _fail(args, str(e), EXIT_UNREACHABLE)
+    except SettingsError as e:
+        return _fail(args, str(e), EXIT_BAD_INPUT)
     try:
         return fn(node, pid_file)
     except Unreachable as e:
@@ -313,7 +316,11 @@ def _fail(args: argparse.Namespace, message: str, code: int) -> int:
 
 def cmd_up(args: argparse.Namespace) -> int:
     from .runtime.launcher import up
-    return up(args.settings)
+    from .runtime.settings import SettingsError
+    try:
+        return up(args.settings)
+    except SettingsError as e:       # checked before anything starts
+        return _fail(args, str(e), EXIT_BAD_INPUT)
 
 
 def cmd_status(args: argparse.Namespace) -> int:

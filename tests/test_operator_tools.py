@@ -70,3 +70,18 @@ def test_a_second_agm_up_on_the_same_settings_is_refused_and_the_first_keeps_run
             second.stderr
         assert st.launcher_state() == before                  # the first stack's pid file is untouched
         assert st.model().version == 0                         # and its executive still answers
+
+
+def test_a_settings_file_is_checked_before_anything_starts(tmp_path):
+    """A typo'd key used to be ignored; a missing file was exit 70 with a traceback."""
+    r = subprocess.run(agm_cmd("up", tmp_path / "missing.toml"), capture_output=True, text=True, timeout=30,
+                       cwd=ROOT, env=clean_env())
+    assert r.returncode == 2 and "cannot read settings" in r.stderr and "Traceback" not in r.stderr
+    bad = tmp_path / "bad.toml"
+    bad.write_text('robot = "x"\n[zenoh]\nendpiont = "tcp/127.0.0.1:1"\n')
+    r = subprocess.run(agm_cmd("up", bad), capture_output=True, text=True, timeout=30, cwd=ROOT, env=clean_env())
+    assert r.returncode == 2 and f"{bad}:3: unknown key 'endpiont' (did you mean 'endpoint'?)" in r.stderr
+    bad.write_text('robot = "x"\n[[component]]\nname = "p"\nrole = "planner"\nplanner_timeout = "soon"\n')
+    r = subprocess.run(agm_cmd("up", bad), capture_output=True, text=True, timeout=30, cwd=ROOT, env=clean_env())
+    assert r.returncode == 2 and f"{bad}:5: planner_timeout must be int or float, got 'soon'" in r.stderr
+    assert not (tmp_path / "state").exists()                # nothing started

@@ -29,7 +29,9 @@ Environment overrides (for tests, containers and ad-hoc runs):
 
 from __future__ import annotations
 
+import difflib
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -94,14 +96,53 @@ class Settings:
         return self.state_dir / "launcher.json"
 
 
+# Every key a settings file may hold; anything else is a typo, reported before anything starts.
+TOP_KEYS = {"robot": str, "state_dir": str, "zenoh": dict, "component": list}
+ZENOH_KEYS = {"endpoint": str, "listen": (str, list), "mode": str, "secrets_dir": str, "access_control": str}
+COMPONENT_KEYS: dict[str, type | tuple[type, ...]] = {
+    "name": str, "role": str, "restart": str, "command": list, "mode": str, "zenoh_user": str,
+    "grammar": str, "world": str, "mission": str, "real_mission": str,               # executive (demo), planner
+    "planner_timeout": (int, float), "mode_planning": str, "snapshot_every": int, "checkpoint_every": int,
+    "attributes_batch": int, "attributes_delay": (int, float),
+    "kind": str, "rules": list, "delay": (int, float),                               # agents
+    "seed": int, "speed": (int, float), "stream_hz": (int, float), "width": int, "height": int,   # sim
+    "noise": (int, float), "nearest": bool, "mug_on": (int, str), "colour": (bool, str),
+    "cloud_timeout": (int, float),                                                   # perception
+    "host": str, "port": int,                                                        # webview
+}
+
+
+def _check_keys(d: dict[str, Any], known: dict[str, Any], at: str, text: str) -> None:
+    """Unknown keys and wrong types, as ``file:line: message`` (line of the key's first use)."""
+    for k, v in d.items():
+        where = f"{at}:{_line_of(text, k)}"
+        if k not in known:
+            near = difflib.get_close_matches(k, known, n=1)
+            raise SettingsError(f"{where}: unknown key {k!r}" + (f" (did you mean {near[0]!r}?)" if near else ""))
+        want = known[k]
+        if isinstance(v, bool) and want in (int, float, (int, float)):
+            raise SettingsError(f"{where}: {k} must be a number, got {v!r}")
+        if not isinstance(v, want):
+            names = " or ".join(x.__name__ for x in (want if isinstance(want, tuple) else (want,)))
+            raise SettingsError(f"{where}: {k} must be {names}, got {v!r}")
+
+
+def _line_of(text: str, key: str) -> int:
+    m = re.search(rf"^\s*{re.escape(key)}\s*=", text, re.M)
+    return text.count("\n", 0, m.start()) + 1 if m else 1
+
+
 def load_settings(path: str | os.PathLike[str]) -> Settings:
     p = Path(path).resolve()
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        text = p.read_text(encoding="utf-8")
+        data = tomllib.loads(text)
     except OSError as e:
         raise SettingsError(f"{p}: cannot read settings: {e.strerror}") from None
     except tomllib.TOMLDecodeError as e:
         raise SettingsError(f"{p}: {e}") from None
+    _check_keys(data, TOP_KEYS, str(p), text)
+    _check_keys(data.get("zenoh", {}), ZENOH_KEYS, str(p), text)
     base = p.parent
     try:
         robot = check_name(data.get("robot", ""), "robot")
@@ -115,6 +156,7 @@ def load_settings(path: str | os.PathLike[str]) -> Settings:
         at = f"{p}: component[{i}]"
         if not isinstance(c, dict) or "name" not in c or "role" not in c:
             raise SettingsError(f"{at}: needs 'name' and 'role'")
+        _check_keys(c, COMPONENT_KEYS, f"{p}", text)
         if c["role"] not in ROLES:
             raise SettingsError(f"{at}.role: {c['role']!r} is not one of {', '.join(ROLES)}")
         try:
