@@ -129,6 +129,26 @@ class State:
         nxt._bytype, nxt._touch, nxt._tkey = self._bytype, self._touch, self._tkey
         return nxt
 
+    def structure(self) -> tuple[frozenset[tuple[int, str]], frozenset[LinkKey]]:
+        """(types, links) as frozensets: identity with every id as it is (``key()``
+        renames created symbols); the types part is cached and shared with
+        successors that keep this state's types."""
+        tall = self._tkey
+        if tall is None:
+            tall = self._tkey = frozenset(self.types.items())
+        return tall, self.links
+
+    def share_indexes(self, other: State) -> bool:
+        """Take ``other``'s link and type indexes when it has the same structure
+        (the verifier's previous result is usually the next current model):
+        O(1) instead of rebuilding them.  Returns whether they were shared."""
+        if other is self or self.links != other.links or self.types != other.types:
+            return False
+        out, inc = other.out, other.inc      # built (or patched) on other, immutable from then on
+        self._out, self._in, self._delta = out, inc, None
+        self._bytype, self._tkey = other._bytype, other._tkey
+        return True
+
     def to_model(self, version: int = 0) -> WorldModel:
         m = WorldModel(version)
         for i in sorted(self.types):

@@ -55,9 +55,9 @@ class VerifyResult:
 
 def _diff_size(a: State, b: State) -> int:
     """How many symbols (missing, extra or typed otherwise) and links differ."""
-    d = sum(1 for i, t in a.types.items() if b.types.get(i) != t)
-    d += sum(1 for i in b.types if i not in a.types)
-    return d + len(a.links ^ b.links)
+    # symmetric differences of dict views and frozensets run at C speed (``-`` on
+    # items views is several times slower than ``^``)
+    return len({i for i, _ in a.types.items() ^ b.types.items()}) + len(a.links ^ b.links)
 
 
 class Verifier:
@@ -69,6 +69,7 @@ class Verifier:
         self.engine = engine or Engine(grammar)
         self.max_depth = max_depth
         self.detour_budget = detour_budget
+        self._last: State | None = None   # the state the last explained proposal reached
         self.rules = [cr for cr in self.engine.compiled.values()]
         # Per rule: the LHS variables whose symbol the rule changes.
         self.anchors: dict[str, list[str]] = {}
@@ -96,6 +97,8 @@ class Verifier:
         # Created symbols take the proposal's ids; the counter starts past all of them.
         start = State(cur.types, cur.links, max([cur.next_id, *[i + 1 for i in new_ids]]), cur.base,
                       cur.activated)
+        if self._last is not None:
+            start.share_indexes(self._last)     # the model the last accepted proposal made
         found, best, expanded = self._search(start, prop, new_ids, direct=True, deadline=deadline)
         if found is not None:
             return VerifyResult(True, found, expanded=expanded)
@@ -134,13 +137,14 @@ class Verifier:
         tie = itertools.count()
         d0 = _diff_size(start, prop)
         heap: list[tuple[int, int, int, State, tuple[Step, ...]]] = [(d0, 0, next(tie), start, ())]
-        seen = {(frozenset(start.types.items()), start.links)}
+        seen = {start.structure()}
         best: Best = (d0, ())
         expanded = 0
         budget = None if direct else self.detour_budget
         while heap:
             d, depth, _, st, path = heapq.heappop(heap)
             if d == 0:
+                self._last = st                 # its indexes serve the next verification
                 return list(path), best, expanded
             if depth >= self.max_depth:
                 continue
@@ -149,20 +153,22 @@ class Verifier:
                 break
             if deadline is not None and time.perf_counter() > deadline:
                 break
-            for step, nxt in self._successors(st, prop, new_ids, direct):
+            for step, nxt, delta in self._successors(st, prop, new_ids, direct):
                 if deadline is not None and time.perf_counter() > deadline:
                     break     # one expansion may try many id orderings: the limit holds inside it
-                k = (frozenset(nxt.types.items()), nxt.links)
+                k = nxt.structure()
                 if k in seen:
                     continue
                 seen.add(k)
-                nd = _diff_size(nxt, prop)
+                nd = d + delta
                 if nd < best[0]:
                     best = (nd, path + (step,))
                 heapq.heappush(heap, (nd, depth + 1, next(tie), nxt, path + (step,)))
         return None, best, expanded
 
-    def _successors(self, st: State, prop: State, new_ids: list[int], direct: bool) -> Iterator[tuple[Step, State]]:
+    def _successors(self, st: State, prop: State, new_ids: list[int],
+                    direct: bool) -> Iterator[tuple[Step, State, int]]:
+        """(step, successor, change of the difference to ``prop``)."""
         free_ids = [i for i in new_ids if i not in st.types]
         touched = _touched(st, prop)
         for cr in self.rules:
@@ -171,9 +177,10 @@ class Verifier:
             for m in self._candidate_matches(cr, st, touched, direct):
                 for ids in _id_choices(cr, free_ids, prop, direct):
                     nxt, b = cr.apply(st, m, ids)
-                    if direct and not _moves_toward(st, nxt, prop, cr, b):
+                    added, removed = nxt.links - st.links, st.links - nxt.links
+                    if direct and not _moves_toward(prop, cr, b, added, removed):
                         continue
-                    yield Step(cr.name, b), nxt
+                    yield Step(cr.name, b), nxt, _diff_delta(st, nxt, prop, added, removed)
 
     def _candidate_matches(self, cr: CompiledRule, st: State, touched: set[int], direct: bool) -> Iterator[Binding]:
         anchors = self.anchors[cr.name]
@@ -356,10 +363,7 @@ def _created_part(types: dict[int, str], links: frozenset[LinkKey], base: int) -
 
 
 def _touched(st: State, prop: State) -> set[int]:
-    out: set[int] = set()
-    for i, t in st.types.items():
-        if prop.types.get(i) != t:
-            out.add(i)
+    out = {i for i, _ in st.types.items() ^ prop.types.items()}
     for s, d, _ in st.links ^ prop.links:
         out.add(s)
         out.add(d)
@@ -381,7 +385,24 @@ def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State,
         yield dict(zip(names, combo))
 
 
-def _moves_toward(old: State, new: State, prop: State, cr: CompiledRule, b: Binding) -> bool:
+def _diff_delta(old: State, new: State, prop: State, added: frozenset[LinkKey],
+                removed: frozenset[LinkKey]) -> int:
+    """``_diff_size(new, prop) - _diff_size(old, prop)``, from what changed only: the
+    symbols whose type changed (created and deleted ones included) and the links."""
+    pt, pl = prop.types, prop.links
+
+    def off(types: dict[int, str], i: int) -> int:
+        return int(types.get(i) != pt.get(i))
+
+    d = 0
+    if new.types is not old.types:
+        d = sum(off(new.types, i) - off(old.types, i) for i in {i for i, _ in new.types.items() ^ old.types.items()})
+    d += sum(-1 if k in pl else 1 for k in added)
+    return d + sum(1 if k in pl else -1 for k in removed)
+
+
+def _moves_toward(prop: State, cr: CompiledRule, b: Binding, added: frozenset[LinkKey],
+                  removed: frozenset[LinkKey]) -> bool:
     """Every change is one the proposal has, and none is undone later."""
     pt = prop.types
     for i in (b[v] for v, _ in cr.created):
@@ -394,10 +415,10 @@ def _moves_toward(old: State, new: State, prop: State, cr: CompiledRule, b: Bind
         if pt.get(b[v]) != t:
             return False
     pl = prop.links
-    for k in new.links - old.links:
+    for k in added:
         if k not in pl:
             return False
-    return all(k not in pl for k in old.links - new.links)
+    return all(k not in pl for k in removed)
 
 
 def _describe(cur: State, prop: State) -> str:
