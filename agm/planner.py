@@ -115,6 +115,13 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
     tie = itertools.count()
     # One number per state: LM-cut for the optimal search, hadd for the fast one.
     admissible = OPTIMAL_HEURISTIC if len(getattr(h, "actions", ())) <= LMCUT_MAX_ACTIONS else "hmax"
+    hm_f: _HFun | None = getattr(h, "hmax", None)
+    lm_f: _HFun | None = getattr(h, "lmcut", None)
+    # LM-cut costs several hmax passes per state; it pays only where it sees more
+    # than hmax (independent sub-goals).  Both are admissible: plans are optimal either way.
+    if (optimal and admissible == "lmcut" and hm_f is not None and lm_f is not None
+            and lm_f(start) <= LMCUT_GAIN * hm_f(start)):
+        admissible = "hmax"
     hfun: _HFun | None = getattr(h, admissible if optimal else "hadd", None)
     if hfun is None:
         idx = 0 if optimal else 1
@@ -192,6 +199,7 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
 
 OPTIMAL_HEURISTIC = "lmcut"  # admissible; "hmax" is cheaper per state but far weaker
 LMCUT_MAX_ACTIONS = 3000     # past this many relaxed actions LM-cut costs more than it saves: hmax
+LMCUT_GAIN = 1.1             # ... and LM-cut only where at the start it is more than 10 % above hmax
 FAST_WEIGHT = 1.0  # fast mode: A* on hadd (inadmissible): far fewer expansions, near-optimal plans
 
 
