@@ -107,3 +107,11 @@ def test_the_approach_goes_around_what_is_in_the_way():
     for a, b in zip(pts, pts[1:]):
         assert _seg_dist(chair[:2], a, b) >= chair[2] + CLEARANCE
     assert way[0][1] < 0            # the freer side: the chair stands a little to the left
+
+
+def test_an_agent_setting_that_the_agent_does_not_take_is_an_error_naming_it():
+    """The settings check leaves an agent's own keys to the agent: a typo there is refused too."""
+    from services.agents.unknown import UnknownAgent
+    eng = Engine(load_grammar(GRAMMARS / "mug-sim.aggl"))
+    with pytest.raises(ValueError, match=r"unknown setting 'prefer_top' for a UnknownAgent \(did you mean"):
+        make_agent(UnknownAgent, eng, "r", "unknown", {}, {"name": "unknown", "role": "agent", "prefer_top": False})

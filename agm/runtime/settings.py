@@ -106,16 +106,19 @@ COMPONENT_KEYS: dict[str, type | tuple[type, ...]] = {
     "attributes_batch": int, "attributes_delay": (int, float),
     "kind": str, "rules": list, "delay": (int, float),                               # agents
     "seed": int, "speed": (int, float), "stream_hz": (int, float), "width": int, "height": int,   # sim
-    "noise": (int, float), "nearest": bool, "mug_on": (int, str), "colour": (bool, str),
+    "noise": (int, float), "nearest": str, "mug_on": (int, str), "colour": bool,
     "cloud_timeout": (int, float),                                                   # perception
     "host": str, "port": int,                                                        # webview
 }
 
 
-def _check_keys(d: dict[str, Any], known: dict[str, Any], at: str, text: str) -> None:
-    """Unknown keys and wrong types, as ``file:line: message`` (line of the key's first use)."""
+def _check_keys(d: dict[str, Any], known: dict[str, Any], at: str, text: str, open_: bool = False) -> None:
+    """Unknown keys and wrong types, as ``file:line: message`` (line of the key's first use).
+    ``open_``: other keys are allowed (an agent's own settings, which the agent checks)."""
     for k, v in d.items():
         where = f"{at}:{_line_of(text, k)}"
+        if k not in known and open_:
+            continue
         if k not in known:
             near = difflib.get_close_matches(k, known, n=1)
             raise SettingsError(f"{where}: unknown key {k!r}" + (f" (did you mean {near[0]!r}?)" if near else ""))
@@ -156,7 +159,7 @@ def load_settings(path: str | os.PathLike[str]) -> Settings:
         at = f"{p}: component[{i}]"
         if not isinstance(c, dict) or "name" not in c or "role" not in c:
             raise SettingsError(f"{at}: needs 'name' and 'role'")
-        _check_keys(c, COMPONENT_KEYS, f"{p}", text)
+        _check_keys(c, COMPONENT_KEYS, f"{p}", text, open_=c["role"] == "agent")
         if c["role"] not in ROLES:
             raise SettingsError(f"{at}.role: {c['role']!r} is not one of {', '.join(ROLES)}")
         try:

@@ -12,12 +12,14 @@ says the rule makes; the verifier still checks it.
 
 from __future__ import annotations
 
+import difflib
 import logging
 
 from agm.model import WorldModel
 from agm.plans import Step
 from agm.rewrite import Engine
 from agm.runtime.agent import Agent, apply_step_to_model
+from agm.runtime.settings import COMPONENT_KEYS
 
 from .body import Body, BodyError, pose_attributes, robot_of
 
@@ -64,6 +66,11 @@ def make_agent(kind: type[PaperAgent], engine: Engine, robot: str, name: str, sp
     missing = [r for r in kind.RULES if r not in engine.grammar.rules]
     if missing:
         raise ValueError(f"the grammar lacks the rules {', '.join(missing)} that a {kind.__name__} implements")
+    unknown = sorted(set(settings or {}) - set(COMPONENT_KEYS) - set(kind.SETTINGS))
+    if unknown:
+        near = difflib.get_close_matches(unknown[0], kind.SETTINGS, n=1)
+        hint = f"did you mean {near[0]!r}?" if near else f"it takes {', '.join(kind.SETTINGS) or 'none'}"
+        raise ValueError(f"unknown setting {unknown[0]!r} for a {kind.__name__} ({hint})")
     agent = kind(engine, robot, name, list(kind.RULES), spec)
     for key in kind.SETTINGS:
         if key in (settings or {}):
