@@ -281,7 +281,7 @@ def _connect(args: argparse.Namespace,
         robot, endpoint, pid_file = robot or st.robot, endpoint or st.endpoint, st.pid_file
         security = st.tool_security()
     if not robot:
-        raise SystemExit("error: give -c CONFIG or --robot NAME")
+        raise SystemExit("error: give -c CONFIG or --robot NAME (`agm ls --connect ENDPOINT` lists the robots)")
     return tool_node(robot, endpoint or DEFAULT_ENDPOINT, security), pid_file
 
 
@@ -336,6 +336,25 @@ def cmd_status(args: argparse.Namespace) -> int:
             for c in st["components"]:
                 print(f"  {c['name']:<16} {c['role']:<10} pid {c['pid']}  {'alive' if c['alive'] else 'DEAD'}")
         return EXIT_OK
+    return _runtime(args, run, tools.tool_node)
+
+
+def cmd_ls(args: argparse.Namespace) -> int:
+    from .runtime import tools
+    from .runtime.node import Node
+
+    def run(node: Node, _pid: Path | None) -> int:
+        found = tools.discover(node)
+        if args.json:
+            _print_json(found)
+        elif not found:
+            print("no robot has a live component on this router")
+        for robot, comps in ([] if args.json else found.items()):
+            print(robot)
+            for c in comps:
+                print(f"  {c['role']:<11} {c['name']}")
+        return EXIT_OK
+    args.robot = args.robot or "agm-ls"    # the tool's own session needs a robot name; it reads all of them
     return _runtime(args, run, tools.tool_node)
 
 
@@ -441,6 +460,8 @@ def _add_runtime_commands(sub: _Subcommands) -> None:
 
     conn(sub.add_parser("status", help="the running stack: model version, components")).set_defaults(
         func=cmd_status)
+    conn(sub.add_parser("ls", help="the robots on the router and their live components")).set_defaults(
+        func=cmd_ls)
     conn(sub.add_parser("model", help="the executive's current model")).set_defaults(func=cmd_model)
     conn(sub.add_parser("plan-show", help="the executive's current plan")).set_defaults(func=cmd_plan_show)
     sp = conn(sub.add_parser("watch", help="print the executive's events"))

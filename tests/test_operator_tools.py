@@ -85,3 +85,18 @@ def test_a_settings_file_is_checked_before_anything_starts(tmp_path):
     r = subprocess.run(agm_cmd("up", bad), capture_output=True, text=True, timeout=30, cwd=ROOT, env=clean_env())
     assert r.returncode == 2 and f"{bad}:5: planner_timeout must be int or float, got 'soon'" in r.stderr
     assert not (tmp_path / "state").exists()                # nothing started
+
+
+def test_agm_ls_lists_the_robots_and_their_live_components(tmp_path):
+    from harness import Stack, executive, planner
+    with Stack(tmp_path, "lsbot", [executive(), planner()]) as st:
+        st.wait_up(timeout=60)
+        r = subprocess.run(agm_cmd("ls", "--connect", st.endpoint, "--json"), capture_output=True, text=True,
+                           timeout=30, cwd=ROOT, env=clean_env())
+        assert r.returncode == 0, r.stderr
+        found = json.loads(r.stdout)
+        assert {(c["role"], c["name"]) for c in found["lsbot"]} >= {("executive", "executive"),
+                                                                    ("planner", "planner"), ("router", "router")}
+        text = subprocess.run(agm_cmd("ls", "--connect", st.endpoint), capture_output=True, text=True,
+                              timeout=30, cwd=ROOT, env=clean_env()).stdout
+        assert text.startswith("lsbot\n") and "executive" in text

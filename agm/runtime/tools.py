@@ -93,6 +93,17 @@ def status(node: Node, pid_file: Path | None) -> dict[str, Any]:
     return out
 
 
+def discover(node: Node, timeout: float = 1.0) -> dict[str, list[dict[str, str]]]:
+    """Every robot on the router with its live components, from their liveliness
+    tokens (``agm/<robot>/alive/<role>/<name>``); tools left out."""
+    found: dict[str, list[dict[str, str]]] = {}
+    for key in node.alive("agm/*/alive/**", timeout=timeout):
+        parts = key.split("/")
+        if len(parts) == 5 and parts[0] == "agm" and parts[2] == "alive" and parts[3] != "tool":
+            found.setdefault(parts[1], []).append({"role": parts[3], "name": parts[4]})
+    return {r: sorted(cs, key=lambda c: (c["role"], c["name"])) for r, cs in sorted(found.items())}
+
+
 def propose(node: Node, world_file: str, base_version: int | None = None,
             agent: str = "operator") -> dict[str, Any]:
     model = load_world(world_file)
