@@ -100,3 +100,19 @@ def test_agm_ls_lists_the_robots_and_their_live_components(tmp_path):
         text = subprocess.run(agm_cmd("ls", "--connect", st.endpoint), capture_output=True, text=True,
                               timeout=30, cwd=ROOT, env=clean_env()).stdout
         assert text.startswith("lsbot\n") and "executive" in text
+
+
+def test_agm_watch_prints_one_readable_line_per_event():
+    from agm.runtime.tools import format_event
+    steps = [{"rule": f"r{i}", "params": {"a": i}} for i in range(9)]
+    line = format_event({"time": 0, "version": 3, "source": "executive", "event": "plan",
+                         "detail": {"status": "solved", "steps": steps, "cost": 9.0, "planner": "planner",
+                                    "seconds": 0.012, "rules": [s["rule"] for s in steps]}})
+    assert "v3 executive: plan: 9 steps, cost 9 (solved, planner, 12 ms): r0, r1, r2, r3, r4, r5, ... (3 more)" in line
+    assert "params" not in line and "\n" not in line
+    line = format_event({"time": 0, "version": 4, "source": "executive", "event": "proposal_rejected",
+                         "detail": {"agent": "yaw", "code": "stale", "reason": "stale: based on v2"}})
+    assert line.endswith("v4 executive: rejected from yaw (stale): stale: based on v2")
+    line = format_event({"time": 0, "version": 1, "source": "executive", "event": "mission_changed",
+                         "detail": {"text": "x" * 500}})
+    assert len(line) < 140 and line.endswith("...")

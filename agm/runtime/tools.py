@@ -146,6 +146,26 @@ def watch(node: Node, on_event: Callable[[dict[str, Any]], object], count: int |
 
 
 def format_event(e: dict[str, Any]) -> str:
+    """One readable line per event (``agm watch``); ``--json`` gives the events whole."""
     t = time.strftime("%H:%M:%S", time.localtime(e.get("time", 0)))
-    detail = " ".join(f"{k}={v}" for k, v in e.get("detail", {}).items())
-    return f"{t} v{e.get('version', '?')} {e.get('source', '?')}: {e.get('event')} {detail}".rstrip()
+    d = e.get("detail") or {}
+    name = e.get("event")
+    if name == "plan":
+        rules = d.get("rules") or [s.get("rule") for s in d.get("steps", []) if isinstance(s, dict)]
+        shown = ", ".join(map(str, rules[:6])) + (f", ... ({len(rules) - 6} more)" if len(rules) > 6 else "")
+        what = (f"plan: {len(rules)} steps, cost {d.get('cost', 0):g} ({d.get('status')}, {d.get('planner', '?')}, "
+                f"{float(d.get('seconds', 0)) * 1000:.0f} ms)" + (f": {shown}" if shown else ""))
+        if d.get("missing_agents"):
+            what += f"; no agent for {', '.join(d['missing_agents'])}"
+    elif name == "proposal_accepted":
+        what = f"accepted from {d.get('agent')}: {', '.join(map(str, d.get('rules', []))) or 'no rule'}"
+    elif name == "proposal_rejected":
+        what = f"rejected from {d.get('agent')} ({d.get('code')}): {d.get('reason', '')}"
+    else:
+        what = f"{name} " + " ".join(f"{k}={_short(v)}" for k, v in d.items())
+    return f"{t} v{e.get('version', '?')} {e.get('source', '?')}: {what}".rstrip()
+
+
+def _short(v: Any, n: int = 80) -> str:
+    s = str(v)
+    return s if len(s) <= n else s[: n - 3] + "..."
