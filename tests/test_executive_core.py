@@ -188,3 +188,22 @@ def test_history_without_a_snapshot_or_journal_is_not_a_fresh_start(setup):
     (tmp / "journal.jsonl").unlink()
     with pytest.raises(JournalError, match="journal segments but no snapshot.json or journal.jsonl"):
         ExecutiveCore(p.grammar, p.world, "", Journal(tmp), verify)
+
+
+def test_an_agent_that_saw_a_forged_model_far_ahead_recovers_on_asking_the_executive(setup):
+    """A forged broadcast with a high version used to freeze every agent for good."""
+    from agm.plans import Status
+    from agm.runtime.agent import AgentView
+    from agm.runtime.protocol import PlanMsg
+    _, core, _, first, _, _ = setup
+    view = AgentView({first.rule})
+    real = core.model.copy()
+    view.see_model(real)
+    forged = real.copy()
+    forged.version = 10**9
+    view.see_model(forged)                                         # a broadcast: taken (newer)
+    view.see_plan(PlanMsg(Status.SOLVED, [first], 1.0, model_version=real.version))
+    assert view.behind and view.my_step() is None                  # frozen ...
+    assert not view.see_model(real)                                # ... broadcasts cannot undo it,
+    assert view.see_model(real, asked=True)                        # the executive's answer does
+    assert view.my_step() is not None

@@ -61,8 +61,11 @@ class AgentView:
         self.plan: PlanMsg | None = None
         self.done: StepKey | None = None   # (version, rule, params) last handled: not acted on twice
 
-    def see_model(self, m: WorldModel) -> bool:
-        if self.model is None or m.version >= self.model.version:
+    def see_model(self, m: WorldModel, asked: bool = False) -> bool:
+        """A broadcast model newer than ours replaces it; one we ``asked`` the
+        executive for replaces it whatever its version (a forged broadcast far
+        ahead must not freeze the agent: the next refresh undoes it)."""
+        if self.model is None or asked or m.version >= self.model.version:
             self.model = m
             return True
         return False
@@ -167,15 +170,15 @@ class Agent:
         k = node.keys
         a = node.get_one(k.model, timeout=2.0)
         if a is not None and a.ok:
-            self._on_model(a.payload)
+            self._on_model(a.payload, asked=True)
         a = node.get_one(k.plan, timeout=2.0)
         if a is not None and a.ok:
             self._on_plan(a.payload)
 
-    def _on_model(self, payload: bytes) -> None:
+    def _on_model(self, payload: bytes, asked: bool = False) -> None:
         m = decode_model(payload)
         with self._cv:
-            if self.view.see_model(m):
+            if self.view.see_model(m, asked):
                 self._cv.notify_all()
 
     def _on_attributes(self, payload: bytes) -> None:
