@@ -17,6 +17,16 @@ def mug():
             load_mission(GRAMMARS / "mug-mission.aggt"))
 
 
+def rooms(k: int):
+    """k unmodelled rooms in a row joined by doors (grammars/mug-rooms.aggl), and the mission
+    text: model them all, a mug on a table in the last (benchmarks/scenarios.py's rooms-k)."""
+    from agm.model import model_from_structure
+    w = model_from_structure({1: "robot", **{2 + i: "floor" for i in range(k)}},
+                             [(1, 2, "in"), *((2 + i, 3 + i, "door") for i in range(k - 1))])
+    body = " ".join(f"{2 + i}:room" for i in range(k))
+    return w, f"{{ 1:robot {body} t:table m:mug m->t(in) t->{k + 1}(in) }}"
+
+
 def grammar(body: str, types: str | None = None):
     """A grammar from rule text, optionally with a types{} section."""
     head = "name=test\n===\n"

@@ -5,27 +5,15 @@ import threading
 import time
 from pathlib import Path
 
+from conftest import rooms
+
 from agm.aggl import load_grammar
-from agm.model import WorldModel
 from agm.plans import Status
 from agm.problem import load_problem
 from services.planner.core import PlannerCore
 
 ROOT = Path(__file__).resolve().parent.parent
 GRAMMARS = ROOT / "grammars"
-
-
-def rooms(k: int) -> tuple[WorldModel, str]:
-    """k unmodelled rooms in a row; the mission: model them all, a mug in the last."""
-    w = WorldModel()
-    w.add_symbol(1, "robot")
-    for i in range(k):
-        w.add_symbol(2 + i, "floor")
-    w.add_link(1, 2, "in")
-    for i in range(k - 1):
-        w.add_link(2 + i, 3 + i, "door")
-    body = " ".join(f"{2 + i}:room" for i in range(k))
-    return w, f"{{ 1:robot {body} t:table m:mug m->t(in) t->{k + 1}(in) }}"
 
 
 def test_a_plan_request_is_answered_with_the_model_version_and_the_planner():

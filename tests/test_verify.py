@@ -3,10 +3,10 @@
 from pathlib import Path
 
 import pytest
-from conftest import grammar
+from conftest import grammar, rooms
 
 from agm.aggl import load_grammar, parse_mission
-from agm.model import WorldModel, model_from_structure
+from agm.model import model_from_structure
 from agm.planner import plan
 from agm.rewrite import Engine
 from agm.state import State
@@ -186,20 +186,13 @@ settle : active(1)
     assert not Verifier(g).verify(cur, wrong).valid
 
 
-def _rooms(k: int) -> tuple[WorldModel, str]:
-    w = model_from_structure({1: "robot", **{2 + i: "floor" for i in range(k)}},
-                             [(1, 2, "in"), *((2 + i, 3 + i, "door") for i in range(k - 1))])
-    body = " ".join(f"{2 + i}:room" for i in range(k))
-    return w, f"{{ 1:robot {body} t:table m:mug m->t(in) t->{k + 1}(in) }}"
-
-
 @pytest.mark.parametrize("k", [2, 3])
 def test_a_whole_multi_room_plan_as_one_proposal_is_accepted(k):
     """The robot leaves floor 2 through a door after that floor became a room: a link whose
     end is retyped on the way.  The check used to look at the current types only and
     rejected the plan ("no rule deletes a 'in' link from 'robot' to 'floor'")."""
     g = load_grammar(ROOT / "grammars" / "mug-rooms.aggl")
-    w, mission = _rooms(k)
+    w, mission = rooms(k)
     res = plan(g, w, parse_mission(mission), mode="fast")
     assert res.solved
     st = State.from_model(w)
@@ -216,7 +209,7 @@ def test_a_whole_multi_room_plan_as_one_proposal_is_accepted(k):
 
 def test_a_verification_cut_by_its_time_limit_says_so_and_is_not_invalid():
     g = load_grammar(ROOT / "grammars" / "mug-rooms.aggl")
-    w, mission = _rooms(3)
+    w, mission = rooms(3)
     res = plan(g, w, parse_mission(mission), mode="fast")
     st = State.from_model(w)
     eng = Engine(g)
