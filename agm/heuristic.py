@@ -24,15 +24,17 @@ import copy
 import heapq
 import weakref
 from collections import defaultdict
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from math import inf
 from typing import TYPE_CHECKING, Literal
 
+from . import counting
 from . import formula as F
+from .counting import InstanceCounts
 from .grammar import ComboRule, Grammar, Mission, Pattern, PatternLink, Rule
 from .lmcut import Action, adders_of, lmcut
 from .model import LinkKey
-from .state import Origin, State
+from .state import ORIGIN_DEPTH, Origin, State
 
 if TYPE_CHECKING:
     from .rewrite import Fingerprint
@@ -42,10 +44,14 @@ Ground = tuple[str, str]
 # A rule's grounding, as ``_ground_rule`` keys it: (rule, sorted (node, grounding)).
 GroundingKey = tuple[str, tuple[tuple[str, Ground], ...]]
 # Facts of the relaxed task: ("T", label, type), ("L", label, link label, label),
-# the goal, and a marker that a grounding retyped a type-labelled node.
+# ("N", #a, link label, #b): that link between two constants is absent, ("C", ...)
+# instance counts (counting.py), the
+# goal, and a marker that a grounding retyped a type-labelled node.
 TypeFact = tuple[Literal["T"], str, str]
 LinkFact = tuple[Literal["L"], str, str, str]
-Fact = TypeFact | LinkFact | tuple[Literal["GOAL"]] | tuple[Literal["RETYPED"], GroundingKey]
+AbsentFact = tuple[Literal["N"], str, str, str]
+CountFact = tuple[Literal["C"], str, str, int]  # counting.py: >= n symbols of a label (of a type)
+Fact = TypeFact | LinkFact | AbsentFact | CountFact | tuple[Literal["GOAL"]] | tuple[Literal["RETYPED"], GroundingKey]
 # ``_seen_actions``: rule groundings and ("transfer", marker, fact, derived fact).
 SeenKey = GroundingKey | tuple[str, Fact, Fact, Fact]
 MissionKey = tuple[tuple[tuple[str, str], ...], tuple[tuple[str, str, str, bool], ...]]
@@ -63,6 +69,16 @@ FINE_LIMIT = 400  # "auto" keeps every symbol distinct while the relaxed task ha
 
 class _TooBig(Exception):
     pass
+
+
+def _context(sigma: dict[str, Ground], nodes: tuple[str, ...]) -> str:
+    """The context part of a created symbol's label, nested as ``rewrite`` nests
+    origins (ORIGIN_DEPTH origins at most, the largest dropped first)."""
+    ctx = [lb if lb[0] in "#@" else "" for lb in (sigma[u][0] for u in nodes)]
+    while 1 + sum(lb.count("@") for lb in ctx) > ORIGIN_DEPTH:
+        i = max((i for i, lb in enumerate(ctx) if lb.startswith("@")), key=lambda i: ctx[i].count("@"))
+        ctx[i] = ""
+    return ",".join(ctx)
 
 
 def _mission_key(mission: Mission) -> MissionKey:
@@ -135,6 +151,15 @@ class RelaxedHeuristic:
         self.fact_id: dict[Fact, int] = {}
         self.actions: list[Action] = []
         self._seen_actions: set[SeenKey] = set()
+        # Absent links between constants are facts too (as negative preconditions are
+        # in SAS+): once "robot -walls-> #3" holds and nothing deletes it, a rule
+        # needing it absent is dead.  Labels an effect may delete are left out.
+        self._effect_deleted = {a.label for r in grammar.rules.values() if isinstance(r, Rule) and r.effect
+                                for a, positive in F.link_atoms(r.effect) if not positive}
+        self._const_deleters: list[tuple[int, str]] = []  # (action, constant label it deletes)
+        self._grounding_of: dict[int, GroundingKey] = {}  # action index -> the rule grounding it is
+        self._created_by: dict[int, list[tuple[str, str]]] = {}  # action -> (label, type) it creates
+        self._retyped_by: dict[int, list[tuple[str, str, str]]] = {}  # action -> (label, old, new type)
         rules: list[tuple[Rule, float]] = []
         for r in grammar.rules.values():
             if (active_only and not r.active) or (r.hierarchical and not self.hierarchical):
@@ -167,15 +192,23 @@ class RelaxedHeuristic:
             self._retype_transfers(retypes)
             changed = len(self.reach) != n_before
         self.goal = self._fact(("GOAL",))
+        goal_actions: list[tuple[int, dict[str, Ground]]] = []
         for sigma in self._groundings(mission.pattern, {n: (f"#{c}") for n, c in mission.constants.items()}):
+            goal_actions.append((len(self.actions), sigma))
             self.actions.append((self._pattern_facts(mission.pattern, sigma), [self.goal], 0.0))
+        self.counts = (InstanceCounts(self, goal_actions, self._created_by, self._retyped_by)
+                       if origins and counting.applies(grammar) else None)
         if limit is not None and len(self.actions) > limit:
             raise _TooBig
+        for ai, lb in self._const_deleters:  # a deleted constant's links go with it
+            self.actions[ai][1].extend(i for f, i in self.fact_id.items()
+                                       if f[0] == "N" and lb in (f[1], f[3]) and i not in self.actions[ai][1])
         self._index()
         self.n_facts = len(self.fact_id)
         self._cmax: dict[frozenset[int], float] = {}
         self._cadd: dict[frozenset[int], float] = {}
         self._clm: dict[frozenset[int], float] = {}
+        self._cff: dict[frozenset[int], float] = {}
         self._adders: list[list[int]] | None = None
         self._olabels: dict[Origin, str] = {}
         self._recent: dict[int, tuple[State, dict[int, int]]] = {}
@@ -200,7 +233,8 @@ class RelaxedHeuristic:
         lb = self._olabels.get(o)
         if lb is None:
             consts = self.consts
-            ctx = ",".join(f"#{c}" if c in consts else "" for c in o[2])
+            ctx = ",".join(self._origin_label(c) if isinstance(c, tuple) else (f"#{c}" if c in consts else "")
+                           for c in o[2])
             lb = self._olabels[o] = f"@{o[0]}.{o[1]}[{ctx}]"
         return lb
 
@@ -308,7 +342,16 @@ class RelaxedHeuristic:
     def _pattern_facts(self, p: Pattern, sigma: dict[str, Ground]) -> list[int]:
         pre = {self._fact(("T", sigma[n][0], sigma[n][1])) for n in p.nodes}
         pre |= {self._fact(("L", sigma[l.src][0], l.label, sigma[l.dst][0])) for l in p.positive}
+        for l in p.links:
+            if l.negated and (f := self._absent(sigma[l.src][0], l.label, sigma[l.dst][0])) is not None:
+                pre.add(self._fact(f))
         return sorted(pre)
+
+    def _absent(self, a: str, label: str, b: str) -> AbsentFact | None:
+        """The fact "no link a -label-> b", where both are constants and no effect deletes ``label``."""
+        if a[0] == "#" and b[0] == "#" and label not in self._effect_deleted:
+            return ("N", a, label, b)
+        return None
 
     def _ground_rule(self, r: Rule, cost: float, retypes: list[tuple[Fact, str, str]]) -> None:
         for sigma in self._groundings(r.lhs):
@@ -327,9 +370,7 @@ class RelaxedHeuristic:
             for n, node in r.rhs.nodes.items():
                 if n not in sigma:                                       # created
                     if self.origins:
-                        ctx = ",".join(sigma[u][0] if sigma[u][0].startswith("#") else ""
-                                       for u in r.creation_context[n])
-                        tau[n] = (f"@{r.name}.{n}[{ctx}]", node.type)
+                        tau[n] = (f"@{r.name}.{n}[{_context(sigma, r.creation_context[n])}]", node.type)
                     else:
                         tau[n] = (node.type, node.type)
                 elif n in r.retyped:
@@ -348,11 +389,22 @@ class RelaxedHeuristic:
                 retypes += [(marker, old, new) for old, new in moves]
             rhs_links = dict.fromkeys([l.key for l in r.rhs.positive] + r.links_created)
             adds |= {("L", tau[s][0], lb, tau[d][0]) for s, d, lb in rhs_links}
+            before = {**tau, **sigma}
+            for s, d, lb in r.links_deleted:
+                if (gone := self._absent(before[s][0], lb, before[d][0])) is not None:
+                    adds.add(gone)
+            self._const_deleters += [(len(self.actions), sigma[n][0]) for n in r.deleted if sigma[n][0][0] == "#"]
             if r.effect is not None:
                 adds |= self._effect_adds(r.effect, tau)
             for f in adds:
                 self._add_reach(f)
-            self.actions.append((pre, sorted(self._fact(f) for f in adds), cost))
+            ai = len(self.actions)
+            self._grounding_of[ai] = key
+            self._created_by[ai] = [tau[n] for n in r.created]
+            self._retyped_by[ai] = [(sigma[n][0], sigma[n][1], t) for n, t in r.retyped.items()
+                                    if sigma[n][0][0] == "@"]
+            held = set(pre)  # what the rule needs it does not add: no-op adds would make it look relevant
+            self.actions.append((pre, sorted({i for i in map(self._fact, adds) if i not in held}), cost))
             if self._limit is not None and len(self.actions) > self._limit:
                 raise _TooBig
 
@@ -443,6 +495,13 @@ class RelaxedHeuristic:
                 self.used[f] = 1
         self.eval_fid = {k: v for k, v in self.fact_id.items() if self.used[v]}
         self.eval_labels = sorted({k[2] for k in self.eval_fid if k[0] == "L"})
+        # Absent-link facts by the concrete link whose absence they state.
+        self.absent_fid: dict[LinkKey, int] = {(int(k[1][1:]), int(k[3][1:]), k[2]): v
+                                               for k, v in self.eval_fid.items() if k[0] == "N"}
+        if self.counts is not None:
+            self.counts.index(self.eval_fid)
+            if not self.counts.fid:
+                self.counts = None
 
     def _keep_relevant(self) -> None:
         """Drop the relaxed actions that cannot contribute to the goal (none
@@ -466,6 +525,41 @@ class RelaxedHeuristic:
                             todo.append(p)
         self.n_built = len(self.actions)
         self.actions = [a for ai, a in enumerate(self.actions) if ai in keep]
+        self.built_groundings = set(self._grounding_of.values())
+        self.relevant_groundings = {k for ai, k in self._grounding_of.items() if ai in keep}
+
+    # -- pruning ------------------------------------------------------------
+    def pruner(self, mission: Mission) -> Callable[[str, dict[str, int], State], bool] | None:
+        """A test ``useful(rule, lhs binding, state)`` that is False for a step
+        no plan needs: its relaxed grounding adds nothing the mission or a
+        relevant grounding uses, and what it deletes no condition needs absent,
+        so dropping it from any plan leaves a plan (no dearer).  None where
+        the grammar's features break that argument (formulas, activation,
+        hierarchical or combo rules, deleted symbols and negated links are
+        handled per rule)."""
+        g = self.grammar
+        rules = list(g.rules.values())
+        if mission.precondition is not None or any(
+                isinstance(r, ComboRule) or r.activates or r.dormant or r.hierarchical
+                or r.precondition is not None or (isinstance(r, Rule) and r.effect is not None) for r in rules):
+            return None
+        negated = {l.label for l in mission.pattern.links if l.negated}
+        for r in rules:
+            assert isinstance(r, Rule)
+            negated |= {l.label for l in (*r.lhs.links, *r.rhs.links) if l.negated}
+        prunable = {r.name: r for r in rules if isinstance(r, Rule) and not r.deleted
+                    and not any(lb in negated for _, _, lb in r.links_deleted)}
+        relevant, built, label = self.relevant_groundings, self.built_groundings, self.label
+
+        def useful(rule: str, binding: dict[str, int], state: State) -> bool:
+            r = prunable.get(rule)
+            if r is None:
+                return True
+            types = state.types
+            key: GroundingKey = (rule, tuple(sorted((n, (label(i, types[i], state), types[i]))
+                                                    for n, i in binding.items() if n in r.lhs.nodes)))
+            return key in relevant or key not in built
+        return useful
 
     # -- evaluation ---------------------------------------------------------
     def abstract(self, state: State) -> frozenset[int]:
@@ -486,6 +580,13 @@ class RelaxedHeuristic:
             f = fid.get(("L", lab[s], l, lab[d]))
             if f is not None:
                 counts[f] = get(f, 0) + 1
+        links = state.links
+        for key, f in self.absent_fid.items():
+            if key not in links:
+                counts[f] = 1
+        if self.counts is not None:
+            for f in self.counts.facts(state):
+                counts[f] = 1
         return counts
 
     def _child_facts(self, parent: State, state: State) -> frozenset[int]:
@@ -557,6 +658,19 @@ class RelaxedHeuristic:
             f = fid.get(("L", lab_c(s, ct[s]), l, lab_c(d, ct[d])))
             if f is not None:
                 counts[f] = get(f, 0) + 1
+        absent = self.absent_fid
+        if absent:
+            for key in removed:
+                if (f := absent.get(key)) is not None:
+                    counts[f] = 1
+            for key in added:
+                if (f := absent.get(key)) is not None:
+                    counts.pop(f, None)
+        if self.counts is not None and (t_gone or t_new):
+            for f in self.counts.fid.values():
+                counts.pop(f, None)
+            for f in self.counts.facts(state):
+                counts[f] = 1
         # Children are usually expanded soon: keep their counts for a while.
         recent = self._recent
         recent[id(state)] = (state, counts)
@@ -587,6 +701,71 @@ class RelaxedHeuristic:
     def hadd(self, state: State, parent: State | None = None) -> float:
         facts = self.abstract(state) if parent is None else self._child_facts(parent, state)
         return self._value(facts, False)
+
+    def hff(self, state: State, parent: State | None = None) -> float:
+        """The cost of a relaxed plan (FF): each action of it counted once, so
+        shared sub-goals (the rooms on the way) are not paid again per goal
+        fact as in hadd.  Inadmissible; for the fast search."""
+        facts = self.abstract(state) if parent is None else self._child_facts(parent, state)
+        v = self._cff.get(facts)
+        if v is None:
+            v = self._cff[facts] = self._relaxed_plan(facts)
+        return v
+
+    def _relaxed_plan(self, facts: frozenset[int]) -> float:
+        """hadd's Dijkstra, keeping each fact's cheapest achiever, then the plan
+        those achievers form backwards from the goal."""
+        n = self.n_facts
+        cost = [inf] * n
+        best: list[int] = [-1] * n
+        heap: list[tuple[float, int]] = [(0.0, f) for f in facts]
+        for f in facts:
+            cost[f] = 0.0
+        heapq.heapify(heap)
+        unsat = list(self.n_pre)
+        acc = [0.0] * len(self.actions)
+        actions, pre_of, goal = self.actions, self.pre_of, self.goal
+        push, pop = heapq.heappush, heapq.heappop
+        for ai in self.free:
+            _, add, c = actions[ai]
+            for e in add:
+                if c < cost[e]:
+                    cost[e], best[e] = c, ai
+                    push(heap, (c, e))
+        done = [False] * n
+        while heap:
+            c, f = pop(heap)
+            if done[f]:
+                continue
+            done[f] = True
+            if f == goal:
+                break
+            for ai in pre_of[f]:
+                acc[ai] += c
+                unsat[ai] -= 1
+                if unsat[ai] == 0:
+                    _, add, c0 = actions[ai]
+                    nc = acc[ai] + c0
+                    for e in add:
+                        if nc < cost[e]:
+                            cost[e], best[e] = nc, ai
+                            push(heap, (nc, e))
+        if cost[goal] == inf:
+            return inf
+        chosen: set[int] = set()
+        todo = [goal]
+        seen = set(facts)
+        while todo:
+            f = todo.pop()
+            if f in seen:
+                continue
+            seen.add(f)
+            ai = best[f]
+            if ai < 0 or ai in chosen:
+                continue
+            chosen.add(ai)
+            todo.extend(actions[ai][0])
+        return sum(actions[ai][2] for ai in chosen)
 
     def _value(self, facts: frozenset[int], use_max: bool) -> float:
         cache = self._cmax if use_max else self._cadd

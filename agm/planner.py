@@ -56,6 +56,7 @@ class _SearchOptions(TypedDict, total=False):
     active_only: bool
     include_hierarchical: bool
     forbidden: set[StepKey] | None
+    useful: Callable[[str, dict[str, int], State], bool] | None
 
 
 def plan(grammar: Grammar, world: WorldModel | State, mission: Mission | Goal, mode: str = "optimal",
@@ -73,7 +74,9 @@ def plan(grammar: Grammar, world: WorldModel | State, mission: Mission | Goal, m
     goal = pose(grammar, mission, start)
     h = RelaxedHeuristic.cached(grammar, goal.mission, start, distinct="auto")
     deadline = None if time_limit is None else t0 + time_limit
-    result = bounded(engine, start, goal, h, mode, deadline, cancel, max_new_symbols)
+    # Steps no plan needs (relaxed relevance) are never generated: complete and optimal still.
+    useful = h.pruner(goal.mission)
+    result = bounded(engine, start, goal, h, mode, deadline, cancel, max_new_symbols, useful=useful)
     if decompose and result.solved and result.steps and result.steps[0].hierarchical:
         result = _decompose_first(engine, start, result, goal, h, mode, deadline, cancel, max_new_symbols)
     result.seconds = time.perf_counter() - t0
@@ -105,7 +108,8 @@ def bounded(engine: Engine, start: State, goal: Callable[[State], bool], h: Heur
 def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuristic, mode: str, deadline: float | None,
            cancel: threading.Event | None, active_only: bool = True,
            include_hierarchical: bool = True, forbidden: set[StepKey] | None = None,
-           max_growth: int | None = None) -> tuple[PlanResult, float | None]:
+           max_growth: int | None = None,
+           useful: Callable[[str, dict[str, int], State], bool] | None = None) -> tuple[PlanResult, float | None]:
     """A* (optimal: LM-cut; fast: hadd).  States with more than ``max_growth``
     symbols above the start's count are cut; returns the result and the least
     f of a cut state (None when nothing was cut)."""
@@ -122,7 +126,7 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
     if (optimal and admissible == "lmcut" and hm_f is not None and lm_f is not None
             and lm_f(start) <= LMCUT_GAIN * hm_f(start)):
         admissible = "hmax"
-    hfun: _HFun | None = getattr(h, admissible if optimal else "hadd", None)
+    hfun: _HFun | None = getattr(h, admissible if optimal else FAST_HEURISTIC, None)
     if hfun is None:
         idx = 0 if optimal else 1
 
@@ -171,7 +175,7 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
         if deadline_passed(deadline):
             return PlanResult(Status.TIMEOUT, expanded=expanded, generated=generated,
                               message="the time limit was reached"), cut_f
-        for step, nxt, cost in engine.successors(st, active_only, include_hierarchical):
+        for step, nxt, cost in engine.successors(st, active_only, include_hierarchical, useful):
             generated += 1
             if forbidden and step.hierarchical and _step_key(engine, step) in forbidden:
                 continue
@@ -200,7 +204,8 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
 OPTIMAL_HEURISTIC = "lmcut"  # admissible; "hmax" is cheaper per state but far weaker
 LMCUT_MAX_ACTIONS = 3000     # past this many relaxed actions LM-cut costs more than it saves: hmax
 LMCUT_GAIN = 1.1             # ... and LM-cut only where at the start it is more than 10 % above hmax
-FAST_WEIGHT = 1.0  # fast mode: A* on hadd (inadmissible): far fewer expansions, near-optimal plans
+FAST_HEURISTIC = "hff"
+FAST_WEIGHT = 2.0  # fast mode: weighted A* on hFF (inadmissible): far fewer expansions, near-optimal plans
 
 
 def _prio(optimal: bool, g: float, hv: float) -> float:

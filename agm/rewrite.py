@@ -14,14 +14,14 @@ rule deleted are dropped.
 from __future__ import annotations
 
 import weakref
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 from . import formula as F
 from .grammar import ComboRule, Grammar, Rule
 from .matching import Binding, EffectOp, Matcher, compile_effect
 from .model import GEOMETRIC_LABELS, WorldModel
 from .plans import Step
-from .state import State, StateKey
+from .state import ORIGIN_DEPTH, State, StateKey, origin_size
 
 
 class CompiledRule:
@@ -99,8 +99,15 @@ class CompiledRule:
         origin = state.origin
         if self.created or (self.deleted and origin):
             origin = dict(origin)
+            parent = state.origin
             for n, _ in self.created:
-                origin[b[n]] = (self.name, n, tuple(b[u] for u in self.context[n]))
+                ctx = [parent.get(b[u], b[u]) for u in self.context[n]]
+                # "a mug on the table found in room 3", not "a mug on some table"; bounded.
+                while 1 + sum(origin_size(e) for e in ctx if isinstance(e, tuple)) > ORIGIN_DEPTH:
+                    i = max((i for i, e in enumerate(ctx) if isinstance(e, tuple)),
+                            key=lambda i: origin_size(ctx[i]))  # type: ignore[arg-type]
+                    ctx[i] = b[self.context[n][i]]
+                origin[b[n]] = (self.name, n, tuple(ctx))
             for n in self.deleted:
                 origin.pop(b[n], None)
         nxt = state.derive(types, frozenset(links), nid, activated, origin)
@@ -156,9 +163,11 @@ class Engine:
     def cost_of(self, name: str) -> float:
         return self.grammar.rules[name].plan_cost
 
-    def successors(self, state: State, active_only: bool = True,
-                   include_hierarchical: bool = True) -> Iterator[tuple[Step, State, float]]:
-        """Every (step, next state, cost) the grammar allows from ``state``."""
+    def successors(self, state: State, active_only: bool = True, include_hierarchical: bool = True,
+                   useful: Callable[[str, Binding, State], bool] | None = None
+                   ) -> Iterator[tuple[Step, State, float]]:
+        """Every (step, next state, cost) the grammar allows from ``state``
+        (only the rule matches ``useful`` passes, when given)."""
         for name, cr in self.compiled.items():
             r = cr.rule
             if (active_only and not r.active) or (r.hierarchical and not include_hierarchical):
@@ -166,6 +175,8 @@ class Engine:
             if r.needs_activation and name not in state.activated:
                 continue
             for m in cr.matches(state):
+                if useful is not None and not useful(name, m, state):
+                    continue
                 nxt, b = cr.apply(state, m)
                 yield Step(name, b, r.hierarchical), nxt, cr.cost
         for name, combo in self.combos.items():

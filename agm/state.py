@@ -18,9 +18,16 @@ from typing import Literal
 
 from .model import LinkKey, WorldModel, without_geometry
 
-# Where a symbol created during search came from: (rule, RHS node, ids of the
-# LHS symbols the rule linked it to).
-Origin = tuple[str, str, tuple[int, ...]]
+# Where a symbol created during search came from: (rule, RHS node, the LHS
+# symbols the rule linked it to: a created one by its own origin while the
+# nesting stays within ORIGIN_DEPTH origins in all, else by its id).
+Origin = tuple[str, str, tuple["int | Origin", ...]]
+ORIGIN_DEPTH = 3
+
+
+def origin_size(o: Origin) -> int:
+    """How many origins ``o`` nests, itself included."""
+    return 1 + sum(origin_size(e) for e in o[2] if isinstance(e, tuple))
 # A link index: (symbol, label) -> the symbols at the other end.
 LinkIndex = dict[tuple[int, str], set[int]]
 # ``State.key()``: (types, links among original symbols, links touching

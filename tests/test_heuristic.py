@@ -1,0 +1,114 @@
+"""The relaxed heuristic's refinements (absent links between constants, nested
+origins, instance counts, relevance pruning): each keeps the optimal search
+optimal, and each sees more than before."""
+
+import pytest
+from conftest import GRAMMARS, rooms
+
+from agm import load_grammar, load_world, parse_mission
+from agm.heuristic import RelaxedHeuristic
+from agm.mission import pose
+from agm.planner import plan, replay, search
+from agm.plans import Status
+from agm.rewrite import Engine
+from agm.state import State
+
+
+def _tables(n: int):
+    g = load_grammar(GRAMMARS / "mug.aggl")
+    w = load_world(GRAMMARS / "mug-world.xml")
+    body = " ".join(f"t{i}:table m{i}:mug t{i}->2(in) m{i}->t{i}(in)" for i in range(n))
+    return g, w, parse_mission(f"{{ 1:robot 2:room 1->2(in) {body} }}", f"tables-{n}")
+
+
+def _rooms(k: int, every: bool = False):
+    w, text = rooms(k)
+    if every:
+        body = " ".join(f"{2 + i}:room t{i}:table m{i}:mug t{i}->{2 + i}(in) m{i}->t{i}(in)" for i in range(k))
+        text = f"{{ 1:robot {body} }}"
+    return load_grammar(GRAMMARS / "mug-rooms.aggl"), w, parse_mission(text, "rooms")
+
+
+CASES = {"rooms-3": lambda: _rooms(3), "tables-2": lambda: _tables(2), "tables-3": lambda: _tables(3),
+         "every-room-2": lambda: _rooms(2, every=True)}
+
+
+def _heuristic(g, w, m):
+    start = State.from_model(w)
+    goal = pose(g, m, start)
+    return start, goal, RelaxedHeuristic(g, goal.mission, start, distinct="auto")
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_estimates_never_exceed_the_cost_left_along_an_optimal_plan(case):
+    g, w, m = CASES[case]()
+    res = plan(g, w, m)
+    assert res.solved
+    start, _, h = _heuristic(g, w, m)
+    engine = Engine.for_grammar(g)
+    state, left = start, res.cost
+    for step in res.steps:
+        assert h.hmax(state) <= h.lmcut(state) <= left + 1e-9, (case, step)
+        state = engine.apply_step(state, step)
+        left -= engine.cost_of(step.rule)
+    assert left == pytest.approx(0) and h.lmcut(state) == 0
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_pruning_steps_no_plan_needs_keeps_the_optimal_cost(case):
+    g, w, m = CASES[case]()
+    start, goal, h = _heuristic(g, w, m)
+    engine = Engine.for_grammar(g)
+    useful = h.pruner(goal.mission)
+    assert useful is not None
+    pruned, _ = search(engine, start, goal, h, "optimal", None, None, useful=useful)
+    full, _ = search(engine, start, goal, h, "optimal", None, None)
+    assert pruned.solved and full.solved
+    assert pruned.cost == full.cost
+    if case.startswith("rooms"):
+        assert pruned.generated < full.generated  # the rooms left behind are not searched again
+    assert goal(replay(engine, start, pruned.steps))
+
+
+def test_three_tables_cost_more_to_find_than_one():
+    """Instance counts: the tables found in one room share a label, and without
+    counts the estimate was the same for one table as for five."""
+    values = [_heuristic(*_tables(n))[2].lmcut(_heuristic(*_tables(n))[0]) for n in (1, 2, 3)]
+    assert values[0] < values[1] < values[2]
+
+
+def test_a_rule_whose_negated_link_now_holds_between_constants_is_dead():
+    """Once robot -walls-> room holds and no rule deletes it, lookFirstWall cannot
+    fire there again, so the estimate cannot re-create fresh, unmodelled walls: once
+    two walls of the last room are measured it is exact (it was 2 short)."""
+    g, w, m = _rooms(2)
+    res = plan(g, w, m)
+    start, _, h = _heuristic(g, w, m)
+    engine = Engine.for_grammar(g)
+    last_walls = max(i for i, s in enumerate(res.steps) if s.rule == "lookFirstWall")
+    state, left = start, res.cost
+    for i, step in enumerate(res.steps):
+        if i >= last_walls + 4:
+            assert h.lmcut(state) == left, step
+        state = engine.apply_step(state, step)
+        left -= engine.cost_of(step.rule)
+
+
+@pytest.mark.parametrize("case", ["rooms-3", "tables-2", "every-room-2"])
+def test_native_optimal_costs_what_fast_downward_finds(case):
+    from agm.fastdownward import solve
+    g, w, m = CASES[case]()
+    native = plan(g, w, m)
+    fd = solve(g, w, m, mode="optimal", time_limit=120)
+    assert native.solved and fd.status is Status.SOLVED
+    assert native.cost == fd.cost
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_fast_mode_plans_reach_the_mission_near_the_optimal_cost(case):
+    g, w, m = CASES[case]()
+    fast, best = plan(g, w, m, mode="fast"), plan(g, w, m)
+    assert fast.solved
+    start = State.from_model(w)
+    assert pose(g, m, start)(replay(Engine.for_grammar(g), start, fast.steps))
+    assert best.cost <= fast.cost <= 1.2 * best.cost
