@@ -69,10 +69,15 @@ class InstanceCounts:
     """The count chains of one relaxed task, and their facts in a state."""
 
     def __init__(self, h: RelaxedHeuristic, goal_actions: list[tuple[int, dict[str, Ground]]],
-                 created: dict[int, list[tuple[str, str]]], retyped: dict[int, list[tuple[str, str, str]]]):
+                 created: dict[int, list[tuple[str, str]]], retyped: dict[int, list[tuple[str, str, str]]],
+                 linked: dict[int, list[tuple[str, str]]], retype_links: dict[int, dict[str, set[str]]]):
         """``goal_actions``: (action index, grounding) of the mission's actions;
         ``created``: action -> (label, type) it creates; ``retyped``: action ->
-        (label, old type, new type) of identity-labelled symbols it retypes."""
+        (label, old type, new type) of identity-labelled symbols it retypes;
+        ``linked``: action -> (label, link kind) of the links between a constant
+        and an identity-labelled symbol it adds; ``retype_links``: action -> for
+        each label it retypes, the kinds of links to constants the retyped symbol
+        needs (kinds: ``link_kind``)."""
         self.h = h
         self.up = up = retype_closure(h.grammar)
         creators: dict[str, list[int]] = defaultdict(list)
@@ -90,51 +95,61 @@ class InstanceCounts:
                     c: Chain = (lb, ALL if born[lb] in up.get(t, {t}) else t)
                     demand[c] = max(demand.get(c, 0), k)
                     goal_needs.append((ai, c, k))
-        # Which actions advance each chain; an action advancing two drops both.
-        advancing: dict[int, set[Chain]] = defaultdict(set)
+        # The actions that advance each chain, and what a chain's j-th copy needs
+        # besides its own (j-1)-th fact: j symbols (ALL), and j links where every
+        # retype into the counted types needs a link to a constant (never deleted).
+        advancers: dict[Chain, list[int]] = {}
+        needs: dict[Chain, list[Chain]] = defaultdict(list)
         for c in list(demand):
             lb, t = c
             if t == ALL:
-                if len(creators[lb]) != 1:
-                    del demand[c]
-                    continue
-                advancing[creators[lb][0]].add(c)
-            else:
-                for ai, moves in retyped.items():
-                    if any(m[0] == lb and m[2] in up[t] and m[1] not in up[t] for m in moves):
-                        advancing[ai].add(c)
+                continue
+            advancers[c] = [ai for ai, moves in retyped.items()
+                            if any(m[0] == lb and m[2] in up[t] and m[1] not in up[t] for m in moves)]
+            kinds = set.intersection(*(retype_links.get(ai, {}).get(lb, set()) for ai in advancers[c])) \
+                if advancers[c] else set()
+            for kind in sorted(kinds):
+                link = (lb, kind)
+                demand[link] = max(demand.get(link, 0), demand[c])
+                needs[c].append(link)
+                advancers[link] = [ai for ai, ls in linked.items() if (lb, kind) in ls]
+        for lb in {lb for lb, _ in demand}:
+            if len(creators[lb]) == 1:
+                demand[(lb, ALL)] = max([k for (l2, _), k in demand.items() if l2 == lb])
+        for c in list(demand):
+            lb, t = c
+            if t == ALL:
+                advancers[c] = creators[lb]
+            elif (lb, ALL) in demand:
+                needs[c].append((lb, ALL))
+        # No action may advance two chains (its copies would pay twice for one step).
+        advancing: dict[int, list[Chain]] = defaultdict(list)
+        for c, ais in advancers.items():
+            for ai in ais:
+                advancing[ai].append(c)
         for cs in advancing.values():
             if len(cs) > 1:
                 for c in cs:
                     demand.pop(c, None)
-        # A retype chain's copies need that many symbols: count those too.
-        for lb, t in list(demand):
-            if (t != ALL and len(creators[lb]) == 1 and (lb, ALL) not in demand
-                    and not advancing.get(creators[lb][0])):
-                demand[(lb, ALL)] = demand[(lb, t)]
-                advancing[creators[lb][0]].add((lb, ALL))
         self.chains = demand
-        fact = h._fact
+        fact = h.intern
         for ai, c, k in goal_needs:
             if c in demand:
                 h.actions[ai][0].append(fact(("C", c[0], c[1], k)))
-        for ai, cs in advancing.items():
-            if len(cs) != 1:
-                continue
-            (c,) = cs
+        for c, ais in advancers.items():
             if c not in demand:
                 continue
-            pre, add, cost = h.actions[ai]
             lb, t = c
-            for j in range(1, demand[c] + 1):
-                need = [fact(("C", lb, t, j - 1))] if j > 1 else []
-                if t != ALL and (lb, ALL) in demand and j <= demand[(lb, ALL)]:
-                    need.append(fact(("C", lb, ALL, j)))
-                h.actions.append((sorted({*pre, *need}), sorted({*add, fact(("C", lb, t, j))}), cost))
-                h._grounding_of[len(h.actions) - 1] = h._grounding_of[ai]
-        self.by_label: dict[str, list[tuple[str, int]]] = defaultdict(list)
-        for (lb, t), k in demand.items():
-            self.by_label[lb].append((t, k))
+            for ai in ais:
+                pre, add, cost = h.actions[ai]
+                for j in range(1, demand[c] + 1):
+                    need = [fact(("C", lb, t, j - 1))] if j > 1 else []
+                    need += [fact(("C", n[0], n[1], j)) for n in needs[c] if n in demand and j <= demand[n]]
+                    h.actions.append((sorted({*pre, *need}), sorted({*add, fact(("C", lb, t, j))}), cost))
+                    h.grounding_of[len(h.actions) - 1] = h.grounding_of[ai]
+        self.by_label: dict[str, list[str]] = defaultdict(list)
+        for lb, t in demand:
+            self.by_label[lb].append(t)
 
     def index(self, fact_id: Mapping[Fact, int]) -> None:
         """Fact ids of the chains' facts that an estimate uses (after relevance)."""
@@ -145,24 +160,37 @@ class InstanceCounts:
         """The count facts that hold in ``state``."""
         if not self.by_label or not state.origin:
             return []
-        label, up = self.h._origin_label, self.up
+        label, up = self.h.origin_label, self.up
         tally: Counter[tuple[str, str]] = Counter()
         by_label = self.by_label
-        types = state.types
+        types, links = state.types, state.links
         for i, o in state.origin.items():
             lb = label(o)
             chains = by_label.get(lb)
             if chains is None:
                 continue
             t = types[i]
-            for ct, _ in chains:
-                if ct == ALL or t in up[ct]:
-                    tally[(lb, ct)] += 1
+            for kind in chains:
+                if kind == ALL or (t in up[kind] if kind in up else _has_link(links, i, kind)):
+                    tally[(lb, kind)] += 1
         out = []
         fid = self.fid
-        for (lb, ct), n in tally.items():
+        for (lb, kind), n in tally.items():
             for j in range(1, n + 1):
-                f = fid.get((lb, ct, j))
+                f = fid.get((lb, kind, j))
                 if f is not None:
                     out.append(f)
         return out
+
+
+def link_kind(const: str, label: str, incoming: bool) -> str:
+    """A link between a symbol and constant ``const`` (``#7``), as a chain kind."""
+    return f"{const} -{label}->" if incoming else f"-{label}-> {const}"
+
+
+def _has_link(links: frozenset[tuple[int, int, str]], i: int, kind: str) -> bool:
+    if kind[0] == "#":
+        c, lab = kind.split(" ")[0], kind.split(" ")[1]
+        return (int(c[1:]), i, lab[1:-2]) in links
+    lab, c = kind.split(" ")
+    return (i, int(c[1:]), lab[1:-2]) in links

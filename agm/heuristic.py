@@ -28,9 +28,9 @@ from collections.abc import Callable, Collection
 from math import inf
 from typing import TYPE_CHECKING, Literal
 
-from . import counting
+from . import counting, mutex
 from . import formula as F
-from .counting import InstanceCounts
+from .counting import InstanceCounts, link_kind
 from .grammar import ComboRule, Grammar, Mission, Pattern, PatternLink, Rule
 from .lmcut import Action, adders_of, lmcut
 from .model import LinkKey
@@ -157,9 +157,14 @@ class RelaxedHeuristic:
         self._effect_deleted = {a.label for r in grammar.rules.values() if isinstance(r, Rule) and r.effect
                                 for a, positive in F.link_atoms(r.effect) if not positive}
         self._const_deleters: list[tuple[int, str]] = []  # (action, constant label it deletes)
-        self._grounding_of: dict[int, GroundingKey] = {}  # action index -> the rule grounding it is
-        self._created_by: dict[int, list[tuple[str, str]]] = {}  # action -> (label, type) it creates
+        self.grounding_of: dict[int, GroundingKey] = {}  # action index -> the rule grounding it is
+        self.created_by: dict[int, list[tuple[str, str]]] = {}  # action -> (label, type) it creates
         self._retyped_by: dict[int, list[tuple[str, str, str]]] = {}  # action -> (label, old, new type)
+        self._linked_by: dict[int, list[tuple[str, str]]] = {}  # counting.py's link chains
+        self._retype_links: dict[int, dict[str, set[str]]] = {}
+        self.counts_wanted = origins and counting.applies(grammar)
+        self._deleted_labels = {lb for r in grammar.rules.values() if isinstance(r, Rule)
+                                for _, _, lb in r.links_deleted}
         rules: list[tuple[Rule, float]] = []
         for r in grammar.rules.values():
             if (active_only and not r.active) or (r.hierarchical and not self.hierarchical):
@@ -191,19 +196,25 @@ class RelaxedHeuristic:
                     raise _TooBig
             self._retype_transfers(retypes)
             changed = len(self.reach) != n_before
-        self.goal = self._fact(("GOAL",))
+        self.goal = self.intern(("GOAL",))
         goal_actions: list[tuple[int, dict[str, Ground]]] = []
         for sigma in self._groundings(mission.pattern, {n: (f"#{c}") for n, c in mission.constants.items()}):
             goal_actions.append((len(self.actions), sigma))
             self.actions.append((self._pattern_facts(mission.pattern, sigma), [self.goal], 0.0))
-        self.counts = (InstanceCounts(self, goal_actions, self._created_by, self._retyped_by)
-                       if origins and counting.applies(grammar) else None)
+        self.counts = (InstanceCounts(self, goal_actions, self.created_by, self._retyped_by, self._linked_by,
+                                      self._retype_links) if self.counts_wanted else None)
         if limit is not None and len(self.actions) > limit:
             raise _TooBig
         for ai, lb in self._const_deleters:  # a deleted constant's links go with it
             self.actions[ai][1].extend(i for f, i in self.fact_id.items()
                                        if f[0] == "N" and lb in (f[1], f[3]) and i not in self.actions[ai][1])
-        self._index()
+        dead: set[int] = set()
+        if counting.applies(grammar) and not initial.origin:  # (count facts of a start are not derived here)
+            start = {self.fact_id[f] for f in self.abstract_facts(initial) if f in self.fact_id}
+            start |= {i for f, i in self.fact_id.items()
+                      if f[0] == "N" and (int(f[1][1:]), int(f[3][1:]), f[2]) not in initial.links}
+            dead = mutex.dead_actions(self, start)
+        self._index(dead)
         self.n_facts = len(self.fact_id)
         self._cmax: dict[frozenset[int], float] = {}
         self._cadd: dict[frozenset[int], float] = {}
@@ -226,14 +237,14 @@ class RelaxedHeuristic:
         if state is not None and self.origins:
             o = state.origin.get(sid)
             if o is not None:
-                return self._origin_label(o)
+                return self.origin_label(o)
         return typ
 
-    def _origin_label(self, o: Origin) -> str:
+    def origin_label(self, o: Origin) -> str:
         lb = self._olabels.get(o)
         if lb is None:
             consts = self.consts
-            ctx = ",".join(self._origin_label(c) if isinstance(c, tuple) else (f"#{c}" if c in consts else "")
+            ctx = ",".join(self.origin_label(c) if isinstance(c, tuple) else (f"#{c}" if c in consts else "")
                            for c in o[2])
             lb = self._olabels[o] = f"@{o[0]}.{o[1]}[{ctx}]"
         return lb
@@ -242,7 +253,7 @@ class RelaxedHeuristic:
         consts, origin = self.consts, (state.origin if self.origins else _NONE)
         if not consts and not origin:
             return state.types
-        ol = self._origin_label
+        ol = self.origin_label
         return {i: (f"#{i}" if i in consts else (ol(origin[i]) if i in origin else t))
                 for i, t in state.types.items()}
 
@@ -253,7 +264,7 @@ class RelaxedHeuristic:
         out |= {("L", lab[s], l, lab[d]) for s, d, l in state.links}
         return out
 
-    def _fact(self, f: Fact) -> int:
+    def intern(self, f: Fact) -> int:
         i = self.fact_id.get(f)
         if i is None:
             i = self.fact_id[f] = len(self.fact_id)
@@ -263,7 +274,7 @@ class RelaxedHeuristic:
         if f in self.reach:
             return
         self.reach.add(f)
-        self._fact(f)
+        self.intern(f)
         if f[0] == "T":
             self.t_by_label[f[1]].add(f[2])
             self.labels_by_type[f[2]].add(f[1])
@@ -340,11 +351,11 @@ class RelaxedHeuristic:
         return out
 
     def _pattern_facts(self, p: Pattern, sigma: dict[str, Ground]) -> list[int]:
-        pre = {self._fact(("T", sigma[n][0], sigma[n][1])) for n in p.nodes}
-        pre |= {self._fact(("L", sigma[l.src][0], l.label, sigma[l.dst][0])) for l in p.positive}
+        pre = {self.intern(("T", sigma[n][0], sigma[n][1])) for n in p.nodes}
+        pre |= {self.intern(("L", sigma[l.src][0], l.label, sigma[l.dst][0])) for l in p.positive}
         for l in p.links:
             if l.negated and (f := self._absent(sigma[l.src][0], l.label, sigma[l.dst][0])) is not None:
-                pre.add(self._fact(f))
+                pre.add(self.intern(f))
         return sorted(pre)
 
     def _absent(self, a: str, label: str, b: str) -> AbsentFact | None:
@@ -399,14 +410,39 @@ class RelaxedHeuristic:
             for f in adds:
                 self._add_reach(f)
             ai = len(self.actions)
-            self._grounding_of[ai] = key
-            self._created_by[ai] = [tau[n] for n in r.created]
+            self.grounding_of[ai] = key
+            self.created_by[ai] = [tau[n] for n in r.created]
             self._retyped_by[ai] = [(sigma[n][0], sigma[n][1], t) for n, t in r.retyped.items()
                                     if sigma[n][0][0] == "@"]
+            if self.counts_wanted:
+                self._note_links(ai, r, sigma, tau)
             held = set(pre)  # what the rule needs it does not add: no-op adds would make it look relevant
-            self.actions.append((pre, sorted({i for i in map(self._fact, adds) if i not in held}), cost))
+            self.actions.append((pre, sorted({i for i in map(self.intern, adds) if i not in held}), cost))
             if self._limit is not None and len(self.actions) > self._limit:
                 raise _TooBig
+
+    def _note_links(self, ai: int, r: Rule, sigma: dict[str, Ground], tau: dict[str, Ground]) -> None:
+        """For counting.py: the links between a constant and an identity-labelled
+        symbol that action ``ai`` adds, and those its retyped symbols need (of
+        labels no rule deletes)."""
+        made = []
+        for s, d, lb in r.links_created:
+            a, b = tau[s][0], tau[d][0]
+            if a[0] == "#" and b[0] == "@":
+                made.append((b, link_kind(a, lb, True)))
+            elif a[0] == "@" and b[0] == "#":
+                made.append((a, link_kind(b, lb, False)))
+        self._linked_by[ai] = made
+        needed: dict[str, set[str]] = {}
+        for n in r.retyped:
+            x = sigma[n][0]
+            if x[0] != "@":
+                continue
+            needed[x] = {link_kind(sigma[l.src][0], l.label, True) if l.dst == n
+                         else link_kind(sigma[l.dst][0], l.label, False)
+                         for l in r.lhs.positive if l.label not in self._deleted_labels
+                         and ((l.dst == n and sigma[l.src][0][0] == "#") or (l.src == n and sigma[l.dst][0][0] == "#"))}
+        self._retype_links[ai] = needed
 
     def _quantified_labels(self, qtype: str, tau: dict[str, Ground]) -> set[Ground]:
         """(label, type) of every symbol an effect's ``forall x:qtype`` may
@@ -473,8 +509,8 @@ class RelaxedHeuristic:
                     self._add_reach(derived)
                     self.actions.append((sorted({m, self.fact_id[f]}), [self.fact_id[derived]], 0.0))
 
-    def _index(self) -> None:
-        self._keep_relevant()
+    def _index(self, dead: set[int]) -> None:
+        self._keep_relevant(dead)
         n = len(self.fact_id)
         self.pre_of: list[list[int]] = [[] for _ in range(n)]
         self.n_pre: list[int] = []
@@ -503,13 +539,15 @@ class RelaxedHeuristic:
             if not self.counts.fid:
                 self.counts = None
 
-    def _keep_relevant(self) -> None:
+    def _keep_relevant(self, dead: set[int]) -> None:
         """Drop the relaxed actions that cannot contribute to the goal (none
         of their effects is the goal or a precondition of a relevant action):
         every estimate depends only on the others, and each evaluation of
         hmax, hadd or LM-cut then walks the mission's part of the task only."""
         adders: dict[int, list[int]] = defaultdict(list)
         for ai, (_, add, _) in enumerate(self.actions):
+            if ai in dead:  # mutex.py: never applicable
+                continue
             for e in add:
                 adders[e].append(ai)
         relevant: set[int] = {self.goal}
@@ -525,8 +563,8 @@ class RelaxedHeuristic:
                             todo.append(p)
         self.n_built = len(self.actions)
         self.actions = [a for ai, a in enumerate(self.actions) if ai in keep]
-        self.built_groundings = set(self._grounding_of.values())
-        self.relevant_groundings = {k for ai, k in self._grounding_of.items() if ai in keep}
+        self.built_groundings = set(self.grounding_of.values())
+        self.relevant_groundings = {k for ai, k in self.grounding_of.items() if ai in keep}
 
     # -- pruning ------------------------------------------------------------
     def pruner(self, mission: Mission) -> Callable[[str, dict[str, int], State], bool] | None:
@@ -600,7 +638,7 @@ class RelaxedHeuristic:
         pt, ct = parent.types, state.types
         counts = dict(self._pc)
         po, co = (parent.origin, state.origin) if self.origins else (_NONE, _NONE)
-        ol = self._origin_label
+        ol = self.origin_label
 
         def lab_p(i: int, t: str) -> str:
             return f"#{i}" if i in consts else (ol(po[i]) if i in po else t)
@@ -666,7 +704,7 @@ class RelaxedHeuristic:
             for key in added:
                 if (f := absent.get(key)) is not None:
                     counts.pop(f, None)
-        if self.counts is not None and (t_gone or t_new):
+        if self.counts is not None and (t_gone or t_new or removed or added):
             for f in self.counts.fid.values():
                 counts.pop(f, None)
             for f in self.counts.facts(state):

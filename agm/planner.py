@@ -6,7 +6,7 @@ exhausted), BOUND (no plan within the growth bound), TIMEOUT, CANCELLED.  Bad in
 ``GrammarError``) before any search.
 
 Modes: ``optimal`` is A* with the admissible LM-cut heuristic (plans of
-least total cost); ``fast`` is A* on the inadmissible hadd (good plans, far
+least total cost); ``fast`` is A* on the inadmissible FF estimate (good plans, far
 fewer expansions).
 States are compared up to renaming of created symbols (``State.key``), so
 rules that create symbols do not blow the search up.  World growth is bounded
@@ -110,14 +110,14 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
            include_hierarchical: bool = True, forbidden: set[StepKey] | None = None,
            max_growth: int | None = None,
            useful: Callable[[str, dict[str, int], State], bool] | None = None) -> tuple[PlanResult, float | None]:
-    """A* (optimal: LM-cut; fast: hadd).  States with more than ``max_growth``
+    """A* (optimal: LM-cut or hmax; fast: FF).  States with more than ``max_growth``
     symbols above the start's count are cut; returns the result and the least
     f of a cut state (None when nothing was cut)."""
     if mode not in ("optimal", "fast"):
         raise ValueError(f"unknown planning mode '{mode}' (use 'optimal' or 'fast')")
     optimal = mode == "optimal"
     tie = itertools.count()
-    # One number per state: LM-cut for the optimal search, hadd for the fast one.
+    # One number per state: LM-cut (or hmax) for the optimal search, FF for the fast one.
     admissible = OPTIMAL_HEURISTIC if len(getattr(h, "actions", ())) <= LMCUT_MAX_ACTIONS else "hmax"
     hm_f: _HFun | None = getattr(h, "hmax", None)
     lm_f: _HFun | None = getattr(h, "lmcut", None)
@@ -140,7 +140,7 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
     cut_f: float | None = None
     # Entries: (priority, -g (ties: deeper first), counter, g, state, parent
     # state or None, h or None); priority is g + h (fast: g + FAST_WEIGHT * h).
-    # The fast search evaluates h (hadd) when it generates a child.  The
+    # The fast search evaluates h (FF) when it generates a child.  The
     # optimal one evaluates h lazily: a child waits in the open list with h
     # None and the bound max(h(parent) - cost, 0) in its priority (admissible:
     # h(parent) - cost <= h*(parent) - cost <= h*(child)), and gets its own h,
@@ -204,8 +204,8 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
 OPTIMAL_HEURISTIC = "lmcut"  # admissible; "hmax" is cheaper per state but far weaker
 LMCUT_MAX_ACTIONS = 3000     # past this many relaxed actions LM-cut costs more than it saves: hmax
 LMCUT_GAIN = 1.1             # ... and LM-cut only where at the start it is more than 10 % above hmax
-FAST_HEURISTIC = "hff"
-FAST_WEIGHT = 2.0  # fast mode: weighted A* on hFF (inadmissible): far fewer expansions, near-optimal plans
+FAST_HEURISTIC = "hff"  # fast mode: A* on the relaxed plan's cost (FF; inadmissible)
+FAST_WEIGHT = 1.0  # heavier weights dive into symmetric sub-goals (tables) and end costlier
 
 
 def _prio(optimal: bool, g: float, hv: float) -> float:

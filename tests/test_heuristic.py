@@ -112,3 +112,13 @@ def test_fast_mode_plans_reach_the_mission_near_the_optimal_cost(case):
     start = State.from_model(w)
     assert pose(g, m, start)(replay(Engine.for_grammar(g), start, fast.steps))
     assert best.cost <= fast.cost <= 1.2 * best.cost
+
+
+@pytest.mark.parametrize("case", ["rooms-3", "every-room-2"])
+def test_walls_are_measured_in_order_in_the_relaxation_too(case):
+    """mutex.py: a wall one of a kind, once measured, is never unmeasured again, so
+    the relaxation can no longer close a room on its first, already measured wall:
+    on these missions the estimate at the start is the optimal cost itself."""
+    g, w, m = CASES[case]()
+    start, _, h = _heuristic(g, w, m)
+    assert h.lmcut(start) == plan(g, w, m).cost
