@@ -22,6 +22,9 @@ from __future__ import annotations
 
 import copy
 import heapq
+import itertools
+import math
+import time
 import weakref
 from collections import defaultdict
 from collections.abc import Callable, Collection
@@ -51,7 +54,8 @@ TypeFact = tuple[Literal["T"], str, str]
 LinkFact = tuple[Literal["L"], str, str, str]
 AbsentFact = tuple[Literal["N"], str, str, str]
 CountFact = tuple[Literal["C"], str, str, int]  # counting.py: >= n symbols of a label (of a type)
-Fact = TypeFact | LinkFact | AbsentFact | CountFact | tuple[Literal["GOAL"]] | tuple[Literal["RETYPED"], GroundingKey]
+Fact = (TypeFact | LinkFact | AbsentFact | CountFact | tuple[Literal["GOAL"]] | tuple[Literal["PART"], int]
+        | tuple[Literal["RETYPED"], GroundingKey])
 # ``_seen_actions``: rule groundings and ("transfer", marker, fact, derived fact).
 SeenKey = GroundingKey | tuple[str, Fact, Fact, Fact]
 MissionKey = tuple[tuple[tuple[str, str], ...], tuple[tuple[str, str, str, bool], ...]]
@@ -69,6 +73,42 @@ FINE_LIMIT = 400  # "auto" keeps every symbol distinct while the relaxed task ha
 
 class _TooBig(Exception):
     pass
+
+
+class BuildTimeout(Exception):
+    """The relaxed task was not built before the deadline given."""
+
+
+JOINT_GOALS = 256  # a mission's groundings enumerated whole up to this many, else part by part
+
+
+def _components(p: Pattern, constants: set[str]) -> list[Pattern]:
+    """``p`` split where only constants join it: one pattern per group of linked
+    variables (with the constants they link to), and one of the constants alone."""
+    group = {n: n for n in p.nodes if n not in constants}
+
+    def find(n: str) -> str:
+        while group[n] != n:
+            group[n] = group[group[n]]
+            n = group[n]
+        return n
+    for l in p.links:
+        if l.src in group and l.dst in group:
+            group[find(l.src)] = find(l.dst)
+    roots: dict[str, list[str]] = defaultdict(list)
+    for n in group:
+        roots[find(n)].append(n)
+    if len(roots) <= 1:
+        return [p]
+    parts = []
+    for members in roots.values():
+        ms = set(members)
+        links = [l for l in p.links if l.src in ms or l.dst in ms]
+        nodes = ms | {x for l in links for x in (l.src, l.dst)}
+        parts.append(Pattern({n: p.nodes[n] for n in p.nodes if n in nodes}, links))
+    rest = [l for l in p.links if l.src in constants and l.dst in constants]
+    parts.append(Pattern({n: p.nodes[n] for n in p.nodes if n in constants}, rest))
+    return parts
 
 
 def _context(sigma: dict[str, Ground], nodes: tuple[str, ...]) -> str:
@@ -117,13 +157,16 @@ class RelaxedHeuristic:
         return h
 
     def __init__(self, grammar: Grammar, mission: Mission, initial: State, active_only: bool = True,
-                 distinct: str = "constants", hierarchical: bool = True):
-        """``distinct``: which symbols keep their identity in the abstraction:
+                 distinct: str = "constants", hierarchical: bool = True, deadline: float | None = None):
+        """``deadline`` (a ``time.perf_counter()`` value): past it the build raises
+        ``BuildTimeout``, so that a caller's time limit holds while it builds.
+        ``distinct``: which symbols keep their identity in the abstraction:
         ``"constants"`` (the mission's), ``"all"`` (every symbol of
         ``initial``; created ones are still abstracted by type), or ``"auto"``
         ("all" while the relaxed task stays small, FINE_LIMIT actions, else
         "constants").  Every choice is a relaxation: hmax stays admissible."""
         self.hierarchical = hierarchical  # False: leave hierarchical rules out of the relaxation
+        self._deadline = deadline
         if distinct == "auto":
             # Finest abstraction first; coarser ones when the relaxed task grows too big.
             for consts, origins, limit in ((set(initial.types), True, FINE_LIMIT),
@@ -186,21 +229,20 @@ class RelaxedHeuristic:
         self.inc: dict[tuple[str, str], set[str]] = defaultdict(set)
         for f in self.abstract_facts(initial):
             self._add_reach(f)
+        self._check_deadline()
         retypes: list[tuple[Fact, str, str]] = []
         changed = True
         while changed:
             n_before = len(self.reach)
             for r, cost in rules:
+                self._check_deadline()
                 self._ground_rule(r, cost, retypes)
                 if limit is not None and len(self.actions) > limit:
                     raise _TooBig
             self._retype_transfers(retypes)
             changed = len(self.reach) != n_before
         self.goal = self.intern(("GOAL",))
-        goal_actions: list[tuple[int, dict[str, Ground]]] = []
-        for sigma in self._groundings(mission.pattern, {n: (f"#{c}") for n, c in mission.constants.items()}):
-            goal_actions.append((len(self.actions), sigma))
-            self.actions.append((self._pattern_facts(mission.pattern, sigma), [self.goal], 0.0))
+        goal_actions = self._goal_actions(mission.pattern, {n: (f"#{c}") for n, c in mission.constants.items()})
         self.counts = (InstanceCounts(self, goal_actions, self.created_by, self._retyped_by, self._linked_by,
                                       self._retype_links) if self.counts_wanted else None)
         if limit is not None and len(self.actions) > limit:
@@ -270,11 +312,14 @@ class RelaxedHeuristic:
             i = self.fact_id[f] = len(self.fact_id)
         return i
 
+    def _check_deadline(self) -> None:
+        if self._deadline is not None and time.perf_counter() > self._deadline:
+            raise BuildTimeout("the time limit was reached building the heuristic")
+
     def _add_reach(self, f: Fact) -> None:
         if f in self.reach:
             return
-        self.reach.add(f)
-        self.intern(f)
+        self.reach.add(f)  # (ids only for the facts actions use: a big world's are many)
         if f[0] == "T":
             self.t_by_label[f[1]].add(f[2])
             self.labels_by_type[f[2]].add(f[1])
@@ -319,6 +364,7 @@ class RelaxedHeuristic:
         sigma: dict[str, Ground] = {}
 
         def rec(i: int) -> None:
+            self._check_deadline()
             if i == len(order):
                 out.append(dict(sigma))
                 if self._limit is not None and len(out) > self._limit:
@@ -348,6 +394,35 @@ class RelaxedHeuristic:
                     del sigma[n]
 
         rec(0)
+        return out
+
+    def _goal_actions(self, p: Pattern, fixed: dict[str, str]) -> list[tuple[int, dict[str, Ground]]]:
+        """The mission's relaxed actions, as (index, grounding): one per grounding of
+        the whole pattern, or, where its independent parts (variables linked only
+        through constants) have more than JOINT_GOALS groundings together, one per
+        grounding of each part, the goal needing every part.  The grounding of the
+        second kind holds the variables every grounding maps alike (for counting)."""
+        parts = _components(p, set(fixed))
+        per = [self._groundings(part, fixed) for part in parts]
+        out: list[tuple[int, dict[str, Ground]]] = []
+        if math.prod(len(g) for g in per) <= JOINT_GOALS:
+            for combo in itertools.product(*per):
+                sigma = {k: v for g in combo for k, v in g.items()}
+                out.append((len(self.actions), sigma))
+                self.actions.append((self._pattern_facts(p, sigma), [self.goal], 0.0))
+            return out
+        done = []
+        forced: dict[str, Ground] = {}
+        for k, (part, gs) in enumerate(zip(parts, per)):
+            f = self.intern(("PART", k))
+            done.append(f)
+            for sigma in gs:
+                self.actions.append((self._pattern_facts(part, sigma), [f], 0.0))
+            for v in part.nodes:
+                if v not in fixed and gs and all(g[v] == gs[0][v] for g in gs):
+                    forced[v] = gs[0][v]
+        out.append((len(self.actions), forced))
+        self.actions.append((sorted(done), [self.goal], 0.0))
         return out
 
     def _pattern_facts(self, p: Pattern, sigma: dict[str, Ground]) -> list[int]:
@@ -495,7 +570,7 @@ class RelaxedHeuristic:
         """A retyped (non-constant) symbol keeps its links: from each reachable
         link fact on the old type node, derive the same link on the new one."""
         for marker, old, new in retypes:
-            m = self.fact_id[marker]
+            m = self.intern(marker)
             for f in [f for f in self.reach if f[0] == "L" and old in (f[1], f[3])]:
                 both: tuple[LinkFact | None, LinkFact | None] = (("L", new, f[2], f[3]) if f[1] == old else None,
                                                                   ("L", f[1], f[2], new) if f[3] == old else None)
@@ -507,7 +582,7 @@ class RelaxedHeuristic:
                         continue
                     self._seen_actions.add(key)
                     self._add_reach(derived)
-                    self.actions.append((sorted({m, self.fact_id[f]}), [self.fact_id[derived]], 0.0))
+                    self.actions.append((sorted({m, self.intern(f)}), [self.intern(derived)], 0.0))
 
     def _index(self, dead: set[int]) -> None:
         self._keep_relevant(dead)

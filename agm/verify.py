@@ -20,6 +20,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import time
+from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -121,13 +122,16 @@ class Verifier:
         """A* from ``start`` to exactly ``prop`` (created symbols up to renaming),
         on the relaxed cost of the proposal's additions; at most
         ``EXTRA_SYMBOLS`` temporary symbols beyond those the proposal adds."""
-        from .heuristic import RelaxedHeuristic
+        from .heuristic import BuildTimeout, RelaxedHeuristic
         from .planner import bounded
 
         if deadline is not None and time.perf_counter() > deadline:
             return None, Status.TIMEOUT
         mission = parse_mission(_additions(start, prop, new_ids), "proposal")
-        h = RelaxedHeuristic(self.grammar, mission, start, distinct="auto")
+        try:
+            h = RelaxedHeuristic(self.grammar, mission, start, distinct="auto", deadline=deadline)
+        except BuildTimeout:
+            return None, Status.TIMEOUT
         res = bounded(self.engine, start, _Exactly(prop, start.base), h, "fast", deadline, None,
                       len(new_ids) + EXTRA_SYMBOLS)
         return (res.steps if res.solved else None), res.status
@@ -175,7 +179,7 @@ class Verifier:
             if cr.rule.needs_activation and cr.name not in st.activated:
                 continue
             for m in self._candidate_matches(cr, st, touched, direct):
-                for ids in _id_choices(cr, free_ids, prop, direct):
+                for ids in _id_choices(cr, free_ids, prop, direct, m):
                     nxt, b = cr.apply(st, m, ids)
                     added, removed = nxt.links - st.links, st.links - nxt.links
                     if direct and not _moves_toward(prop, cr, b, added, removed):
@@ -327,6 +331,9 @@ class _Exactly:
         self.kept = {i: t for i, t in prop.types.items() if i < base}
         self.kept_links = frozenset(k for k in prop.links if k[0] < base and k[1] < base)
         self.graph = _created_part(prop.types, prop.links, base)
+        # The planner's canonical key: equal keys are the same graph up to renaming.
+        self.key = State(prop.types, prop.links, max(prop.types, default=0) + 1, base).key()
+        self.shape = _shape(prop.types, prop.links, base)
 
     def __call__(self, st: State) -> bool:
         if len(st.types) != len(self.prop.types) or len(st.links) != len(self.prop.links):
@@ -338,9 +345,25 @@ class _Exactly:
             return False
         if frozenset(k for k in st.links if k[0] < base and k[1] < base) != self.kept_links:
             return False
+        if st.key() == self.key:
+            return True
+        if _shape(st.types, st.links, base) != self.shape:   # VF2 only where no invariant tells them apart
+            return False
         return bool(nx.is_isomorphic(_created_part(st.types, st.links, base), self.graph,
                                      node_match=lambda a, b: a["t"] == b["t"],
                                      edge_match=lambda a, b: a["l"] == b["l"]))
+
+
+def _shape(types: dict[int, str], links: frozenset[LinkKey], base: int) -> Counter[tuple[object, ...]]:
+    """An isomorphism invariant of the created part: each created symbol's type and
+    the labels, directions and (kept) far ends of its links."""
+    around: dict[int, list[tuple[str, int, int]]] = {i: [] for i in types if i >= base}
+    for s, d, l in links:
+        if s >= base:
+            around[s].append((l, 1, d if d < base else -1))
+        if d >= base:
+            around[d].append((l, 0, s if s < base else -1))
+    return Counter((types[i], tuple(sorted(ls))) for i, ls in around.items())
 
 
 def _created_part(types: dict[int, str], links: frozenset[LinkKey], base: int) -> nx.DiGraph:
@@ -370,19 +393,57 @@ def _touched(st: State, prop: State) -> set[int]:
     return out
 
 
-def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State,
-                direct: bool) -> Iterator[dict[str, int] | None]:
+def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State, direct: bool,
+                match: Binding) -> Iterator[dict[str, int] | None]:
+    """Proposal ids for the symbols ``cr`` creates.  Any free id will do, whatever
+    its proposed type (a later rule may retype the created symbol); in a direct
+    explanation every link the rule creates is one the proposal has, so only ids
+    with those links to the matched symbols and to each other are tried."""
     n = len(cr.created)
     if n == 0:
         yield None
         return
     if len(free_ids) < n:
         return
-    # Any free id will do, whatever its proposed type: a later rule may retype
-    # the created symbol, and the move check decides.
     names = [v for v, _ in cr.created]
-    for combo in itertools.permutations(free_ids, n):
-        yield dict(zip(names, combo))
+    if not direct:
+        for combo in itertools.permutations(free_ids, n):
+            yield dict(zip(names, combo))
+        return
+    pl = prop.links
+    links = cr.rule.links_created
+    # Candidates per created node from its links to matched symbols.
+    cands: dict[str, list[int]] = {}
+    for v in names:
+        ok = []
+        for i in free_ids:
+            for s, d, l in links:
+                if s == v and d in match and (i, match[d], l) not in pl:
+                    break
+                if d == v and s in match and (match[s], i, l) not in pl:
+                    break
+            else:
+                ok.append(i)
+        if not ok:
+            return
+        cands[v] = ok
+    among = [(s, d, l) for s, d, l in links if s in cands and d in cands]
+    chosen: dict[str, int] = {}
+
+    def rec(k: int) -> Iterator[dict[str, int]]:
+        if k == n:
+            yield dict(chosen)
+            return
+        v = names[k]
+        for i in cands[v]:
+            if i in chosen.values():
+                continue
+            chosen[v] = i
+            if all((chosen[s], chosen[d], l) in pl for s, d, l in among if s in chosen and d in chosen):
+                yield from rec(k + 1)
+            del chosen[v]
+
+    yield from rec(0)
 
 
 def _diff_delta(old: State, new: State, prop: State, added: frozenset[LinkKey],

@@ -27,6 +27,26 @@ def rooms(k: int):
     return w, f"{{ 1:robot {body} t:table m:mug m->t(in) t->{k + 1}(in) }}"
 
 
+def rooms_case(k: int, every: bool = False):
+    """(grammar, world, mission) of rooms-k, or with ``every``, a mug on a table in every
+    room (benchmarks/scenarios.py's every-room-k)."""
+    from agm import parse_mission
+    w, text = rooms(k)
+    if every:
+        body = " ".join(f"{2 + i}:room t{i}:table m{i}:mug t{i}->{2 + i}(in) m{i}->t{i}(in)" for i in range(k))
+        text = f"{{ 1:robot {body} }}"
+    return load_grammar(GRAMMARS / "mug-rooms.aggl"), w, parse_mission(text, "rooms")
+
+
+def tables_case(n: int):
+    """(grammar, world, mission): the paper's room with n tables in it, each holding a mug
+    (benchmarks/scenarios.py's tables-n)."""
+    from agm import parse_mission
+    body = " ".join(f"t{i}:table m{i}:mug t{i}->2(in) m{i}->t{i}(in)" for i in range(n))
+    return (load_grammar(GRAMMARS / "mug.aggl"), load_world(GRAMMARS / "mug-world.xml"),
+            parse_mission(f"{{ 1:robot 2:room 1->2(in) {body} }}", f"tables-{n}"))
+
+
 def grammar(body: str, types: str | None = None):
     """A grammar from rule text, optionally with a types{} section."""
     head = "name=test\n===\n"

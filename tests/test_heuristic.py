@@ -3,9 +3,8 @@ origins, instance counts, relevance pruning): each keeps the optimal search
 optimal, and each sees more than before."""
 
 import pytest
-from conftest import GRAMMARS, rooms
+from conftest import rooms_case, tables_case
 
-from agm import load_grammar, load_world, parse_mission
 from agm.heuristic import RelaxedHeuristic
 from agm.mission import pose
 from agm.planner import plan, replay, search
@@ -13,24 +12,8 @@ from agm.plans import Status
 from agm.rewrite import Engine
 from agm.state import State
 
-
-def _tables(n: int):
-    g = load_grammar(GRAMMARS / "mug.aggl")
-    w = load_world(GRAMMARS / "mug-world.xml")
-    body = " ".join(f"t{i}:table m{i}:mug t{i}->2(in) m{i}->t{i}(in)" for i in range(n))
-    return g, w, parse_mission(f"{{ 1:robot 2:room 1->2(in) {body} }}", f"tables-{n}")
-
-
-def _rooms(k: int, every: bool = False):
-    w, text = rooms(k)
-    if every:
-        body = " ".join(f"{2 + i}:room t{i}:table m{i}:mug t{i}->{2 + i}(in) m{i}->t{i}(in)" for i in range(k))
-        text = f"{{ 1:robot {body} }}"
-    return load_grammar(GRAMMARS / "mug-rooms.aggl"), w, parse_mission(text, "rooms")
-
-
-CASES = {"rooms-3": lambda: _rooms(3), "tables-2": lambda: _tables(2), "tables-3": lambda: _tables(3),
-         "every-room-2": lambda: _rooms(2, every=True)}
+CASES = {"rooms-3": lambda: rooms_case(3), "tables-2": lambda: tables_case(2), "tables-3": lambda: tables_case(3),
+         "every-room-2": lambda: rooms_case(2, every=True)}
 
 
 def _heuristic(g, w, m):
@@ -73,7 +56,7 @@ def test_pruning_steps_no_plan_needs_keeps_the_optimal_cost(case):
 def test_three_tables_cost_more_to_find_than_one():
     """Instance counts: the tables found in one room share a label, and without
     counts the estimate was the same for one table as for five."""
-    values = [_heuristic(*_tables(n))[2].lmcut(_heuristic(*_tables(n))[0]) for n in (1, 2, 3)]
+    values = [_heuristic(*tables_case(n))[2].lmcut(_heuristic(*tables_case(n))[0]) for n in (1, 2, 3)]
     assert values[0] < values[1] < values[2]
 
 
@@ -81,7 +64,7 @@ def test_a_rule_whose_negated_link_now_holds_between_constants_is_dead():
     """Once robot -walls-> room holds and no rule deletes it, lookFirstWall cannot
     fire there again, so the estimate cannot re-create fresh, unmodelled walls: once
     two walls of the last room are measured it is exact (it was 2 short)."""
-    g, w, m = _rooms(2)
+    g, w, m = rooms_case(2)
     res = plan(g, w, m)
     start, _, h = _heuristic(g, w, m)
     engine = Engine.for_grammar(g)

@@ -3,11 +3,11 @@
 from pathlib import Path
 
 import pytest
-from conftest import grammar, rooms
+from conftest import grammar, rooms, rooms_case, tables_case
 
 from agm.aggl import load_grammar, parse_mission
 from agm.model import model_from_structure
-from agm.planner import plan
+from agm.planner import plan, replay
 from agm.rewrite import Engine
 from agm.state import State
 from agm.verify import Verifier
@@ -205,6 +205,38 @@ def test_a_whole_multi_room_plan_as_one_proposal_is_accepted(k):
     for s in r.steps:
         replayed = eng.apply_step(replayed, s)
     assert replayed.key() == st.key()        # the steps found explain the proposal exactly
+
+
+@pytest.mark.parametrize("case", [("rooms", 5), ("tables", 3), ("every-room", 3)])
+def test_a_whole_optimal_plan_of_each_family_as_one_proposal_is_accepted(case):
+    """Rooms walked through (the robot's 'in' link comes and goes), several tables made in
+    one room, a table in every room: the verifier finds steps that make the proposal."""
+    family, n = case
+    g, w, m = rooms_case(n) if family == "rooms" else (
+        tables_case(n) if family == "tables" else rooms_case(n, every=True))
+    res = plan(g, w, m)
+    assert res.solved
+    eng = Engine(g)
+    st = replay(eng, State.from_model(w), res.steps)
+    r = Verifier(g).verify(w, st.to_model(), time_limit=60)
+    assert r.valid, r.reason
+    assert _same_up_to_created_ids(replay(eng, State.from_model(w), r.steps), st, max(w.symbols) + 1)
+
+
+def _same_up_to_created_ids(a: State, b: State, base: int) -> bool:
+    """Isomorphic, with every symbol older than ``base`` mapped to itself."""
+    import networkx as nx
+
+    def graph(st: State) -> nx.MultiDiGraph:
+        g = nx.MultiDiGraph()
+        for i, t in st.types.items():
+            g.add_node(i, k=(t, i if i < base else None))
+        for s, d, l in st.links:
+            g.add_edge(s, d, l=l)
+        return g
+    return bool(nx.is_isomorphic(graph(a), graph(b), node_match=lambda x, y: x["k"] == y["k"],
+                                 edge_match=lambda x, y: sorted(e["l"] for e in x.values())
+                                 == sorted(e["l"] for e in y.values())))
 
 
 def test_a_verification_cut_by_its_time_limit_says_so_and_is_not_invalid():
