@@ -6,7 +6,7 @@ exhausted), BOUND (no plan within the growth bound), TIMEOUT, CANCELLED.  Bad in
 ``GrammarError``) before any search.
 
 Modes: ``optimal`` is A* with the admissible LM-cut heuristic (plans of
-least total cost); ``fast`` is A* on the inadmissible FF estimate (good plans, far
+least total cost); ``fast`` is weighted A* on the inadmissible FF estimate (good plans, far
 fewer expansions).
 States are compared up to renaming of created symbols (``State.key``), so
 rules that create symbols do not blow the search up.  World growth is bounded
@@ -205,7 +205,7 @@ OPTIMAL_HEURISTIC = "lmcut"  # admissible; "hmax" is cheaper per state but far w
 LMCUT_MAX_ACTIONS = 3000     # past this many relaxed actions LM-cut costs more than it saves: hmax
 LMCUT_GAIN = 1.1             # ... and LM-cut only where at the start it is more than 10 % above hmax
 FAST_HEURISTIC = "hff"  # fast mode: A* on the relaxed plan's cost (FF; inadmissible)
-FAST_WEIGHT = 1.0  # heavier weights dive into symmetric sub-goals (tables) and end costlier
+FAST_WEIGHT = 1.25  # weighted A*: 1 wanders on logistics-like plateaus, 2 dives into symmetric sub-goals (tables)
 
 
 def _prio(optimal: bool, g: float, hv: float) -> float:

@@ -175,20 +175,22 @@ def verification(args) -> str:
     out = [table(["model symbols", "one-step proposal CPU p50", "max"], rows), ""]
     whole = []
     for family in args.families:
-        n = (scenarios.QUICK[family] if args.quick else scenarios.FAMILIES[family][0])[1]
-        g, w, m = scenarios.build(family, n)
-        res = plan(g, w, m, mode="fast", time_limit=args.time_limit)
-        if not res.solved:
-            continue
-        eng = Engine(g)
-        st = State.from_model(w)
-        for s in res.steps:
-            st = eng.apply_step(st, s)
-        t0 = time.perf_counter()
-        r = Verifier(g).verify(w, st.to_model(), time_limit=args.verify_limit)
-        took = time.perf_counter() - t0
-        whole.append([f"{family}-{n}", len(res.steps), "accepted" if r.valid else f"rejected: {r.reason[:60]}",
-                      fmt_s(took), f"{took / args.verify_limit:.0%} of the limit"])
+        for n in (scenarios.QUICK[family] if args.quick else scenarios.FAMILIES[family][0]):
+            g, w, m = scenarios.build(family, n)
+            res = plan(g, w, m, time_limit=args.time_limit)
+            if not res.solved:
+                whole.append([f"{family}-{n}", "-", f"no plan to send ({res.status})", "-", "-"])
+                continue
+            eng = Engine(g)
+            st = State.from_model(w)
+            for s in res.steps:
+                st = eng.apply_step(st, s)
+            t0 = time.perf_counter()
+            r = Verifier(g).verify(w, st.to_model(), time_limit=args.verify_limit)
+            took = time.perf_counter() - t0
+            verdict = "accepted" if r.valid else ("time limit" if r.timed_out else f"rejected: {r.reason[:60]}")
+            whole.append([f"{family}-{n}", len(res.steps), verdict, fmt_s(took),
+                          f"{took / args.verify_limit:.0%} of the limit"])
     out += [table(["whole plan as one proposal", "steps", "verdict", "time", "time ÷ limit"], whole), ""]
     return "\n".join(out)
 
@@ -208,14 +210,15 @@ def main(argv=None) -> int:
     ap.add_argument("--families", default=",".join(scenarios.FAMILIES),
                     help=f"comma-separated, from {', '.join(scenarios.FAMILIES)}")
     ap.add_argument("--time-limit", type=float, default=60.0, help="seconds per planning run (default 60)")
-    ap.add_argument("--verify-limit", type=float, default=1.0, help="verification time limit (default 1 s)")
+    ap.add_argument("--verify-limit", type=float, default=5.0, help="verification time limit (default 5 s)")
     ap.add_argument("--markdown", help="also write the tables to this file")
     args = ap.parse_args(argv)
     args.families = [f for f in args.families.split(",") if f]
     before = load()
     text = "\n".join(["## Planning: a request's cost, native vs Fast Downward (fresh processes, same run)", "",
                       f"Before: {before}.", "", planning(args),
-                      "## Verification", "", verification(args), f"After: {load()}.", ""])
+                      "## Verification", "", f"Whole plans are sent with a {args.verify_limit:g} s time limit.", "",
+                      verification(args), f"After: {load()}.", ""])
     print(text)
     if args.markdown:
         Path(args.markdown).write_text(text)
