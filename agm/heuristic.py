@@ -68,6 +68,7 @@ _NONE: dict[int, Origin] = {}
 _BUILT: dict[BuildKey, tuple[weakref.ref[Grammar], RelaxedHeuristic]] = {}  # see RelaxedHeuristic.cached
 RECENT_COUNTS = 2048  # abstract counts kept for recently generated states (a bounded cache)
 ORIGIN_LIMIT = 5000  # "auto": largest relaxed task with origin labels before falling back to types
+NESTED_LIMIT = 1500  # "auto": ... with nested origins (mission constants only)
 FINE_LIMIT = 400  # "auto" keeps every symbol distinct while the relaxed task has at most this many actions
 
 
@@ -111,10 +112,11 @@ def _components(p: Pattern, constants: set[str]) -> list[Pattern]:
     return parts
 
 
-def _context(sigma: dict[str, Ground], nodes: tuple[str, ...]) -> str:
+def _context(sigma: dict[str, Ground], nodes: tuple[str, ...], nest: bool) -> str:
     """The context part of a created symbol's label, nested as ``rewrite`` nests
-    origins (ORIGIN_DEPTH origins at most, the largest dropped first)."""
-    ctx = [lb if lb[0] in "#@" else "" for lb in (sigma[u][0] for u in nodes)]
+    origins (ORIGIN_DEPTH origins at most, the largest dropped first), or with
+    the constants only."""
+    ctx = [lb if lb[0] == "#" or (nest and lb[0] == "@") else "" for lb in (sigma[u][0] for u in nodes)]
     while 1 + sum(lb.count("@") for lb in ctx) > ORIGIN_DEPTH:
         i = max((i for i, lb in enumerate(ctx) if lb.startswith("@")), key=lambda i: ctx[i].count("@"))
         ctx[i] = ""
@@ -169,10 +171,14 @@ class RelaxedHeuristic:
         self._deadline = deadline
         if distinct == "auto":
             # Finest abstraction first; coarser ones when the relaxed task grows too big.
-            for consts, origins, limit in ((set(initial.types), True, FINE_LIMIT),
-                                           (self._mission_consts(mission, initial), True, ORIGIN_LIMIT)):
+            # Nested origins ("the mug on the table of room 3") multiply labels; flat
+            # ones ("a mug on a table found from room 3") before falling back to types.
+            mission_consts = self._mission_consts(mission, initial)
+            for consts, nest, limit in ((set(initial.types), True, FINE_LIMIT),
+                                        (mission_consts, True, NESTED_LIMIT),
+                                        (mission_consts, False, ORIGIN_LIMIT)):
                 try:
-                    self._build(grammar, mission, initial, active_only, consts, limit, origins)
+                    self._build(grammar, mission, initial, active_only, consts, limit, True, nest)
                     return
                 except _TooBig:
                     pass
@@ -185,9 +191,10 @@ class RelaxedHeuristic:
         return {int(c) for c in mission.constants.values()} & set(initial.types)
 
     def _build(self, grammar: Grammar, mission: Mission, initial: State, active_only: bool, consts: set[int],
-               limit: int | None, origins: bool = True) -> None:
+               limit: int | None, origins: bool = True, nest: bool = True) -> None:
         self.grammar = grammar
         self.origins = origins  # label created symbols by origin (else by type)
+        self.nest = nest        # ... by nested origins (else by the constants they were linked to only)
         self._limit = limit
         self.th = grammar.types
         self.consts = consts
@@ -286,8 +293,9 @@ class RelaxedHeuristic:
         lb = self._olabels.get(o)
         if lb is None:
             consts = self.consts
-            ctx = ",".join(self.origin_label(c) if isinstance(c, tuple) else (f"#{c}" if c in consts else "")
-                           for c in o[2])
+            nest = self.nest
+            ctx = ",".join((self.origin_label(c) if nest else "") if isinstance(c, tuple)
+                           else (f"#{c}" if c in consts else "") for c in o[2])
             lb = self._olabels[o] = f"@{o[0]}.{o[1]}[{ctx}]"
         return lb
 
@@ -456,7 +464,8 @@ class RelaxedHeuristic:
             for n, node in r.rhs.nodes.items():
                 if n not in sigma:                                       # created
                     if self.origins:
-                        tau[n] = (f"@{r.name}.{n}[{_context(sigma, r.creation_context[n])}]", node.type)
+                        tau[n] = (f"@{r.name}.{n}[{_context(sigma, r.creation_context[n], self.nest)}]",
+                                  node.type)
                     else:
                         tau[n] = (node.type, node.type)
                 elif n in r.retyped:
