@@ -275,7 +275,7 @@ def _canonical_key(st: State) -> StateKey:
     else:
         colour = {c: hash((types[c], tuple(sorted(fixed[c])))) for c in created}
         n_colours = len(set(colour.values()))
-        if any(nbrs.values()):
+        if n_colours < len(created) and any(nbrs.values()):  # (all told apart already: nothing to refine)
             for _ in range(len(created)):
                 new = {c: hash((colour[c], tuple(sorted((l, o, colour[n]) for l, o, n in nbrs[c]))))
                        for c in created}
