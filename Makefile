@@ -7,18 +7,20 @@
 #   make bench  run every benchmark and write docs/benchmarks.md (planning vs Fast Downward, verification,
 #               runtime, perception)
 #   make seeds  the experiment over 20 rooms: success rate, mission time, fit errors
+#   make image  the Docker image compose.yaml runs, on a machine without a registry (tools/docker-build.sh)
 
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo plan test test-fast lint bench seeds corpus clean
+.PHONY: demo plan test test-fast lint bench seeds corpus image clean
 
 $(STAMP): pyproject.toml tools/system-deps.sh
 	tools/system-deps.sh
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip uninstall --quiet -y agm 2>/dev/null || true   # this project's name before agm-robotics
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
@@ -29,9 +31,10 @@ plan: $(STAMP)
 	$(BIN)/agm plan grammars/mug.aggl grammars/mug-world.xml grammars/mug-mission.aggt
 
 # pyproject.toml's addopts deselect the slow tests (-m "not slow"); the -m "" given here comes
-# later on the command line and wins: every test runs.
+# later on the command line and wins: every test runs.  -rs prints why a test skipped (the compose
+# test where no Docker engine can start: .ci/run starts one with tools/docker-engine.sh).
 test: lint
-	$(BIN)/python -m pytest -q -m ""
+	$(BIN)/python -m pytest -q -rs -m ""
 
 # ruff on the whole tree, mypy --strict on the engine modules pyproject.toml lists
 lint: $(STAMP)
@@ -49,6 +52,9 @@ seeds: $(STAMP)
 
 corpus: $(STAMP)
 	$(BIN)/python tools/corpus.py --markdown docs/corpus.md
+
+image: $(STAMP)
+	PYTHON=$(BIN)/python tools/docker-build.sh
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -90,16 +90,19 @@ def cmd_plan(args: argparse.Namespace) -> int:
         res = plan(pb.grammar, pb.world, _mission(pb), mode=args.mode, time_limit=args.time_limit,
                    max_new_symbols=args.max_new_symbols)
     status, steps, cost, seconds, message = res.status.value, res.steps, res.cost, res.seconds, res.message
+    searched = f"{res.expanded:,} states expanded, {res.generated:,} generated" if res.expanded else ""
     if args.json:
         _print_json({"status": status, "plan": [s.to_dict() for s in steps], "cost": cost, "seconds": seconds,
+                     "expanded": res.expanded, "generated": res.generated,
                      "backend": args.backend, "mode": args.mode, "message": message})
     elif status == "solved":
         print(f"# plan: {len(steps)} steps, cost {cost:g}, {seconds * 1000:.1f} ms "
-              f"({args.backend}, {args.mode})")
+              f"({args.backend}, {args.mode}{'; ' + searched if searched else ''})")
         for s in steps:
             print(str(s))
     else:
-        print(f"no plan ({status}): {message}", file=sys.stderr)
+        print(f"no plan ({status}): {message}" + (f" ({searched} in {seconds:.2f} s)" if searched else ""),
+              file=sys.stderr)
     return STATUS_EXIT.get(status, EXIT_INTERNAL)
 
 
@@ -327,6 +330,16 @@ def cmd_status(args: argparse.Namespace) -> int:
     from .runtime import tools
     from .runtime.node import Node
 
+    def alive(node: Node, _pid: Path | None) -> int:
+        """--alive NAME: only NAME's liveliness token, nothing of the executive (a healthcheck)."""
+        live = {p[1] for p in map(node.keys.parse_alive, node.alive()) if p is not None}
+        up = args.alive in live
+        if args.json:
+            _print_json({"name": args.alive, "alive": up})
+        else:
+            print(f"{args.alive}: {'alive' if up else 'not alive'} (robot {node.keys.robot})")
+        return EXIT_OK if up else EXIT_INVALID
+
     def run(node: Node, pid_file: Path | None) -> int:
         st = tools.status(node, pid_file)
         if args.json:
@@ -336,7 +349,7 @@ def cmd_status(args: argparse.Namespace) -> int:
             for c in st["components"]:
                 print(f"  {c['name']:<16} {c['role']:<10} pid {c['pid']}  {'alive' if c['alive'] else 'DEAD'}")
         return EXIT_OK
-    return _runtime(args, run, tools.tool_node)
+    return _runtime(args, alive if args.alive else run, tools.tool_node)
 
 
 def cmd_ls(args: argparse.Namespace) -> int:
@@ -437,12 +450,13 @@ def cmd_mission(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from services.demo import run as demo
-    return demo.main(args)
+    from agm_services.demo import run as demo
+    rc: int = demo.main(args)
+    return rc
 
 
 def _add_runtime_commands(sub: _Subcommands) -> None:
-    from services.demo.run import add_arguments as demo_arguments
+    from agm_services.demo.run import add_arguments as demo_arguments
     sp = sub.add_parser("demo", help="the paper's experiment in the SAPIEN room, start to mission, with a report")
     demo_arguments(sp)
     sp.set_defaults(func=cmd_demo)
@@ -458,8 +472,10 @@ def _add_runtime_commands(sub: _Subcommands) -> None:
         sp.add_argument("--json", action="store_true")
         return sp
 
-    conn(sub.add_parser("status", help="the running stack: model version, components")).set_defaults(
-        func=cmd_status)
+    sp = conn(sub.add_parser("status", help="the running stack: model version, components"))
+    sp.add_argument("--alive", metavar="NAME", help="only whether component NAME is alive (its liveliness "
+                                                    "token): exit 0 alive, 1 not; a container's healthcheck")
+    sp.set_defaults(func=cmd_status)
     conn(sub.add_parser("ls", help="the robots on the router and their live components")).set_defaults(
         func=cmd_ls)
     conn(sub.add_parser("model", help="the executive's current model")).set_defaults(func=cmd_model)
@@ -544,6 +560,11 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+# The optional libraries, by the extra of the agm-robotics distribution that installs them.
+EXTRAS = {"zenoh": "runtime", "tomli_w": "runtime", "sapien": "sim", "open3d": "sim", "scipy": "sim",
+          "numpy": "sim", "cryptography": "secure"}
+
+
 def main(argv: list[str] | None = None) -> int:
     from .aggl import GrammarError
     from .mission import MissionError
@@ -562,6 +583,13 @@ def main(argv: list[str] | None = None) -> int:
     except (GrammarError, ModelError, MissionError, PlanFileError) as e:
         return _fail(args, str(e), EXIT_BAD_INPUT)
     except Exception as e:  # noqa: BLE001 - sort expected failures from bugs
+        missing = (e.name or "").split(".")[0] if isinstance(e, ModuleNotFoundError) else ""
+        if missing in EXTRAS:
+            return _fail(args, f"agm {args.command} needs {missing}, which is not installed: "
+                               f"pip install 'agm-robotics[{EXTRAS[missing]}]'", EXIT_BAD_INPUT)
+        from .fastdownward import FastDownwardMissing
+        if isinstance(e, FastDownwardMissing):
+            return _fail(args, str(e), EXIT_BAD_INPUT)
         unsupported: tuple[type[Exception], ...]
         try:
             from .pddl import UnsupportedFeature

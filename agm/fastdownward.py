@@ -58,7 +58,8 @@ from .plans import PlanResult, Status, Step
 from .rewrite import Engine
 from .state import State
 
-__all__ = ["FDResult", "PlanMappingError", "FastDownwardError", "solve", "find_fast_downward"]
+__all__ = ["FDResult", "PlanMappingError", "FastDownwardError", "FastDownwardMissing", "solve",
+           "find_fast_downward"]
 
 
 class PlanMappingError(RuntimeError):
@@ -67,6 +68,10 @@ class PlanMappingError(RuntimeError):
 
 class FastDownwardError(RuntimeError):
     """Fast Downward failed (crash, out of memory, input error)."""
+
+
+class FastDownwardMissing(FastDownwardError):
+    """Fast Downward is not installed (the ``fd`` extra) and AGM_FAST_DOWNWARD is not set."""
 
 
 # A plan as Fast Downward writes it: (action name, arguments) per step.
@@ -111,7 +116,8 @@ def find_fast_downward() -> str:
         return env
     spec = importlib.util.find_spec("up_fast_downward")
     if spec is None or not spec.submodule_search_locations:
-        raise FastDownwardError("Fast Downward not found: install up-fast-downward or set AGM_FAST_DOWNWARD")
+        raise FastDownwardMissing("Fast Downward not found: pip install 'agm-robotics[fd]' (up-fast-downward), "
+                                  "or set AGM_FAST_DOWNWARD")
     path = os.path.join(list(spec.submodule_search_locations)[0], "downward", "fast-downward.py")
     if not os.path.isfile(path):
         raise FastDownwardError(f"Fast Downward driver missing at {path}")

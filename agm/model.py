@@ -241,6 +241,53 @@ def rebase_attributes(proposed: WorldModel, base: WorldModel, current: WorldMode
     return out
 
 
+def rebase(proposed: WorldModel, base: WorldModel, current: WorldModel) -> WorldModel | None:
+    """What ``proposed`` changed since ``base``, made on ``current`` instead (a three-way
+    merge), or None when the two overlap: when the proposal and ``current`` both touched
+    one symbol since ``base`` (added, removed or retyped it, or added or removed one of
+    its links), even alike.  Attributes merge one by one: those the proposal changed take
+    its value, the rest keep ``current``'s (an update the proposer had not seen).  The
+    result has ``current``'s version."""
+    def touched(m: WorldModel) -> tuple[set[int], set[LinkKey], set[int]]:
+        syms = {i for i in base.symbols.keys() | m.symbols.keys()
+                if (s := base.symbols.get(i)) is None or (t := m.symbols.get(i)) is None or s.type != t.type}
+        links = base.links.keys() ^ m.links.keys()
+        return syms, links, syms | {e for k in links for e in k[:2]}
+
+    p_syms, p_links, p_all = touched(proposed)
+    if p_all & touched(current)[2]:
+        return None
+    out = current.copy()
+    for i in p_syms:                     # added, removed or retyped by the proposal
+        if i not in proposed.symbols:
+            del out.symbols[i]           # its links are in p_links: the proposal dropped them too
+        elif i in out.symbols:
+            out.symbols[i].type = proposed.symbols[i].type
+        else:
+            out.symbols[i] = Symbol(i, proposed.symbols[i].type, dict(proposed.symbols[i].attributes))
+    for k in p_links:
+        if k in proposed.links:
+            out.links[k] = Link(*k, dict(proposed.links[k].attributes))
+        else:
+            del out.links[k]
+
+    def push(o: dict[str, str], b: dict[str, str], p: dict[str, str]) -> None:
+        for k in b.keys() | p.keys():
+            if b.get(k) != p.get(k):     # the proposal changed it: its value (or its removal) wins
+                if k in p:
+                    o[k] = p[k]
+                else:
+                    o.pop(k, None)
+
+    for i, sym in proposed.symbols.items():
+        if i in base.symbols:
+            push(out.symbols[i].attributes, base.symbols[i].attributes, sym.attributes)
+    for k, link in proposed.links.items():
+        if k in base.links:
+            push(out.links[k].attributes, base.links[k].attributes, link.attributes)
+    return out
+
+
 def without_geometry(model: WorldModel) -> WorldModel:
     """Drop geometric (RT) links and the symbols reachable only through them.
 

@@ -1,4 +1,4 @@
-"""Perception benchmark: per-frame time of ``services.perception.scene.perceive`` on 50k-point frames of
+"""Perception benchmark: per-frame time of ``agm_services.perception.scene.perceive`` on 50k-point frames of
 the sim's rooms, against a baseline in the same run, plus the accuracy on those frames.
 
     python benchmarks/perception.py [--frames 30] [--points 50000] [--source synthetic|sim]
@@ -31,9 +31,9 @@ sys.path[:] = [str(ROOT)] + [p for p in sys.path if Path(p or ".").resolve() != 
 
 from tables import table
 
-from services.perception.scene import perceive
-from sim.layout import make_layout
-from sim.synthetic import render, truth
+from agm_services.perception.scene import perceive
+from agm_sim.layout import make_layout
+from agm_sim.synthetic import render, truth
 
 TARGET_MS = 50.0
 STAGES = ("floor", "walls", "tables", "objects", "obstacles", "total")
@@ -62,7 +62,7 @@ def frames(n: int, points: int, source: str):
         layout = make_layout(k // 4)
         base, head = _pose(layout, rng, k)
         if source == "sim":
-            from sim.scene import Simulation
+            from agm_sim.scene import Simulation
             if k // 4 not in sims:
                 sims = {k // 4: Simulation(layout)}
             sim = sims[k // 4]

@@ -28,7 +28,7 @@ still open, a module-scoped one say, to a failing test's report).
 - ``router() / executive() / planner() / agent() / component()``: one
   ``[[component]]`` of a settings file, as a dict; ``write_settings`` writes them.
 - ``Proc``: any command in its own process group, output to a log file, stopped
-  for sure (``agm demo``, ``python -m services.sim``...); ``agm(*args)`` runs an
+  for sure (``agm demo``, ``python -m agm_services.sim``...); ``agm(*args)`` runs an
   ``agm`` command to its end (``agm_cmd`` is its command line).
 - ``Client``: the test's Zenoh session (a ``tool`` node): ``model()``, ``plan()``,
   ``ask()``, ``propose()``, ``alive()``, ``wait_alive()``, ``wait_answer()``, ``sync()``, and what it
@@ -311,7 +311,7 @@ class Client:
     def propose(self, model, base_version: int, agent: str = "pytest", timeout: float = 10.0):
         """Propose ``model`` as ``agent``; the executive's ProposalReply."""
         from agm.runtime.protocol import Proposal, decode_proposal_reply, encode_proposal
-        a = self.ask(self.keys.proposal, encode_proposal(Proposal(agent, base_version, model)), timeout)
+        a = self.ask(self.keys.proposal(agent), encode_proposal(Proposal(agent, base_version, model)), timeout)
         assert a.ok, f"error reply to a proposal: {a.payload[:300]!r}"
         return decode_proposal_reply(a.payload)
 

@@ -12,10 +12,10 @@ from agm.aggl import load_grammar
 from agm.model import WorldModel
 from agm.rewrite import Engine
 from agm.runtime.messages.percept import Obstacle, Wall
-from services.agents.distance import facing_wall, room_extent, wall_attributes
-from services.agents.paper import make_agent
-from services.agents.unknown import UnknownAgent, could_be_table, known, merge_obstacles
-from services.agents.yaw import room_yaw
+from agm_services.agents.distance import facing_wall, room_extent, wall_attributes
+from agm_services.agents.paper import make_agent
+from agm_services.agents.unknown import UnknownAgent, could_be_table, known, merge_obstacles
+from agm_services.agents.yaw import room_yaw
 
 SIM_GRAMMAR = str(GRAMMARS / "mug-sim.aggl")
 
@@ -97,7 +97,7 @@ def test_agent_settings_are_checked():
 
 
 def test_the_approach_goes_around_what_is_in_the_way():
-    from services.agents.saccade import CLEARANCE, _seg_dist, path
+    from agm_services.agents.saccade import CLEARANCE, _seg_dist, path
     assert path((0, 0), (3, 0), []) == [(3, 0)]
     assert path((0, 0), (3, 0), [(1.5, 2.0, 0.3)]) == [(3, 0)]          # off the line
     chair = (1.5, 0.1, 0.32)
@@ -111,7 +111,7 @@ def test_the_approach_goes_around_what_is_in_the_way():
 
 def test_an_agent_setting_that_the_agent_does_not_take_is_an_error_naming_it():
     """The settings check leaves an agent's own keys to the agent: a typo there is refused too."""
-    from services.agents.unknown import UnknownAgent
+    from agm_services.agents.unknown import UnknownAgent
     eng = Engine(load_grammar(GRAMMARS / "mug-sim.aggl"))
     with pytest.raises(ValueError, match=r"unknown setting 'prefer_top' for a UnknownAgent \(did you mean"):
         make_agent(UnknownAgent, eng, "r", "unknown", {}, {"name": "unknown", "role": "agent", "prefer_top": False})

@@ -120,8 +120,8 @@ def _room_model(truth: dict, mug_shift: float = 0.0, radius_shift: float = 0.0, 
 
 
 def test_geometry_errors_against_ground_truth():
-    from services.demo.report import geometry_errors, structure_ok
-    from sim.layout import make_layout
+    from agm_services.demo.report import geometry_errors, structure_ok
+    from agm_sim.layout import make_layout
     lay = make_layout(7)
     truth = {"layout": lay.to_dict(), "start": list(lay.start)}
     exact = geometry_errors(_room_model(truth), truth)

@@ -20,7 +20,7 @@ from agm.runtime.journal import Journal
 from agm.runtime.planning import verify_proposal
 from agm.runtime.protocol import AttributeUpdate, Proposal
 from agm.verify import Verifier
-from services.executive.core import ExecutiveCore, Verdict
+from agm_services.executive.core import ExecutiveCore, Verdict
 
 state = Path(sys.argv[1])
 g = ROOT = Path(sys.argv[2])

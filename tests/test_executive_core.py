@@ -12,7 +12,7 @@ from agm.runtime.journal import Journal
 from agm.runtime.planning import verify_proposal
 from agm.runtime.protocol import ACCEPTED, INVALID, STALE, AttributeUpdate, Proposal, ProtocolError
 from agm.verify import Verifier
-from services.executive.core import Decision, ExecutiveCore, Verdict
+from agm_services.executive.core import Decision, ExecutiveCore, Verdict
 
 ROOT = Path(__file__).resolve().parent.parent
 GRAMMAR, WORLD, MISSION = (ROOT / "grammars" / n for n in ("mug.aggl", "mug-world.xml", "mug-mission.aggt"))
@@ -207,3 +207,90 @@ def test_an_agent_that_saw_a_forged_model_far_ahead_recovers_on_asking_the_execu
     assert not view.see_model(real)                                # ... broadcasts cannot undo it,
     assert view.see_model(real, asked=True)                        # the executive's answer does
     assert view.my_step() is not None
+
+
+POWER = """
+switchOn : active(1)
+{
+    { l:lamp(0,0) p:power(0,0) l->p(in) }
+    =>
+    { l:lit(0,0) p:power(0,0) l->p(in) }
+}
+switchOff : active(1)
+{
+    { l:lit(0,0) }
+    =>
+    { l:lamp(0,0) }
+}
+cut : active(1)
+{
+    { p:power(0,0) }
+    =>
+    { p:off(0,0) }
+}
+"""
+
+
+def _switched(model, sid, to):
+    m = model.copy()
+    m.symbols[sid].type = to
+    return m
+
+
+def test_racing_proposals_on_one_version_are_each_accepted_unless_they_overlap(tmp_path):
+    """Agents racing for one version used to get one accepted and the rest stale, each
+    stale agent trying again (issue 10: at 64 agents one got nothing in 30 s).  A proposal
+    built on an older version whose change overlaps nothing changed since is the same
+    change on the current version, verified there."""
+    from conftest import grammar
+
+    from agm.model import WorldModel
+    g = grammar(POWER, "(power)\n(off)\n(lamp)\n(lit)")
+    w = WorldModel()
+    w.add_symbol(100, "power")
+    for i in (1, 2):
+        w.add_symbol(i, "lamp")
+        w.add_link(i, 100, "in")
+    verify = InProcess(g)
+    core = ExecutiveCore(g, w, "{ 1:lit }", Journal(tmp_path), verify, recent_versions=3)
+    v0 = core.model.copy()
+    assert core.propose(Proposal("a", 0, _switched(v0, 1, "lit"))).reply.code == ACCEPTED        # v1
+    d = core.propose(Proposal("b", 0, _switched(v0, 2, "lit")))      # built on v0, lamp 2: moved onto v1
+    assert d.reply.code == ACCEPTED and d.rules == ("switchOn",) and core.version == 2
+    assert [core.model.symbols[i].type for i in (1, 2)] == ["lit", "lit"]
+    # two switching the same lamp: the second overlaps the first
+    v2 = core.model.copy()
+    assert core.propose(Proposal("c", 2, _switched(v2, 1, "lamp"))).reply.code == ACCEPTED       # v3
+    d = core.propose(Proposal("d", 2, _switched(v2, 1, "lamp")))
+    assert d.reply.code == STALE and "based on v2" in d.reply.reason and core.version == 3
+    # a change that touches nothing changed since but no longer holds: stale, not invalid
+    v3 = core.model.copy()
+    assert core.propose(Proposal("e", 3, _switched(v3, 100, "off"))).reply.code == ACCEPTED      # v4: no power
+    d = core.propose(Proposal("f", 3, _switched(v3, 1, "lit")))
+    assert d.reply.code == STALE and "does not hold on v4" in d.reply.reason, d.reply.reason
+    # a base older than the versions kept is stale, as is one from the future
+    assert core.propose(Proposal("g", 0, _switched(v0, 2, "lamp"))).reply.code == STALE
+    assert core.propose(Proposal("h", 9, _switched(v3, 2, "lamp"))).reply.code == STALE
+    assert core.version == 4
+    core.journal.close()
+    again = ExecutiveCore(g, w, "", Journal(tmp_path), verify)
+    assert again.model.to_dict() == core.model.to_dict()
+    history = again.journal.history()
+    assert [r["detail"]["base_version"] for r in history if r["kind"] == "proposal"] == [0, 0, 2, 3]
+
+
+def test_the_agents_back_off_grows_while_stale_and_relaxes_without_contention():
+    """Agents used to retry a stale proposal at once, all together (issue 10)."""
+    import random
+    import time
+
+    from agm.runtime.agent import Backoff
+    b = Backoff(random.Random(1), first=0.01, cap=0.08, half_life=0.05)
+    assert b.after("accepted") == 0.0                               # no contention: no pause
+    waits = [b.after("stale") for _ in range(5)]
+    assert b.window == pytest.approx(0.08, rel=0.05) and all(0 <= w <= 0.081 for w in waits)
+    b.after("accepted")
+    assert b.window > 0.07                                          # a winner's window does not collapse
+    time.sleep(0.5)                                                 # ten half-lives without a stale reply
+    b.after("accepted")
+    assert b.window < 0.001

@@ -38,16 +38,11 @@ def test_json_errors_are_json():
 
 
 def test_ctrl_c_in_a_long_plan_is_exit_130_without_a_traceback(tmp_path):
-    k = 7                                      # minutes of optimal search
-    world = tmp_path / "rooms.xml"
-    floors = "".join(f'<symbol id="{2 + i}" type="floor"/>' for i in range(k))
-    doors = "".join(f'<link src="{2 + i}" dst="{3 + i}" label="door"/>' for i in range(k - 1))
-    world.write_text(f'<AGMModel><symbol id="1" type="robot"/>{floors}<link src="1" dst="2" label="in"/>'
-                     f'{doors}</AGMModel>')
-    mission = tmp_path / "rooms.aggt"
-    body = " ".join(f"{2 + i}:room" for i in range(k))
-    mission.write_text(f"{{ 1:robot {body} t:table m:mug m->t(in) t->{k + 1}(in) }}")
-    p = subprocess.Popen(agm_cmd("plan", str(ROOT / "grammars" / "mug-rooms.aggl"), str(world), str(mission)),
+    world = tmp_path / "room.xml"            # the paper's room, modelled
+    world.write_text((ROOT / "grammars" / "mug-world.xml").read_text().replace('type="floor"', 'type="room"'))
+    mission = tmp_path / "endless.aggt"      # a mug on a table the robot is not close to: minutes of search
+    mission.write_text("{ 1:robot t:table m:mug m->t(in) 1->t(close)* }")
+    p = subprocess.Popen(agm_cmd("plan", str(ROOT / "grammars" / "mug.aggl"), str(world), str(mission)),
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=clean_env())
     time.sleep(3)       # kept: the search must be under way when the interrupt comes
     assert p.poll() is None, p.communicate()

@@ -7,7 +7,7 @@ import pytest
 pytest.importorskip("open3d")
 pytest.importorskip("scipy")
 
-from services.perception.fitting import (
+from agm_services.perception.fitting import (
     Cylinder,
     Plane,
     Sphere,

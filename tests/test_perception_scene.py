@@ -16,9 +16,9 @@ pytest.importorskip("scipy")
 from agm.runtime.messages.body import decode_cloud, encode_cloud
 from agm.runtime.messages.percept import decode_percept, decode_scan, encode_percept, encode_scan
 from agm.runtime.protocol import MALFORMED, ProtocolError, pack, unpack
-from services.perception.scene import Percept, perceive
-from sim.layout import make_layout
-from sim.synthetic import render, truth
+from agm_services.perception.scene import Percept, perceive
+from agm_sim.layout import make_layout
+from agm_sim.synthetic import render, truth
 
 NOISE = 0.002
 
@@ -256,12 +256,12 @@ def test_malformed_scan_names_the_field(percept):
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
     """``agm up`` with a router and the perception service; the real SAPIEN simulation
-    (services.sim.service.SimService) serves ``sim/cloud`` from this process, on its own thread."""
+    (agm_services.sim.service.SimService) serves ``sim/cloud`` from this process, on its own thread."""
     pytest.importorskip("zenoh")
     pytest.importorskip("sapien")
     from agm.runtime.node import Node
-    from services.sim.service import SimService
-    from sim.scene import Simulation
+    from agm_services.sim.service import SimService
+    from agm_sim.scene import Simulation
 
     tmp = tmp_path_factory.mktemp("perception")
     robot = "percbot"
@@ -352,7 +352,7 @@ def test_an_unanswered_cloud_get_is_retried_once_then_an_error():
     """The sim's first render can outlast one get: the service asks twice, then says why not."""
     from agm.runtime.node import Answer
     from agm.runtime.protocol import Keys
-    from services.perception.service import PerceptionService
+    from agm_services.perception.service import PerceptionService
 
     pts, cam, _ = _frame(make_layout(0), head=(-2.2, -0.3))
     cloud = encode_cloud(pts, (0, 0, 0), (-2.2, -0.3), cam, 320, 240, 3.0)

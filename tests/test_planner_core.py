@@ -10,7 +10,7 @@ from conftest import rooms
 from agm.aggl import load_grammar
 from agm.plans import Status
 from agm.problem import load_problem
-from services.planner.core import PlannerCore
+from agm_services.planner.core import PlannerCore
 
 ROOT = Path(__file__).resolve().parent.parent
 GRAMMARS = ROOT / "grammars"

@@ -177,7 +177,7 @@ def test_forbidden_and_stale_proposals_are_rejected(mug_stack, tmp_path):
     assert "robot" in r["reason"] and "table" in r["reason"], r["reason"]
     assert r["version"] == m.version
     # A proposal based on an old version is stale, whatever it holds.
-    a = st.ask(st.keys.proposal, encode_proposal(Proposal("pytest", m.version - 1, m)))
+    a = st.ask(st.keys.proposal("pytest"), encode_proposal(Proposal("pytest", m.version - 1, m)))
     r = decode_proposal_reply(a.payload)
     assert r.code == "stale" and not r.accepted and r.version == m.version
     assert st.model().version == m.version
@@ -198,10 +198,10 @@ def test_garbage_payloads_get_errors_and_the_executive_stays_up(mug_stack):
         pack({"agent": 7, "base_version": v, "model": {}}): "proposal.agent",
     }
     for payload, field in cases.items():
-        r = decode_proposal_reply(st.ask(st.keys.proposal, payload).payload)
+        r = decode_proposal_reply(st.ask(st.keys.proposal("pytest"), payload).payload)
         assert r.code == "malformed" and r.reason.startswith(field), (field, r.reason)
     # No payload at all: a proposal query without a body.
-    r = decode_proposal_reply(st.ask(st.keys.proposal, b"").payload)
+    r = decode_proposal_reply(st.ask(st.keys.proposal("pytest"), b"").payload)
     assert r.code == "malformed"
     # Mission: garbage and a mission that does not parse.
     r = decode_mission_reply(st.ask(st.keys.mission, b"\x00\xff garbage").payload)
@@ -210,9 +210,9 @@ def test_garbage_payloads_get_errors_and_the_executive_stays_up(mug_stack):
     assert not r["accepted"] and "nosuchtype" in r["reason"]
     # Attributes: puts have no reply; the executive logs them and says so in an event.
     n = len(st.events)
-    for payload in (b"\xc1", pack({"agent": "x", "symbols": [{"id": 999, "attributes": {"a": "b"}}]}),
-                    pack({"agent": "x", "symbols": "all"})):
-        st.node.put(st.keys.attributes, payload)
+    for payload in (b"\xc1", pack({"agent": "pytest", "symbols": [{"id": 999, "attributes": {"a": "b"}}]}),
+                    pack({"symbols": "all"})):
+        st.node.put(st.keys.attributes("pytest"), payload)
     st.wait(lambda: sum(e["event"] == "attributes_rejected" for e in st.events[n:]) >= 3, 5,
             "three attributes_rejected events")
     assert any("999" in e["detail"]["reason"] for e in st.events[n:] if e["event"] == "attributes_rejected")
@@ -225,7 +225,7 @@ def test_attribute_updates_apply_without_a_new_version(mug_stack):
     v = st.model().version
     seen = []
     st.subscribe(st.keys.model_attributes, lambda s: seen.append(decode_attributes(s.payload.to_bytes())))
-    st.node.put(st.keys.attributes, encode_attributes(AttributeUpdate("pytest", {1: {"pose": "1.5,2,0"}},
+    st.node.put(st.keys.attributes("pytest"), encode_attributes(AttributeUpdate("pytest", {1: {"pose": "1.5,2,0"}},
                                                                       {(8, 7, "in"): {"confidence": "0.9"}})))
     m = st.wait(lambda: (m := st.model()) and m.symbols[1].attributes.get("pose") == "1.5,2,0" and m, 5,
                 "the attribute update")
@@ -287,7 +287,7 @@ def test_kill9_executive_resumes_at_the_same_version(tmp_path):
         # The journal (snapshot + records) holds consecutive versions, none twice.
         history = Journal(st.state_dir / "executive").history()
         assert [r["seq"] for r in history] == list(range(1, len(history) + 1))
-        vs = [r["model"]["version"] for r in history if r["kind"] == "proposal"]
+        vs = [r["change"]["version"] for r in history if r["kind"] == "proposal"]
         assert vs == list(range(1, 15))
 
 
@@ -368,7 +368,7 @@ def test_kill9_planner_and_agent_mid_run(tmp_path):
         assert m.version == 14
         assert st.versions == sorted(st.versions) and len(set(st.versions)) == len(st.versions), st.versions
         history = Journal(st.state_dir / "executive").history()
-        assert [r["model"]["version"] for r in history if r["kind"] == "proposal"] == list(range(1, 15))
+        assert [r["change"]["version"] for r in history if r["kind"] == "proposal"] == list(range(1, 15))
         later = st.events[n_killed:]
         # the restarted agent fetched model and plan and did its step
         assert any(e["event"] == "proposal_accepted" and e["detail"]["agent"] == name for e in later), later
@@ -393,12 +393,12 @@ def test_two_robots_on_one_router_never_mix(mug_stack, tmp_path):
         mb = b.model()
         assert mb.version == 0 and plan.model_version == 0 and not plan.mission_achieved
         nxt = apply_step_to_model(Engine(load_grammar(GRAMMARS / "mug.aggl")), mb, plan.steps[0])
-        r = decode_proposal_reply(b.ask(b.keys.proposal, encode_proposal(Proposal("pytest", 0, nxt))).payload)
+        r = decode_proposal_reply(b.ask(b.keys.proposal("pytest"), encode_proposal(Proposal("pytest", 0, nxt))).payload)
         assert r.accepted and r.version == 1, r
         b.wait(lambda: 1 in b.versions, 5, "otherbot's model v1 broadcast")
         # robot A saw nothing of it, and B's proposal key never reaches A's executive
         assert a.model().version == va and len(a.versions) == n_a
-        r = decode_proposal_reply(a.ask(a.keys.proposal, encode_proposal(Proposal("pytest", 0, nxt))).payload)
+        r = decode_proposal_reply(a.ask(a.keys.proposal("pytest"), encode_proposal(Proposal("pytest", 0, nxt))).payload)
         assert r.code == "stale" and r.version == va
         assert b.model().version == 1
         alive_a = a.node.alive()
@@ -441,7 +441,7 @@ def test_zenoh_cli_reads_model_plan_liveliness_and_admin_space(mug_stack):
     assert key.startswith("@/") and key.endswith("/router")
     assert st.endpoint in json.loads(value)["locators"]
     keys = _zenoh_cli(st, "get", "-s", "@/**", "--decoder", "base64", "--line", "{key}")
-    assert any(k.endswith("/router/queryable/agm/mugbot/proposal") for k in keys)
+    assert any(k.endswith("/router/queryable/agm/mugbot/proposal/*") for k in keys)
 
 
 # -- the secure profile: TLS, user/password, access control ----------------------------------------
@@ -485,9 +485,9 @@ def test_secure_profile_denies_unlisted_proposals_and_forged_models(tmp_path):
                 sessions.append(node)
                 node.put(st.keys.model, encode_model_bytes(forged))
                 if user != "walls":
-                    assert node.get(st.keys.proposal, encode_proposal(Proposal(user, 14, forged)),
+                    assert node.get(st.keys.proposal(user), encode_proposal(Proposal(user, 14, forged)),
                                     timeout=1.0) == []
-            r = decode_proposal_reply(sessions[2].get_one(st.keys.proposal, encode_proposal(
+            r = decode_proposal_reply(sessions[2].get_one(st.keys.proposal("walls"), encode_proposal(
                 Proposal("walls", 14, forged)), timeout=5.0).payload)
             assert r.code == "invalid"                    # a listed agent is heard (and the grammar says no)
             time.sleep(0.5)   # kept: what is tested is that nothing arrives; this is the time it had to
@@ -522,7 +522,7 @@ def test_kill9_after_attribute_burst_keeps_every_republished_update(tmp_path):
         seen = []
         st.subscribe(st.keys.model_attributes, lambda s: seen.append(decode_attributes(s.payload.to_bytes())))
         for i in range(2000):
-            st.node.put(st.keys.attributes, encode_attributes(AttributeUpdate("pytest", {1: {"n": str(i)}})))
+            st.node.put(st.keys.attributes("pytest"), encode_attributes(AttributeUpdate("pytest", {1: {"n": str(i)}})))
         st.wait(lambda: len(seen) > 100, 10, "republished updates")
         old = st.pids()["executive"]
         os.kill(old, signal.SIGKILL)
@@ -535,7 +535,9 @@ def test_kill9_after_attribute_burst_keeps_every_republished_update(tmp_path):
 
 # A mission that is reachable in the relaxation (negation is ignored) but never
 # true: detectObstacle can create obstacles without end, so the search runs on.
-ENDLESS = "{ 2:room a:obstacle b:obstacle a->2(in) b->2(in)* }"
+# A mug on a table the robot is not close to: the relaxation cannot see that a table is
+# only ever made close by, so the search runs until its time limit (or bound).
+ENDLESS = "{ 1:robot t:table m:mug m->t(in) 1->t(close)* }"
 
 
 def _modelled_room(version: int) -> WorldModel:
@@ -610,7 +612,7 @@ def test_agent_refreshes_and_retries_after_a_stale_rejection(tmp_path):
                 mine = apply_step_to_model(engine, model, step)
                 if len(calls) == 1:
                     # Someone else gets the same step accepted first: ours turns stale.
-                    r = decode_proposal_reply(st.ask(st.keys.proposal, encode_proposal(
+                    r = decode_proposal_reply(st.ask(st.keys.proposal("rival"), encode_proposal(
                         Proposal("rival", model.version, mine))).payload)
                     assert r.accepted
                 return mine

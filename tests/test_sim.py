@@ -17,7 +17,7 @@ from agm.runtime.messages.body import (
     encode_command,
 )
 from agm.runtime.protocol import Keys, ProtocolError, pack, unpack
-from sim.layout import WALL_HEIGHT, make_layout, mug_table
+from agm_sim.layout import WALL_HEIGHT, make_layout, mug_table
 
 # -- layouts ---------------------------------------------------------------------------
 
@@ -50,7 +50,7 @@ def test_layout_constraints():
 
 @pytest.fixture(scope="module")
 def simulation():
-    from sim.scene import Simulation  # SAPIEN: the first frame of the process takes seconds
+    from agm_sim.scene import Simulation  # SAPIEN: the first frame of the process takes seconds
     return Simulation(make_layout(5))
 
 
@@ -190,7 +190,7 @@ def test_sim_service_over_zenoh(tmp_path):
     settings = write_settings(tmp_path / "sim.toml", "simtest",
                               [component("sim", "sim", seed=2, speed=0, stream_hz=5)], endpoint)
     with Node("simtest", component_spec(endpoint, "router"), "router", "router") as router:
-        proc = Proc([sys.executable, "-m", "services.sim", str(settings), "--name", "sim"], tmp_path / "sim.log")
+        proc = Proc([sys.executable, "-m", "agm_services.sim", str(settings), "--name", "sim"], tmp_path / "sim.log")
         try:
             k = Keys("simtest")
             streamed = []

@@ -2,6 +2,7 @@
 # The Debian/Ubuntu packages the demo and the tests need; installs the missing ones
 # (as root, or through sudo) and does nothing when all are there.
 #   libusb-1.0-0            open3d imports it
+#   libgl1, libegl1         open3d loads libGL.so.1 and libEGL.so.1 at import
 #   mesa-vulkan-drivers     SAPIEN's camera renders on the CPU with Mesa's lavapipe (version 24 or newer:
 #                           Debian 12's own Mesa 22 is too old for SAPIEN, the one in bookworm-backports works)
 #   graphviz                agm render and the live view draw with dot
@@ -11,7 +12,7 @@ set -euo pipefail
 
 missing=()
 python3 -c 'import venv, ensurepip' 2>/dev/null || missing+=(python3-venv)
-for p in libusb-1.0-0 graphviz chromium chromium-driver; do
+for p in libusb-1.0-0 libgl1 libegl1 graphviz chromium chromium-driver; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
 mesa_ok=1

@@ -19,6 +19,7 @@ are not verified and do not replan.
 from __future__ import annotations
 
 import logging
+import random
 import threading
 import time
 from typing import Any
@@ -48,6 +49,29 @@ from .protocol import (
 log = logging.getLogger("agm.agent")
 
 StepKey = tuple[int, str, tuple[tuple[str, int], ...]]   # (version, rule, sorted params): AgentView.key
+
+
+class Backoff:
+    """How long an agent waits before it proposes again: a random time in [0, window].
+    The window doubles from ``first`` up to ``cap`` on each stale reply and halves
+    every ``half_life`` seconds without one, so it measures how contended the model
+    is, not who won: agents racing for one version spread out instead of all
+    retrying at once, and a winner waits like everyone else (one that went at once
+    would take every next version too)."""
+
+    def __init__(self, rng: random.Random | None = None, first: float = 0.005, cap: float = 0.5,
+                 half_life: float = 1.0):
+        self.rng, self.first, self.cap, self.half_life = rng or random.Random(), first, cap, half_life
+        self.window, self._at = 0.0, time.monotonic()
+
+    def after(self, code: str) -> float:
+        """The seconds to wait after a reply with ``code``."""
+        now = time.monotonic()
+        self.window *= 0.5 ** ((now - self._at) / self.half_life)
+        self._at = now
+        if code == STALE:
+            self.window = min(self.cap, max(self.first, 2 * self.window))
+        return self.rng.uniform(0, self.window)
 
 
 class AgentView:
@@ -114,6 +138,7 @@ class Agent:
         self.retries = retries
         self.proposal_timeout = proposal_timeout
         self.view = AgentView(self.rules)
+        self.backoff = Backoff()
         self.node: Node | None = None
         self._cv = threading.Condition()
         self._stop = threading.Event()
@@ -124,6 +149,10 @@ class Agent:
         raise NotImplementedError
 
     # -- life cycle ---------------------------------------------------------------
+    def on_start(self) -> None:
+        """Called once the agent's node is up and before it may act: set up what
+        ``act`` needs (a body, a sensor) here, not after ``start()`` returns."""
+
     def start(self) -> Agent:
         self.node = n = Node(self.robot, self.spec, "agent", self.name, token=False)
         k = n.keys
@@ -135,6 +164,7 @@ class Agent:
         # The token last: whoever sees it can already ask which rules we implement.
         n.keep(n.session.liveliness().declare_token(k.alive("agent", self.name)))
         self.refresh()
+        self.on_start()
         self._thread = threading.Thread(target=self._loop, name=f"agent-{self.name}", daemon=True)
         self._thread.start()
         log.info("agent %s up, rules: %s", self.name, ", ".join(sorted(self.rules)))
@@ -174,6 +204,15 @@ class Agent:
         a = node.get_one(k.plan, timeout=2.0)
         if a is not None and a.ok:
             self._on_plan(a.payload)
+
+    def _catch_up(self, version: int, timeout: float = 0.5) -> None:
+        """Hold model ``version`` (the executive's, as a stale reply said): its broadcast
+        is on the way, so wait for it briefly before asking for model and plan."""
+        with self._cv:
+            self._cv.wait_for(lambda: self.view.model is not None and self.view.model.version >= version, timeout)
+            if self.view.model is not None and self.view.model.version == version:
+                return
+        self.refresh()                  # not come, or ours is ahead of it (a forged broadcast): ask
 
     def _on_model(self, payload: bytes, asked: bool = False) -> None:
         m = decode_model(payload)
@@ -238,12 +277,14 @@ class Agent:
                 self.refresh()
                 return
             log.info("agent %s: proposal %s (%s) -> v%d", self.name, reply.code, reply.reason, reply.version)
+            pause = self.backoff.after(reply.code)
             if reply.code not in (STALE, TIMEOUT, UNAVAILABLE):   # these: refresh and try again
                 self.view.done = key
                 return
             if reply.code == UNAVAILABLE:
                 time.sleep(1.0)          # the executive's disk is full: give it time
-            self.refresh()
+            self._catch_up(reply.version)
+            time.sleep(pause)            # racing others for the next version: spread out
             with self._cv:
                 work = self.view.my_step()
             if work is None:
@@ -253,7 +294,7 @@ class Agent:
 
     def propose(self, model: WorldModel, base_version: int) -> ProposalReply | None:
         node = self._started()
-        a = node.get_one(node.keys.proposal, encode_proposal(Proposal(self.name, base_version, model)),
+        a = node.get_one(node.keys.proposal(self.name), encode_proposal(Proposal(self.name, base_version, model)),
                          timeout=self.proposal_timeout)
         if a is None:
             return None
@@ -267,7 +308,7 @@ class Agent:
                           base_version: int | None = None) -> None:
         u = AttributeUpdate(self.name, dict(symbols or {}), dict(links or {}), base_version)
         node = self._started()
-        node.put(node.keys.attributes, encode_attributes(u))
+        node.put(node.keys.attributes(self.name), encode_attributes(u))
 
 
 def apply_step_to_model(engine: Engine, model: WorldModel, step: Step) -> WorldModel:

@@ -1,26 +1,34 @@
 """The executive's durable state: an append-only JSON-lines journal plus a
 periodic snapshot, in one state directory.
 
-Each record holds the whole state after one change (the model with its
-version, the mission text), so recovery is "the last record": nothing is
-applied twice by replaying.  ``append`` returns only after the line is on
-disk (fsync), and the executive replies to a proposal only after that, so an
-accepted proposal is never lost.  A torn last line (a crash mid-write, whose
-change was therefore never acknowledged) is dropped with a warning; damage
-anywhere else is an error, never silently skipped.
+A record holds what one change did, so that what is written (and fsynced)
+per change is the size of the change, not of the model and mission: a
+proposal's record holds its ``change`` (``model_change``: the symbols and
+links added or altered, whole, those removed, and the new version), a mission
+record only the new ``mission``; the first record of a fresh state, and every
+snapshot, hold the whole state (``model`` and ``mission``).  Recovery starts
+from the snapshot (or that first record) and applies the records after it in
+order; each applies exactly once (``seq`` says which come after).  ``append``
+returns only after the line is on disk (fsync), and the executive replies to
+a proposal only after that, so an accepted proposal is never lost.  A torn
+last line (a crash mid-write, whose change was therefore never acknowledged)
+is dropped with a warning; damage anywhere else is an error, never silently
+skipped.
 
 Attribute updates are journaled as *deltas* (``append_delta``: the changed
 attributes only, no fsync).  ``sync()`` makes every delta written so far
 durable with one fsync (the executive calls it once per batch, before it
 republishes the batch); a full record (``append``) syncs pending deltas with
-it.  Recovery applies the deltas after the last full record, in order.  The
-executive writes a full record again every ``checkpoint_every`` deltas, so
-recovery never replays many.
+it.  The executive snapshots after ``checkpoint_every`` deltas (``sync``
+with the state), so recovery never replays many.
 
-Every ``snapshot_every`` full records the state is written to ``snapshot.json``
-(atomically: temporary file, fsync, rename), the journal is closed as the
-segment ``journal-<seq>.jsonl`` (history only; pruning old segments is left to
-the operator) and a new journal starts.
+Every ``snapshot_every`` records of proposals and missions the state is
+written to ``snapshot.json`` (atomically: temporary file, fsync, rename), the
+journal is closed as the segment ``journal-<seq>.jsonl`` (history only, never
+read by recovery) and a new journal starts.  The newest ``keep_segments``
+segments are kept, older ones deleted, so the state directory stays bounded:
+one snapshot, one journal of at most ``snapshot_every`` changes and
+``checkpoint_every`` deltas, and ``keep_segments`` segments like it.
 """
 
 from __future__ import annotations
@@ -30,13 +38,16 @@ import logging
 import os
 import time
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
-from ..model import ModelError, WorldModel
+from ..model import Link, ModelError, Symbol, WorldModel
 from .lock import Locked, hold
 
 log = logging.getLogger("agm.journal")
+
+State = Callable[[], dict[str, Any]]   # the whole state, {"model": ..., "mission": ...}, for a snapshot
 
 
 class JournalError(RuntimeError):
@@ -44,7 +55,7 @@ class JournalError(RuntimeError):
 
 
 class Journal:
-    def __init__(self, state_dir: str | os.PathLike[str], snapshot_every: int = 20):
+    def __init__(self, state_dir: str | os.PathLike[str], snapshot_every: int = 20, keep_segments: int = 8):
         self.dir = Path(state_dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         self._lock: IO[str] | None = None   # the writer's: taken by recover() or the first write
@@ -53,6 +64,7 @@ class Journal:
         self.journal_path = self.dir / "journal.jsonl"
         self.snapshot_path = self.dir / "snapshot.json"
         self.snapshot_every = max(1, snapshot_every)
+        self.keep_segments = max(0, keep_segments)
         self.seq = 0
         self._since_snapshot = 0
         self._fh: IO[bytes] | None = None
@@ -97,23 +109,28 @@ class Journal:
             for n, raw in enumerate(lines, 1):
                 if not raw.strip():
                     continue
+                where = f"{self.journal_path}:{n}"
                 try:
-                    rec = _checked(json.loads(raw), f"{self.journal_path}:{n}")
+                    rec = _checked(json.loads(raw), where)
                 except json.JSONDecodeError as e:
-                    raise JournalError(f"{self.journal_path}:{n}: damaged record: {e.msg}") from None
+                    raise JournalError(f"{where}: damaged record: {e.msg}") from None
                 if last is None or rec["seq"] > last["seq"]:
                     if last is not None and rec["seq"] != last["seq"] + 1:
-                        raise JournalError(f"{self.journal_path}:{n}: record {rec['seq']} follows {last['seq']}")
-                    if "delta" in rec:
-                        if last is None:
-                            raise JournalError(f"{self.journal_path}:{n}: a delta with no state before it")
-                        if model is None:       # deltas in a row merge into one WorldModel
-                            model = WorldModel.from_dict(last["model"], where=f"{self.journal_path}:{n}")
-                        _merge(model, rec["delta"], f"{self.journal_path}:{n}")
-                        last = {**last, "seq": rec["seq"], "time": rec["time"], "kind": rec["kind"],
-                                "detail": rec["detail"]}
-                    else:
+                        raise JournalError(f"{where}: record {rec['seq']} follows {last['seq']}")
+                    if "model" in rec:          # the whole state
                         last, model = rec, None
+                        continue
+                    if last is None:
+                        raise JournalError(f"{where}: a change with no state before it")
+                    if "delta" in rec or "change" in rec:
+                        if model is None:       # changes in a row apply to one WorldModel
+                            model = WorldModel.from_dict(last["model"], where=where)
+                        if "delta" in rec:
+                            _merge(model, rec["delta"], where)
+                        else:
+                            _patch(model, rec["change"], where)
+                    last = {**last, "seq": rec["seq"], "time": rec["time"], "kind": rec["kind"],
+                            "detail": rec["detail"], "mission": rec.get("mission", last["mission"])}
         if last is not None:
             self.seq = last["seq"]
             if model is not None:
@@ -155,25 +172,32 @@ class Journal:
         self.seq = 0
         self.recover()                 # sets seq to the last record's
 
-    def append(self, kind: str, state: dict[str, Any], **detail: Any) -> dict[str, Any]:
-        """Write one full record durably (with any pending deltas before it);
-        ``state`` holds 'model' and 'mission'.  On OSError (a full disk) the
-        journal is cut back to its last durable record, pending deltas
-        included, and the error is raised: the caller acknowledges nothing and
-        reloads its state with ``recover()``."""
+    def append(self, kind: str, body: dict[str, Any], full: State | None = None, **detail: Any) -> dict[str, Any]:
+        """Write one record durably (with any pending deltas before it).  ``body``
+        holds the whole state ('model' and 'mission'), or what changed: a 'change'
+        (``model_change``) and/or a new 'mission'.  ``full()`` gives the whole state
+        when a snapshot is due.  On OSError (a full disk) the journal is cut back to
+        its last durable record, pending deltas included, and the error is raised:
+        the caller acknowledges nothing and reloads its state with ``recover()``."""
         self.seq += 1
-        rec = {"seq": self.seq, "time": time.time(), "kind": kind, **state, "detail": detail}
+        rec = {"seq": self.seq, "time": time.time(), "kind": kind, **body, "detail": detail}
         self._write(rec)
         self.sync(force=True)
-        self.deltas_since_full = 0
         self._since_snapshot += 1
         if self._since_snapshot >= self.snapshot_every:
-            try:
-                self.snapshot(rec)
-            except OSError as e:        # the record itself is durable; snapshot again next time
-                log.warning("%s: snapshot failed (%s); the journal keeps growing until one succeeds",
-                            self.dir, e.strerror)
+            if "model" in rec:
+                self._try_snapshot(rec)
+            elif full is not None:
+                self._try_snapshot({**rec, **full()})
         return rec
+
+    def _try_snapshot(self, rec: dict[str, Any]) -> None:
+        state = {k: rec[k] for k in ("seq", "time", "kind", "model", "mission", "detail")}
+        try:
+            self.snapshot(state)
+        except OSError as e:        # the records themselves are durable; snapshot again next time
+            log.warning("%s: snapshot failed (%s); the journal keeps growing until one succeeds",
+                        self.dir, e.strerror)
 
     def append_delta(self, kind: str, delta: dict[str, Any], **detail: Any) -> dict[str, Any]:
         """Write an attribute delta ``{symbols: [{id, attributes}], links:
@@ -185,9 +209,11 @@ class Journal:
         self.deltas_since_full += 1
         return rec
 
-    def sync(self, force: bool = False) -> None:
-        """Make everything written so far durable (one fsync).  On OSError the
-        journal is cut back to what was durable before, and the error raised."""
+    def sync(self, force: bool = False, full: State | None = None) -> None:
+        """Make everything written so far durable (one fsync); then, given the whole
+        state ``full()``, snapshot it (the executive does after many deltas).  On
+        OSError the journal is cut back to what was durable before, and the error
+        raised."""
         if self._fh is None or not (self.pending or force):
             return
         try:
@@ -198,6 +224,9 @@ class Journal:
             raise
         self.pending = 0
         self._durable = self._size
+        if full is not None:
+            self._try_snapshot({"seq": self.seq, "time": time.time(), "kind": "checkpoint", **full(),
+                                "detail": {}})
 
     def snapshot(self, rec: dict[str, Any]) -> None:
         tmp = self.snapshot_path.with_suffix(".json.tmp")
@@ -220,14 +249,21 @@ class Journal:
         if self.journal_path.exists():
             os.replace(self.journal_path, self.dir / f"journal-{rec['seq']:08d}.jsonl")
             _fsync_dir(self.dir)
+        for old in self.segments()[:-self.keep_segments or None]:
+            old.unlink(missing_ok=True)     # history beyond keep_segments: disk use stays bounded
         self._since_snapshot = 0
+        self.deltas_since_full = 0
         log.info("snapshot at record %d (model v%d)", rec["seq"], rec["model"]["version"])
 
+    def segments(self) -> list[Path]:
+        """The closed segments, oldest first."""
+        return sorted(self.dir.glob("journal-*.jsonl"), key=lambda p: (len(p.name), p.name))  # seq past 8 digits
+
     def history(self) -> list[dict[str, Any]]:
-        """Every record still on disk, oldest first (closed segments, then the
-        current journal): the audit trail."""
+        """Every record still on disk, oldest first (the closed segments kept, then
+        the current journal), as written: the audit trail."""
         out: list[dict[str, Any]] = []
-        for path in sorted(self.dir.glob("journal-*.jsonl")) + [self.journal_path]:
+        for path in self.segments() + [self.journal_path]:
             if path.exists():
                 out += [_checked(json.loads(line), f"{path}:{n}")
                         for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1) if line.strip()]
@@ -241,6 +277,44 @@ class Journal:
         if self._lock is not None:
             self._lock.close()      # releases the writer's lock
             self._lock = None
+
+
+def model_change(old: WorldModel, new: WorldModel) -> dict[str, Any]:
+    """What turns ``old`` into ``new``, as a journal record holds it: the symbols and
+    links added or altered (whole: type and every attribute), the symbols and links
+    removed, and the new version.  Its size is the change's, not the model's."""
+    def sym(s: Symbol) -> dict[str, Any]:
+        return {"id": s.id, "type": s.type, "attributes": dict(s.attributes)}
+
+    def link(l: Link) -> dict[str, Any]:
+        return {"src": l.src, "dst": l.dst, "label": l.label, "attributes": dict(l.attributes)}
+
+    return {"version": new.version,
+            "symbols": [sym(s) for i, s in sorted(new.symbols.items())
+                        if (o := old.symbols.get(i)) is None or o.type != s.type or o.attributes != s.attributes],
+            "removed": sorted(old.symbols.keys() - new.symbols.keys()),
+            "links": [link(l) for k, l in sorted(new.links.items())
+                      if (ol := old.links.get(k)) is None or ol.attributes != l.attributes],
+            "unlinked": [list(k) for k in sorted(old.links.keys() - new.links.keys())]}
+
+
+def _patch(model: WorldModel, change: dict[str, Any], where: str) -> None:
+    """Apply a ``model_change`` in place."""
+    try:
+        for sid in change["removed"]:
+            model.remove_symbol(sid)                         # its links go with it
+        for src, dst, label in change["unlinked"]:
+            model.links.pop((src, dst, label), None)         # gone already with a removed end
+        for s in change["symbols"]:
+            model.symbols.pop(s["id"], None)                 # altered: replaced whole
+            model.add_symbol(s["id"], s["type"], s["attributes"])
+        for l in change["links"]:
+            model.links.pop((l["src"], l["dst"], l["label"]), None)
+            model.add_link(l["src"], l["dst"], l["label"], l["attributes"])
+        model.version = change["version"]
+    except (KeyError, TypeError, ValueError) as e:           # ModelError is a ValueError
+        raise JournalError(f"{where}: the change does not apply to the state before it: "
+                           f"{type(e).__name__}: {e}") from None
 
 
 def apply_delta(model: dict[str, Any], delta: dict[str, Any]) -> dict[str, Any]:

@@ -30,9 +30,10 @@ import agm
 from .lock import Locked, hold
 from .settings import Settings, load_settings
 
-MODULES = {"router": "services.router", "executive": "services.executive", "planner": "services.planner",
-           "agent": "services.agents", "sim": "services.sim", "perception": "services.perception",
-           "webview": "services.webview"}
+# the repository's services/ directory, installed as the package agm_services
+MODULES = {"router": "agm_services.router", "executive": "agm_services.executive",
+           "planner": "agm_services.planner", "agent": "agm_services.agents", "sim": "agm_services.sim",
+           "perception": "agm_services.perception", "webview": "agm_services.webview"}
 POLICIES = ("on-failure", "always", "no")
 
 

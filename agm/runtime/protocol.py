@@ -66,8 +66,11 @@ class Keys:
         self.model = f"{p}/model"
         self.model_attributes = f"{p}/model/attributes"
         self.plan = f"{p}/plan"
-        self.proposal = f"{p}/proposal"
-        self.attributes = f"{p}/attributes"
+        # An agent proposes and sends attribute updates on keys that end in its own name,
+        # so the secure profile's ACL can bind the name to the agent's login, and the
+        # executive takes the name from the key, never from the payload.
+        self.proposal_all = f"{p}/proposal/*"
+        self.attributes_all = f"{p}/attributes/*"
         self.mission = f"{p}/mission"
         self.events = f"{p}/events"
         self.planner_plan = f"{p}/planner/plan"
@@ -94,6 +97,21 @@ class Keys:
 
     def agent_info(self, name: str) -> str:
         return f"{self.prefix}/agent/{check_name(name, 'name')}"
+
+    def proposal(self, agent: str) -> str:
+        return f"{self.prefix}/proposal/{check_name(agent, 'agent')}"
+
+    def attributes(self, agent: str) -> str:
+        return f"{self.prefix}/attributes/{check_name(agent, 'agent')}"
+
+    def sender(self, key: str, kind: str) -> str:
+        """The agent a ``proposal/<agent>`` or ``attributes/<agent>`` key names
+        (``kind``: "proposal" or "attributes"); ProtocolError when it names none."""
+        head = f"{self.prefix}/{kind}/"
+        name = key[len(head):] if key.startswith(head) else ""
+        if "/" in name or not _NAME.match(name):
+            raise ProtocolError(f"{kind} key", f"{key!r} does not end in one agent's name ({head}<agent>)")
+        return name
 
     def parse_alive(self, key: str) -> tuple[str, str] | None:
         """(role, name) of a liveliness key of this robot, else None."""
@@ -123,6 +141,26 @@ def unpack(payload: bytes | None, what: str) -> dict[Any, Any]:
     if not isinstance(data, dict):
         raise ProtocolError(what, f"expected a map, got {type(data).__name__}")
     return data
+
+
+def peek_int(payload: bytes | None, name: str) -> int | None:
+    """The top-level integer ``name`` of a msgpack map, read without decoding the rest
+    (a model's ``version``, a proposal's ``base_version``: a stale proposal is answered
+    without decoding its model); None when the payload holds no such integer (the full
+    decode then says what is wrong)."""
+    if not payload:
+        return None
+    u = msgpack.Unpacker(raw=False, strict_map_key=False)
+    try:
+        u.feed(payload)
+        for _ in range(u.read_map_header()):
+            if u.unpack() == name:
+                v = u.unpack()
+                return v if isinstance(v, int) and not isinstance(v, bool) else None
+            u.skip()
+    except Exception:  # noqa: BLE001 - msgpack raises several unrelated types
+        return None
+    return None
 
 
 _Kind = type[_T] | tuple[type[_T], ...]
@@ -274,9 +312,11 @@ def encode_proposal(p: Proposal) -> bytes:
     return pack(p.to_dict())
 
 
-def decode_proposal(payload: bytes, what: str = "proposal") -> Proposal:
+def decode_proposal(payload: bytes, what: str = "proposal", agent: str | None = None) -> Proposal:
+    """``agent``: the name the key gave (the executive's view); the payload's own
+    ``agent``, optional then, must agree with it."""
     d = unpack(payload, what)
-    agent = _get(d, what, "agent", str)
+    agent = _sender(d, what, agent)
     base = _get(d, what, "base_version", int)
     model = _model(_get(d, what, "model", dict), f"{what}.model")
     return Proposal(agent, base, model)
@@ -341,9 +381,10 @@ def encode_attributes(u: AttributeUpdate) -> bytes:
     return pack(u.to_dict())
 
 
-def decode_attributes(payload: bytes, what: str = "attributes") -> AttributeUpdate:
+def decode_attributes(payload: bytes, what: str = "attributes", agent: str | None = None) -> AttributeUpdate:
+    """``agent`` as for ``decode_proposal``: the key's name, which the payload's must match."""
     d = unpack(payload, what)
-    u = AttributeUpdate(_get(d, what, "agent", str), base_version=_get(d, what, "base_version", int, False),
+    u = AttributeUpdate(_sender(d, what, agent), base_version=_get(d, what, "base_version", int, False),
                         version=_get(d, what, "version", int, False))
     for i, s in enumerate(_get(d, what, "symbols", list, False, [])):
         at = f"{what}.symbols[{i}]"
@@ -359,6 +400,15 @@ def decode_attributes(payload: bytes, what: str = "attributes") -> AttributeUpda
     if not u.symbols and not u.links:
         raise ProtocolError(what, "no symbols or links to update")
     return u
+
+
+def _sender(d: dict[Any, Any], what: str, agent: str | None) -> str:
+    """Who sent a proposal or update: the key's agent when known (the payload may
+    omit it, and may not name another), else the payload's."""
+    said = _get(d, what, "agent", str, required=agent is None)
+    if agent is not None and said is not None and said != agent:
+        raise ProtocolError(f"{what}.agent", f"{said!r:.40} is not the agent its key names ({agent!r})")
+    return agent if agent is not None else str(said)
 
 
 # -- mission --------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""What every service process shares: ``python -m services.<role> SETTINGS --name NAME``,
+"""What every service process shares: ``python -m agm_services.<role> SETTINGS --name NAME``,
 log lines that name the component, and a clean stop on SIGTERM / SIGINT."""
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ class _Stop(threading.Event):
 
 def service_main(role: str, run: Callable[[Settings, dict[str, Any], threading.Event], int | None],
                  argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog=f"services.{role}")
+    ap = argparse.ArgumentParser(prog=f"agm_services.{role}")
     ap.add_argument("settings", help="the stack's settings file (configs/*.toml)")
     ap.add_argument("--name", required=True, help="this component's name in the settings file")
     args = ap.parse_args(argv)

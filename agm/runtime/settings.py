@@ -103,6 +103,7 @@ COMPONENT_KEYS: dict[str, type | tuple[type, ...]] = {
     "name": str, "role": str, "restart": str, "command": list, "mode": str, "zenoh_user": str,
     "grammar": str, "world": str, "mission": str, "real_mission": str,               # executive (demo), planner
     "planner_timeout": (int, float), "mode_planning": str, "snapshot_every": int, "checkpoint_every": int,
+    "keep_segments": int, "recent_versions": int,
     "attributes_batch": int, "attributes_delay": (int, float),
     "kind": str, "rules": list, "delay": (int, float),                               # agents
     "seed": int, "speed": (int, float), "stream_hz": (int, float), "width": int, "height": int,   # sim

@@ -50,8 +50,10 @@ def tool_node(robot: str, endpoint: str, security: dict[str, Any] | None = None)
     try:
         return Node(robot, spec, "tool", f"tool-{os.getpid()}", token=False)
     except zenoh.ZError as e:
+        login = (f", or it refused the login of {spec['user']!r} (secure profile: AGM_ZENOH_USER, "
+                 f"AGM_ZENOH_PASSWORD or <secrets_dir>/<user>.password)") if spec.get("user") else ""
         raise Unreachable(f"no Zenoh router answered at {endpoint} within {timeout:g} s "
-                          f"(is the stack up? `agm up SETTINGS`): {str(e).split(' at ')[0]}") from None
+                          f"(is the stack up? `agm up SETTINGS`{login}): {str(e).split(' at ')[0]}") from None
 
 
 def _one(node: Node, key: str, payload: bytes | None = None, timeout: float = 3.0) -> bytes:
@@ -110,7 +112,7 @@ def propose(node: Node, world_file: str, base_version: int | None = None,
     if base_version is None:
         base_version = get_model(node)["version"]
     payload = encode_proposal(Proposal(agent, base_version, model))
-    return decode_proposal_reply(_one(node, node.keys.proposal, payload, timeout=10.0)).to_dict()
+    return decode_proposal_reply(_one(node, node.keys.proposal(agent), payload, timeout=10.0)).to_dict()
 
 
 def mission(node: Node, mission_file: str | None = None) -> dict[str, Any]:

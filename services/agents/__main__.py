@@ -1,4 +1,4 @@
-"""``python -m services.agents SETTINGS --name NAME``: an agent.
+"""``python -m agm_services.agents SETTINGS --name NAME``: an agent.
 
 The component's ``kind`` picks it: ``sim`` (default; applies the plan's rules
 to the model, for runs with no body), or one of the paper's agents acting on
@@ -11,7 +11,7 @@ import sys
 from agm.aggl import load_grammar
 from agm.rewrite import Engine
 from agm.runtime.service import service_main, spec_for
-from services.agents import sim_agent
+from agm_services.agents import sim_agent
 
 log = logging.getLogger("agm.agents")
 

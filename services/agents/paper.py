@@ -35,10 +35,9 @@ class PaperAgent(Agent):
         self.engine = engine
         self.body: Body | None = None
 
-    def start(self):
-        super().start()
+    def on_start(self) -> None:
+        # Before the act loop starts: a restarted agent may act on its first plan at once.
         self.body = Body(self.node, stop=self._stop)
-        return self
 
     def act(self, model: WorldModel, step: Step) -> WorldModel | None:
         try:

@@ -11,6 +11,10 @@ table radius, wall distances) against ground truth.
 The report is the paper's Table 11 (source, event, model version, time) and
 a summary; ``--json`` prints ``{"success", "mission_seconds", "plan",
 "events", "errors": {...}, ...}`` for scripts.
+
+``agm demo --attach -c SETTINGS`` starts nothing: it follows a stack that is
+already running the experiment (``agm up``, ``docker compose up``) until its
+mission is achieved, and checks the model the same way.
 """
 
 from __future__ import annotations
@@ -23,13 +27,13 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from agm import resources
 from agm.runtime.protocol import decode_event, decode_mission_reply, decode_model, encode_mission, unpack
 from agm.runtime.settings import PATH_KEYS, load_settings
 
 from .report import render_report, report
 
-ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_CONFIG = ROOT / "configs" / "mug-sim.toml"
+DEFAULT_CONFIG = resources.configs() / "mug-sim.toml"     # the checkout's, or the installed wheel's
 IDLE_MISSION = "# Nothing to do until the demo gives the real mission.\n{\n\tr:robot(0,0)\n}\n"
 
 
@@ -54,7 +58,7 @@ class Options:
 @dataclass
 class Run:
     settings_path: Path
-    log_path: Path
+    log_path: Path | str            # the components' log, or a note where the demo keeps none
     events: list[dict] = field(default_factory=list)
     t0: float = 0.0
     achieved_at: float | None = None
@@ -110,7 +114,18 @@ def derive_settings(opt: Options, work: Path) -> Path:
     return out
 
 
+def needs(*modules: str) -> None:
+    """Fail before anything starts when a library the stack's components import is missing (the
+    components would die one by one, and the demo would wait for them)."""
+    import importlib.util
+    missing = [m for m in modules if importlib.util.find_spec(m) is None]
+    if missing:
+        raise DemoError(f"agm demo needs {', '.join(missing)}, which this Python lacks: "
+                        "pip install 'agm-robotics[sim]'")
+
+
 def run(opt: Options) -> dict:
+    needs("zenoh", "tomli_w", "sapien", "open3d", "scipy", "numpy")
     from agm.runtime.config import component_spec  # zenoh: only when a demo runs, not for `agm --help`
     from agm.runtime.launcher import Launcher
     from agm.runtime.node import Node
@@ -145,6 +160,25 @@ def run(opt: Options) -> dict:
         log_file.close()
 
 
+def progress(text: str) -> None:
+    """One line on stderr of what the demo is doing (the report goes to stdout)."""
+    import sys
+    print(f"agm demo: {text}", file=sys.stderr, flush=True)
+
+
+def _narrate(e: dict, r: Run) -> None:
+    """A progress line for the events that move the mission on (or hold it up)."""
+    d, t = e.get("detail") or {}, e["time"] - r.t0 if r.t0 else 0.0
+    if e["event"] == "proposal_accepted":
+        progress(f"{t:6.1f} s  v{e['version']}: {', '.join(d.get('rules', [])) or 'a change'} ({d.get('agent')})")
+    elif e["event"] == "proposal_rejected" and d.get("code") != "stale":
+        progress(f"{t:6.1f} s  {d.get('agent')}'s proposal {d.get('code')}: {str(d.get('reason'))[:100]}")
+    elif e["event"] in ("agents_missing", "planner_fallback", "attributes_rejected"):
+        progress(f"{t:6.1f} s  {e['event']}: {d}")
+    elif e["event"] == "mission_achieved" and r.t0 and e["time"] >= r.t0:
+        progress(f"{t:6.1f} s  mission achieved at v{e['version']}; checking the model against the room")
+
+
 def _follow(node, settings, exe: dict, r: Run, opt: Options) -> dict:
     k = node.keys
     done = threading.Event()
@@ -152,37 +186,91 @@ def _follow(node, settings, exe: dict, r: Run, opt: Options) -> dict:
     def on_event(sample):
         e = decode_event(sample.payload.to_bytes()).to_dict()
         r.events.append(e)
+        _narrate(e, r)
         if r.t0 and e["event"] == "mission_achieved" and e["time"] >= r.t0:
             r.achieved_at = e["time"]
             done.set()
     node.subscribe(k.events, on_event)
 
-    wanted = {(c["role"], c["name"]) for c in settings.components if c["role"] != "router"}
-    end = time.monotonic() + 120
-    while True:
-        live = {k.parse_alive(key) for key in node.alive(timeout=1.0)}
-        if wanted <= live:
-            break
-        if time.monotonic() > end:
-            missing = ", ".join(sorted(n for _, n in wanted - live))
-            raise DemoError(f"components not alive after 120 s: {missing} (see {r.log_path})")
-        time.sleep(0.3)
-
+    _wait_alive(node, settings, r)
     mission_text = Path(exe["real_mission"]).read_text(encoding="utf-8")
     r.t0 = time.time()
     a = node.get_one(k.mission, encode_mission(mission_text), timeout=10)
     if a is None or not a.ok or not decode_mission_reply(a.payload)["accepted"]:
         raise DemoError(f"the executive did not take the mission: {a.payload[:300] if a else 'no answer'!r}")
+    progress(f"mission given; following it (at most {opt.timeout:g} s)")
     end = time.monotonic() + opt.timeout
     while not done.wait(0.2) and time.monotonic() < end:
         pass        # short waits: Ctrl-C (delivered to any thread) is seen at once
+    return _check(node, r)
 
+
+def _wait_alive(node, settings, r: Run, timeout: float = 120.0) -> None:
+    """Until every component but the router has its liveliness token (the sim's first frame
+    takes seconds)."""
+    k = node.keys
+    wanted = {(c["role"], c["name"]) for c in settings.components if c["role"] != "router"}
+    start = time.monotonic()
+    end, told = start + timeout, None
+    while True:
+        live = {k.parse_alive(key) for key in node.alive(timeout=1.0)}
+        if wanted <= live:
+            progress(f"all {len(wanted)} components alive after {time.monotonic() - start:.1f} s")
+            return
+        if (missing := sorted(n for _, n in wanted - live)) != told:
+            told = missing
+            progress(f"waiting for {', '.join(missing)} ({len(wanted) - len(missing)} of {len(wanted)} alive; "
+                     f"the sim's first frame takes seconds)")
+        if time.monotonic() > end:
+            missing = ", ".join(sorted(n for _, n in wanted - live))
+            raise DemoError(f"components not alive after {timeout:g} s: {missing} (see {r.log_path})")
+        time.sleep(0.3)
+
+
+def _check(node, r: Run) -> dict:
+    """The report: the executive's model against the sim's ground truth."""
+    k = node.keys
     model = decode_model(_get(node, k.model, "model"))
     truth = unpack(_get(node, k.sim_truth, "sim truth"), "truth")  # the sim's ground truth, as plain data
     for key in ("layout", "start"):
         if key not in truth:
             raise DemoError(f"sim truth without {key!r}")
     return report(r, model, truth)
+
+
+def attach(opt: Options) -> dict:
+    """Follow a running stack (its settings: ``opt.config``, with the AGM_* overrides) until its
+    mission is achieved, then check the model.  The table starts when the demo attaches."""
+    from agm.runtime.protocol import decode_plan
+    from agm.runtime.tools import Unreachable, tool_node
+    settings = load_settings(opt.config)
+    r = Run(settings.path, "not kept by agm demo --attach (the stack's own: agm up, docker compose logs)")
+    done = threading.Event()
+
+    def on_event(sample):
+        e = decode_event(sample.payload.to_bytes()).to_dict()
+        r.events.append(e)
+        _narrate(e, r)
+        if e["event"] == "mission_achieved" and r.achieved_at is None:
+            r.achieved_at = e["time"]
+            done.set()
+    try:
+        node = tool_node(settings.robot, settings.endpoint, settings.tool_security())
+    except Unreachable as e:
+        raise DemoError(str(e)) from None
+    with node:
+        r.t0 = time.time()
+        node.subscribe(node.keys.events, on_event)
+        _wait_alive(node, settings, r)
+        end = time.monotonic() + opt.timeout
+        while not done.wait(1.0) and time.monotonic() < end:
+            a = node.get_one(node.keys.plan, timeout=2)     # achieved before the demo attached?
+            if a is not None and a.ok and decode_plan(a.payload).mission_achieved and r.achieved_at is None:
+                r.achieved_at = time.time()
+                done.set()
+        rep = _check(node, r)
+    rep["attached"] = True          # mission_seconds: from when the demo attached
+    return rep
 
 
 def _get(node, key: str, what: str) -> bytes:
@@ -206,7 +294,8 @@ class _Tee:
 
 
 def add_arguments(ap) -> None:
-    ap.add_argument("--config", default=str(DEFAULT_CONFIG), help="settings file of the stack (default: %(default)s)")
+    ap.add_argument("-c", "--config", default=str(DEFAULT_CONFIG),
+                    help="settings file of the stack (default: %(default)s)")
     ap.add_argument("--seed", type=int, default=0, help="the room's layout (default 0)")
     ap.add_argument("--mug-on", choices=("near", "far"), help="which table holds the mug (default: the seed's)")
     ap.add_argument("--nearest", choices=("table", "chair"), help="what the robot finds closest first")
@@ -218,6 +307,10 @@ def add_arguments(ap) -> None:
     ap.add_argument("--set", action="append", default=[], metavar="COMPONENT.KEY=VALUE",
                     help="override a component's setting (e.g. unknown.prefer_tops=false); repeatable")
     ap.add_argument("--json", action="store_true", help="print the report as JSON")
+    ap.add_argument("--attach", action="store_true",
+                    help="start nothing: follow the stack of --config that is already running (agm up, docker "
+                         "compose up; AGM_ZENOH_ENDPOINT overrides its endpoint) until the mission is achieved, "
+                         "and check it; --timeout counts from when every component is alive")
 
 
 def main(args) -> int:
@@ -228,7 +321,7 @@ def main(args) -> int:
                   Path(args.log) if args.log else None, sys.stderr if args.verbose else None, list(args.set),
                   Path(args.workdir) if args.workdir else None)
     try:
-        rep = run(opt)
+        rep = attach(opt) if args.attach else run(opt)
     except (DemoError, OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 from agm.aggl import GrammarError
 from agm.grammar import Grammar, Mission
 from agm.mission import MissionError
-from agm.model import WorldModel, rebase_attributes
-from agm.runtime.journal import Journal
+from agm.model import WorldModel, rebase
+from agm.runtime.journal import Journal, model_change
 from agm.runtime.planning import load_mission_text
 from agm.runtime.protocol import (
     ACCEPTED,
@@ -64,9 +64,15 @@ class Decision:
     seconds: float = 0.0           # time spent verifying
 
 
+def stale_reply(base_version: int, version: int) -> ProposalReply:
+    """The reply to a proposal built on another version than the current one."""
+    return ProposalReply(False, version, f"stale: proposal is based on v{base_version}, the model is at v{version}",
+                         STALE)
+
+
 class ExecutiveCore:
     def __init__(self, grammar: Grammar, world: WorldModel, mission_text: str, journal: Journal,
-                 verify: Verification, checkpoint_every: int = 500):
+                 verify: Verification, checkpoint_every: int = 5000, recent_versions: int = 64):
         self.grammar = grammar
         self.checkpoint_every = max(1, checkpoint_every)
         self.journal = journal
@@ -83,57 +89,96 @@ class ExecutiveCore:
             self._write("init")
             log.info("fresh start in %s at model v%d", journal.dir, self.model.version)
         self.mission: Mission = load_mission_text(grammar, self.model, self.mission_text)
-        # The model as of its last structural change: the base a proposal was built on,
-        # so that attribute updates since then survive it (rebase_attributes).
-        self.structural = self.model.copy()
+        # The model as of each of the last few structural changes, by version: the bases
+        # proposals are built on.  A proposal is merged with the current model (rebase), so
+        # that attribute updates since its base survive it, and one built on an older
+        # version whose change overlaps nothing changed since is moved onto the current one.
+        self.recent: dict[int, WorldModel] = {self.version: self.model.copy()}
+        self.recent_versions = max(1, recent_versions)
 
     @property
     def version(self) -> int:
         return self.model.version
 
+    @property
+    def structural(self) -> WorldModel:
+        """The model as of its last structural change (attributes as they were then)."""
+        return self.recent[self.version]
+
+    def moved(self, p: Proposal) -> Proposal | None:
+        """``p``, built on an older version, as the same change made on the current one;
+        None when its base is too old to be known or its change overlaps one made since
+        (``agm.model.rebase``).  Readable off the command worker's thread: it only reads."""
+        base, current = self.recent.get(p.base_version), self.recent.get(self.version)
+        if base is None or current is None or p.base_version >= self.version:
+            return None
+        merged = rebase(p.model, base, current)
+        return None if merged is None else Proposal(p.agent, current.version, merged)
+
     def snapshot(self) -> tuple[WorldModel, Mission, str]:
         return self.model, self.mission, self.mission_text
 
-    def _write(self, kind: str, **detail) -> None:
-        self.journal.append(kind, {"model": self.model.to_dict(), "mission": self.mission_text}, **detail)
+    def _state(self) -> dict:
+        """The whole state, as the first record and every snapshot hold it."""
+        return {"model": self.model.to_dict(), "mission": self.mission_text}
+
+    def _write(self, kind: str, body: dict | None = None, **detail) -> None:
+        """Journal a change: ``body`` is what it changed (the whole state when None)."""
+        self.journal.append(kind, self._state() if body is None else body, full=self._state, **detail)
 
     # -- proposals --------------------------------------------------------------
     def propose(self, p: Proposal) -> Decision:
-        """Verify and decide on a proposal; on acceptance the new model is
-        journaled before this returns."""
+        """Verify and decide on a proposal (moved onto the current version when it
+        was built on an older one); on acceptance the new model is journaled
+        before this returns."""
+        built_on = p.base_version
         if p.base_version != self.version:
-            return self.commit(p, None)
+            moved = self.moved(p)
+            if moved is None:
+                return self.commit(p, None)
+            p = moved
         t0 = time.perf_counter()
         verdict = self.verify(self.model, p.model)
-        return self.commit(p, verdict, time.perf_counter() - t0)
+        return self.commit(p, verdict, time.perf_counter() - t0, built_on)
 
-    def commit(self, p: Proposal, verdict: Verdict | None, seconds: float = 0.0) -> Decision:
+    def commit(self, p: Proposal, verdict: Verdict | None, seconds: float = 0.0,
+               built_on: int | None = None) -> Decision:
         """Decide on ``p`` with a verdict reached earlier against the model at
         ``p.base_version`` (None: not verified).  A proposal whose base is no
         longer current is stale whatever the verdict; an accepted one is
-        journaled before this returns."""
+        journaled before this returns.  ``built_on``: the version the agent
+        built it on, when ``moved`` made it a proposal on a later one; one that
+        does not verify there is stale, not invalid (on its own base it may be
+        fine: the agent looks again)."""
+        built_on = p.base_version if built_on is None else built_on
         if p.base_version != self.version or verdict is None:
-            return Decision(ProposalReply(False, self.version, f"stale: proposal is based on v{p.base_version}, "
-                                                               f"the model is at v{self.version}", STALE),
-                            p.agent, seconds=seconds)
+            return Decision(stale_reply(built_on, self.version), p.agent, seconds=seconds)
         if verdict.timed_out:
             return Decision(ProposalReply(False, self.version, f"not verified ({verdict.via}): {verdict.reason}",
                                           TIMEOUT), p.agent, seconds=seconds)
         if not verdict.valid:
+            if built_on != p.base_version:
+                return Decision(ProposalReply(False, self.version, f"stale: proposal is based on v{built_on}; "
+                                                                   f"its change does not hold on v{self.version}: "
+                                                                   f"{verdict.reason}", STALE), p.agent,
+                                seconds=seconds)
             return Decision(ProposalReply(False, self.version, f"rejected by the grammar ({verdict.via}): "
                                                                f"{verdict.reason}", INVALID), p.agent,
                             seconds=seconds)
-        new = rebase_attributes(p.model, self.structural, self.model)
+        new = rebase(p.model, self.structural, self.model)
+        if new is None:     # cannot be: only attributes change between structural versions
+            return Decision(stale_reply(built_on, self.version), p.agent, seconds=seconds)
         new.version = self.version + 1
-        self.model = new
+        old, self.model = self.model, new
         try:
-            self._write("proposal", agent=p.agent, base_version=p.base_version)
+            self._write("proposal", {"change": model_change(old, new)}, agent=p.agent, base_version=built_on)
         except OSError as e:
             self.restore()
             return Decision(ProposalReply(False, self.version, f"not accepted: the change cannot be made durable "
                                                                f"({e.strerror or e}); nothing changed, retry later",
                                           UNAVAILABLE), p.agent, seconds=seconds)
-        self.structural = new.copy()
+        self.recent[new.version] = new.copy()
+        self.recent.pop(new.version - self.recent_versions, None)
         return Decision(ProposalReply(True, self.version, f"verified ({verdict.via})", ACCEPTED), p.agent,
                         verdict.rules, seconds)
 
@@ -150,12 +195,8 @@ class ExecutiveCore:
         u.apply_to(new)
         self.model = new
         try:
-            if self.journal.deltas_since_full + 1 >= self.checkpoint_every:
-                self._write("attributes", agent=u.agent)       # a full record: recovery replays few deltas
-            else:
-                d = u.to_dict()
-                self.journal.append_delta("attributes", {"symbols": d["symbols"], "links": d["links"]},
-                                          agent=u.agent)
+            d = u.to_dict()
+            self.journal.append_delta("attributes", {"symbols": d["symbols"], "links": d["links"]}, agent=u.agent)
         except OSError:
             self.restore()
             raise
@@ -166,8 +207,8 @@ class ExecutiveCore:
         """Make the attribute updates journaled so far durable; on OSError (a full
         disk) the unsynced ones are dropped from the journal and the model alike,
         and the error is raised: the caller republishes nothing."""
-        try:
-            self.journal.sync()
+        try:     # and a snapshot after many deltas, so that recovery replays few
+            self.journal.sync(full=self._state if self.journal.deltas_since_full >= self.checkpoint_every else None)
         except OSError:
             self.restore()
             raise
@@ -191,7 +232,7 @@ class ExecutiveCore:
         old = self.mission, self.mission_text
         self.mission, self.mission_text = m, text
         try:
-            self._write("mission")
+            self._write("mission", {"mission": text})
         except OSError as e:
             self.restore()
             self.mission, self.mission_text = old

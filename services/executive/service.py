@@ -1,9 +1,14 @@
-"""The executive: wire <-> services.executive.core.ExecutiveCore.
+"""The executive: wire <-> agm_services.executive.core.ExecutiveCore.
 
 Threads: zenoh callbacks only enqueue (proposals, attribute updates, mission
 changes) or answer from the latest published bytes (model, plan, mission get);
-one verify worker decodes proposals and verifies them (asking the planner
-service, or in-process when none answers in time) against the current model;
+a proposal built on a version neither current nor recent is answered stale
+at once, from the callback, without decoding its model; one verify worker
+decodes the others, moves one built on a recent version onto the current one
+(when its change overlaps nothing changed since) and verifies it (asking the
+planner service, or in-process when none answers in time) against the current
+model, one at a time up to its commit, so that the next is verified against
+the model this one made;
 one command worker mutates the core (commits verdicts, applies attribute
 updates and missions), so a slow verification never holds up attribute
 updates; one plan worker asks the planner service (or plans in-process) and
@@ -19,7 +24,7 @@ from pathlib import Path
 
 from agm.aggl import load_grammar
 from agm.problem import align_types
-from agm.runtime.journal import Journal
+from agm.runtime.journal import Journal, JournalError
 from agm.runtime.node import Node, query_payload
 from agm.runtime.planning import make_plan, verify_proposal
 from agm.runtime.protocol import (
@@ -36,6 +41,7 @@ from agm.runtime.protocol import (
     decode_proposal,
     decode_verify_reply,
     encode_attributes,
+    encode_error,
     encode_event,
     encode_mission,
     encode_mission_reply,
@@ -44,11 +50,12 @@ from agm.runtime.protocol import (
     encode_plan_request,
     encode_proposal_reply,
     encode_verify_request,
+    peek_int,
 )
 from agm.runtime.service import spec_for
 from agm.verify import Verifier
 from agm.worldio import load_world
-from services.executive.core import ExecutiveCore, Verdict
+from agm_services.executive.core import ExecutiveCore, Verdict, stale_reply
 
 log = logging.getLogger("agm.executive")
 
@@ -64,8 +71,9 @@ class ExecutiveService:
             log.warning("%s", w)
         self.verifier = Verifier(grammar)
         self.core = ExecutiveCore(grammar, world, Path(comp["mission"]).read_text(encoding="utf-8"),
-                                  Journal(state_dir, int(comp.get("snapshot_every", 20))), self._verify,
-                                  int(comp.get("checkpoint_every", 500)))
+                                  Journal(state_dir, int(comp.get("snapshot_every", 20)),
+                                          int(comp.get("keep_segments", 8))), self._verify,
+                                  int(comp.get("checkpoint_every", 5000)), int(comp.get("recent_versions", 64)))
         # Attribute updates are applied in batches: one fsync, then the batch is republished
         # (durable before anyone sees it).  A batch ends when the queue is empty, after
         # attributes_batch updates, or attributes_delay seconds after its first update.
@@ -82,9 +90,11 @@ class ExecutiveService:
         self.plan_bytes = None
         node.queryable(k.model, lambda q: node.reply(q, k.model, self.model_bytes))
         node.queryable(k.plan, self._get_plan)
-        node.queryable(k.proposal, lambda q: self.proposals.put((q, query_payload(q))))
+        self.version = self.core.version     # as last acknowledged: what a stale check compares with
+        node.queryable(k.proposal_all, self._on_proposal)
         node.queryable(k.mission, self._mission_query)
-        node.subscribe(k.attributes, lambda s: self.commands.put(("attributes", None, s.payload.to_bytes())))
+        node.subscribe(k.attributes_all, lambda s: self.commands.put(
+            ("attributes", None, (str(s.key_expr), s.payload.to_bytes()))))
         self.live_agents: set[str] = set()
         self.agent_rules: dict[str, set[str]] = {}
         self.agents_lock = threading.Lock()
@@ -140,6 +150,31 @@ class ExecutiveService:
         self.model_bytes = encode_model(self.core.model)
         self.node.put(self.node.keys.model, self.model_bytes)
 
+    # -- proposals ----------------------------------------------------------------------
+    def _on_proposal(self, query) -> None:
+        payload = query_payload(query)
+        if not self._answer_if_stale(query, payload):
+            self.proposals.put((query, payload))
+
+    def _answer_if_stale(self, query, payload: bytes) -> bool:
+        """Answer a proposal whose base is not the current version: stale whatever it
+        holds, so neither its model is decoded nor does it wait behind verifications.
+        False when it is not (or cannot tell: the worker answers it in full)."""
+        base, version = peek_int(payload, "base_version"), self.version
+        if base is None or base == version or base in self.core.recent:   # recent: the worker may move it
+            return False
+        key = str(query.key_expr)
+        try:
+            agent = self.node.keys.sender(key, "proposal")
+        except ProtocolError:
+            return False
+        reply = stale_reply(base, version)
+        self.node.reply(query, key, encode_proposal_reply(reply))
+        query.drop()
+        self.commands.put(("event", None, ("proposal_rejected", {"agent": agent, "code": reply.code,
+                                                                 "reason": reply.reason})))
+        return True
+
     # -- verify worker ----------------------------------------------------------------
     def verify_loop(self, stop: threading.Event) -> None:
         """Decode and verify proposals in arrival order, against the model
@@ -156,20 +191,35 @@ class ExecutiveService:
                 query.drop()
 
     def verify_one(self, query, payload: bytes) -> None:
-        try:
-            p = decode_proposal(payload)
-        except ProtocolError as e:
-            self.node.reply(query, self.node.keys.proposal,
-                            encode_proposal_reply(ProposalReply(False, self.core.version, str(e), MALFORMED)))
-            query.drop()
-            self.event("proposal_rejected", agent="?", code=MALFORMED, reason=str(e))
+        if self._answer_if_stale(query, payload):      # the version moved on while it waited
             return
-        model, verdict, seconds = self.core.model, None, 0.0
+        key = str(query.key_expr)
+        try:
+            agent = self.node.keys.sender(key, "proposal")   # who proposes: the key says, not the payload
+        except ProtocolError as e:      # a wildcard query names no agent, and has no key to reply on
+            self.node.reply_err(query, encode_error(MALFORMED, str(e)))
+            query.drop()
+            return
+        try:
+            p = decode_proposal(payload, agent=agent)
+        except ProtocolError as e:
+            self.node.reply(query, key, encode_proposal_reply(ProposalReply(False, self.core.version, str(e),
+                                                                            MALFORMED)))
+            query.drop()
+            self.event("proposal_rejected", agent=agent, code=MALFORMED, reason=str(e))
+            return
+        model, verdict, seconds, built_on = self.core.model, None, 0.0, p.base_version
+        if p.base_version != model.version:
+            p = self.core.moved(p) or p     # built on an older version: the same change on this one
         if p.base_version == model.version:
             t0 = time.perf_counter()
             verdict = self._verify(model, p.model)
             seconds = time.perf_counter() - t0
-        self.commands.put(("proposal", query, (p, verdict, seconds)))
+        committed = threading.Event()
+        self.commands.put(("proposal", query, (p, verdict, seconds, built_on, committed)))
+        if verdict is not None and verdict.valid:
+            # the next proposal is verified against the model this one makes: wait for it
+            committed.wait(timeout=5.0)
 
     # -- command worker ---------------------------------------------------------------
     def command_loop(self, stop: threading.Event) -> None:
@@ -213,20 +263,28 @@ class ExecutiveService:
             self.node.put(self.node.keys.model_attributes, b)
 
     def do_proposal(self, query, verified) -> None:
-        self.flush_attributes()                          # earlier updates first
-        d = self.core.commit(*verified)                  # journaled before we answer
-        self.node.reply(query, self.node.keys.proposal, encode_proposal_reply(d.reply))
+        p, verdict, seconds, built_on, committed = verified
+        try:
+            self.flush_attributes()                      # earlier updates first
+            d = self.core.commit(p, verdict, seconds, built_on)     # journaled before we answer
+            self.version = self.core.version
+            self.node.reply(query, str(query.key_expr), encode_proposal_reply(d.reply))
+        finally:
+            committed.set()
         if d.reply.code == ACCEPTED:
-            self.event("proposal_accepted", agent=d.agent, rules=list(d.rules), verify_seconds=round(d.seconds, 4))
+            self.event("proposal_accepted", agent=d.agent, rules=list(d.rules), verify_seconds=round(d.seconds, 4),
+                       base_version=built_on)
             self.publish_model()
             self.cancel.set()
             self.replan.set()
         else:
             self.event("proposal_rejected", agent=d.agent, code=d.reply.code, reason=d.reply.reason)
 
-    def do_attributes(self, _query, payload) -> None:
+    def do_attributes(self, _query, sample) -> None:
+        key, payload = sample
         try:
-            u = self.core.update_attributes(decode_attributes(payload))
+            agent = self.node.keys.sender(key, "attributes")     # the key says who sent it
+            u = self.core.update_attributes(decode_attributes(payload, agent=agent))
         except ProtocolError as e:
             log.warning("attribute update rejected: %s", e)
             self.event("attributes_rejected", reason=str(e))
@@ -239,6 +297,10 @@ class ExecutiveService:
         if not self.pending_attributes:
             self.pending_since = time.monotonic()
         self.pending_attributes.append(encode_attributes(u))
+
+    def do_event(self, _query, event) -> None:
+        name, detail = event
+        self.event(name, **detail)
 
     def do_mission(self, query, payload) -> None:
         self.flush_attributes()
@@ -335,7 +397,11 @@ class ExecutiveService:
 
 def run(settings, comp, stop):
     with Node(settings.robot, spec_for(settings, comp), "executive", comp["name"]) as node:
-        svc = ExecutiveService(node, comp, settings.state_dir / comp["name"])
+        try:
+            svc = ExecutiveService(node, comp, settings.state_dir / comp["name"])
+        except JournalError as e:       # damaged or locked state: say why, and start nothing
+            log.error("cannot resume: %s", e)
+            return 2
         threads = [threading.Thread(target=f, args=(stop,), daemon=True, name=f.__name__)
                    for f in (svc.command_loop, svc.plan_loop, svc.verify_loop)]
         for t in threads:

@@ -1,12 +1,12 @@
-"""``python -m services.perception SETTINGS --name NAME``: floor, walls, tables, objects and
-obstacles from the body's depth frames (services.perception.service)."""
+"""``python -m agm_services.perception SETTINGS --name NAME``: floor, walls, tables, objects and
+obstacles from the body's depth frames (agm_services.perception.service)."""
 
 import logging
 import sys
 
 from agm.runtime.node import Node
 from agm.runtime.service import service_main, spec_for
-from services.perception.service import from_settings
+from agm_services.perception.service import from_settings
 
 log = logging.getLogger("agm.perception")
 

@@ -143,7 +143,7 @@ def _o3d():
         import open3d as o3d
     except ImportError as exc:  # pragma: no cover - exercised only where open3d is absent
         raise ImportError(
-            "services.perception.fitting needs open3d (pip install open3d-cpu; on Debian it also needs "
+            "agm_services.perception.fitting needs open3d (pip install open3d-cpu; on Debian it also needs "
             "the libusb-1.0-0 package) for plane segmentation and normal estimation"
         ) from exc
     return o3d

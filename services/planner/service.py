@@ -18,9 +18,10 @@ from agm.runtime.protocol import (
     encode_error,
     encode_plan,
     encode_verify_reply,
+    peek_int,
 )
 from agm.runtime.service import spec_for
-from services.planner.core import PlannerCore
+from agm_services.planner.core import PlannerCore
 
 log = logging.getLogger("agm.planner")
 
@@ -38,8 +39,11 @@ class PlannerService:
         threading.Thread(target=fn, args=(query, payload), daemon=True).start()
 
     def _on_model(self, sample) -> None:
-        # a bad payload raises ProtocolError: the node logs and drops it
-        self.core.model_seen(decode_model(sample.payload.to_bytes()).version)
+        # only the version matters here (what a plan request is cancelled by): read it without
+        # decoding the model; a bad payload raises ProtocolError, which the node logs and drops
+        payload = sample.payload.to_bytes()
+        version = peek_int(payload, "version")
+        self.core.model_seen(version if version is not None else decode_model(payload).version)
 
     def _plan(self, query, payload: bytes) -> None:
         try:

@@ -1,11 +1,11 @@
-"""``python -m services.sim SETTINGS --name NAME``: the SAPIEN room and the robot's body."""
+"""``python -m agm_services.sim SETTINGS --name NAME``: the SAPIEN room and the robot's body."""
 
 import logging
 import sys
 
 from agm.runtime.node import Node
 from agm.runtime.service import service_main, spec_for
-from services.sim.service import from_settings
+from agm_services.sim.service import from_settings
 
 log = logging.getLogger("agm.sim")
 

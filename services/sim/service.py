@@ -22,8 +22,8 @@ import time
 
 from agm.runtime.messages.body import decode_command, encode_cloud, encode_state, encode_truth
 from agm.runtime.node import InOrder, Node
-from sim.layout import make_layout
-from sim.scene import Simulation
+from agm_sim.layout import make_layout
+from agm_sim.scene import Simulation
 
 log = logging.getLogger("agm.sim")
 

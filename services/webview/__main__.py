@@ -1,5 +1,5 @@
 """The live view service: a web page of the model, the plan, the events and
-who is alive (services.webview.view).  It only reads the wire.
+who is alive (agm_services.webview.view).  It only reads the wire.
 
 Settings: ``host`` (default 127.0.0.1) and ``port`` (default 8080; 0 picks a
 free one), overridden by ``AGM_WEBVIEW_HOST`` / ``AGM_WEBVIEW_PORT`` (in a
@@ -12,7 +12,7 @@ import sys
 
 from agm.runtime.node import Node
 from agm.runtime.service import service_main, spec_for
-from services.webview.view import LiveView, serve
+from agm_services.webview.view import LiveView, serve
 
 log = logging.getLogger("agm.webview")
 

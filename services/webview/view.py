@@ -5,7 +5,7 @@
 and mission at start and whenever it is behind, so it can join late.
 ``serve`` answers HTTP with the standard library:
 
-  /            the page (services.webview.page: inline JS and CSS)
+  /            the page (agm_services.webview.page: inline JS and CSS)
   /state.json  {robot, seq, version, model, plan, mission, events, alive}
   /model.svg   the current model drawn by agm.render (needs graphviz's dot)
   /events      Server-Sent Events: the state again after every change
