@@ -68,7 +68,7 @@ _NONE: dict[int, Origin] = {}
 _BUILT: dict[BuildKey, tuple[weakref.ref[Grammar], RelaxedHeuristic]] = {}  # see RelaxedHeuristic.cached
 RECENT_COUNTS = 2048  # abstract counts kept for recently generated states (a bounded cache)
 ORIGIN_LIMIT = 5000  # "auto": largest relaxed task with origin labels before falling back to types
-NESTED_LIMIT = 1500  # "auto": ... with nested origins (mission constants only)
+NESTED_LIMIT = 400  # "auto": ... with nested origins (mission constants only)
 FINE_LIMIT = 400  # "auto" keeps every symbol distinct while the relaxed task has at most this many actions
 
 
