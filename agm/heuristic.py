@@ -68,7 +68,6 @@ _NONE: dict[int, Origin] = {}
 _BUILT: dict[BuildKey, tuple[weakref.ref[Grammar], RelaxedHeuristic]] = {}  # see RelaxedHeuristic.cached
 RECENT_COUNTS = 2048  # abstract counts kept for recently generated states (a bounded cache)
 ORIGIN_LIMIT = 5000  # "auto": largest relaxed task with origin labels before falling back to types
-NESTED_LIMIT = 400  # "auto": ... with nested origins (mission constants only)
 FINE_LIMIT = 400  # "auto" keeps every symbol distinct while the relaxed task has at most this many actions
 
 
@@ -171,11 +170,11 @@ class RelaxedHeuristic:
         self._deadline = deadline
         if distinct == "auto":
             # Finest abstraction first; coarser ones when the relaxed task grows too big.
-            # Nested origins ("the mug on the table of room 3") multiply labels; flat
-            # ones ("a mug on a table found from room 3") before falling back to types.
+            # Nested origins ("the mug on the table of room 3") multiply labels: where the
+            # finest task is too big, flat ones ("a mug on a table found from room 3"),
+            # then types.
             mission_consts = self._mission_consts(mission, initial)
             for consts, nest, limit in ((set(initial.types), True, FINE_LIMIT),
-                                        (mission_consts, True, NESTED_LIMIT),
                                         (mission_consts, False, ORIGIN_LIMIT)):
                 try:
                     self._build(grammar, mission, initial, active_only, consts, limit, True, nest)
