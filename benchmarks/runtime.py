@@ -418,7 +418,7 @@ def bench_one_agent(tmp: Path, args, run: set[str]) -> list[str]:
     if r is not None:
         rows = [[name, *(f"{pct(xs, q):.2f}" for q in (50, 90, 99)), f"{max(xs):.2f}"]
                 for name, xs in (("reply", r["reply"]), ("model broadcast", r["bcast"]))]
-        out += [f"### Proposal -> accepted broadcast ({r['n']} one-step mug proposals, planner-service verify, "
+        out += [f"### Proposal -> accepted broadcast ({r['n']} one-step mug proposals, executive-verified, "
                 f"{args.mode} mode; {load()})", "",
                 table(["", "p50 ms", "p90 ms", "p99 ms", "max ms"], rows), "",
                 "Target: broadcast p50 <= 3 ms.", ""]
@@ -445,7 +445,7 @@ def contention_table(res: list[dict], args) -> str:
             for x in res]
     return "\n".join([
         f"### Proposals from many agents ({args.seconds:g} s each, one-step lamp switches on a 64-lamp model, "
-        f"planner-service verify, {'back-off' if not args.no_backoff else 'no back-off'}; {load()})", "",
+        f"executive-verified, {'back-off' if not args.no_backoff else 'no back-off'}; {load()})", "",
         table(["agents", "accepted/s", "of 1 agent", "reply p50 ms", "reply p99 ms", "to accept p50 ms",
                "to accept p99 ms", "stale per accept", "agents served", "fewest accepted", "errors",
                "CPU ms per accept (agents / stack)"], rows), "",

@@ -252,12 +252,12 @@ def test_agm_check_is_clean_and_agm_plan_solves(grammar, mission, first_rule):
 zenoh = pytest.importorskip("zenoh")
 
 
-def phenomenon(grammar: str, mission: str, planner_service: bool = True) -> list[dict]:
+def phenomenon(grammar: str, mission: str, planner_service: bool = True, **executive_settings) -> list[dict]:
     """A stack for one of grammars/phenomena/: an executive (and a planner service).  The
     Stack adds the router unless it joins another stack's (``endpoint=``)."""
     g = PH / f"{grammar}.aggl"
     comps = [executive(g, PH / f"{grammar}-world.xml", PH / f"{mission}.aggt",
-                       planner_timeout=5.0 if planner_service else 0.5)]
+                       planner_timeout=5.0 if planner_service else 0.5, **executive_settings)]
     return comps + ([planner(g)] if planner_service else [])
 
 
@@ -346,9 +346,10 @@ def _rejected_then_accepted(st: Stack, bad: dict[str, WorldModel], good: WorldMo
 
 
 def test_the_executive_rejects_a_mug_on_the_chair_or_the_floor(context_stack, tmp_path):
-    # this robot has a planner service, which verifies; bodybot's executive verifies in-process
+    # this robot's executive leaves every verification to its planner service (local_verify 0);
+    # bodybot's, which has none, verifies in-process
     w = load_world(PH / "tabletop-world.xml")
-    with Stack(tmp_path, "tablebot", phenomenon("tabletop", "tabletop-mission"),
+    with Stack(tmp_path, "tablebot", phenomenon("tabletop", "tabletop-mission", local_verify=0),
                endpoint=context_stack.endpoint) as st:
         _rejected_then_accepted(
             st, {"on the chair": mug_on(w, 4), "on the floor": mug_on(w, 2)}, mug_on(w, 3),

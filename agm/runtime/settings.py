@@ -102,8 +102,8 @@ ZENOH_KEYS = {"endpoint": str, "listen": (str, list), "mode": str, "secrets_dir"
 COMPONENT_KEYS: dict[str, type | tuple[type, ...]] = {
     "name": str, "role": str, "restart": str, "command": list, "mode": str, "zenoh_user": str,
     "grammar": str, "world": str, "mission": str, "real_mission": str,               # executive (demo), planner
-    "planner_timeout": (int, float), "mode_planning": str, "snapshot_every": int, "checkpoint_every": int,
-    "keep_segments": int, "recent_versions": int,
+    "planner_timeout": (int, float), "local_verify": (int, float), "mode_planning": str, "snapshot_every": int,
+    "checkpoint_every": int, "keep_segments": int, "recent_versions": int,
     "attributes_batch": int, "attributes_delay": (int, float),
     "kind": str, "rules": list, "delay": (int, float),                               # agents
     "seed": int, "speed": (int, float), "stream_hz": (int, float), "width": int, "height": int,   # sim

@@ -57,6 +57,8 @@ from agm.verify import Verifier
 from agm.worldio import load_world
 from agm_services.executive.core import ExecutiveCore, Verdict, stale_reply
 
+LOCAL_VERIFY = 0.05  # s: default of ``local_verify``, what verification the executive does itself
+
 log = logging.getLogger("agm.executive")
 
 
@@ -64,6 +66,7 @@ class ExecutiveService:
     def __init__(self, node: Node, comp: dict, state_dir: Path):
         self.node, self.name, k = node, comp["name"], node.keys
         self.planner_timeout = float(comp.get("planner_timeout", 5.0))
+        self.local_verify = float(comp.get("local_verify", LOCAL_VERIFY))  # 0: the planner service verifies all
         self.mode = comp.get("mode_planning", "optimal")
         grammar = load_grammar(comp["grammar"])
         world = load_world(comp["world"])
@@ -106,6 +109,13 @@ class ExecutiveService:
         self.node.put(self.node.keys.events, encode_event(Event(self.name, name, self.core.version, detail)))
 
     def _verify(self, current, proposed) -> Verdict:
+        # A small change is verified here within ``local_verify`` seconds: the planner service's
+        # round trip cost more than the verification itself, and every agent waited behind it.
+        # What that budget does not settle goes to the planner service, with the full limit.
+        if self.local_verify > 0:
+            res = verify_proposal(self.verifier, current, proposed, time_limit=self.local_verify)
+            if not res.timed_out:
+                return Verdict(res.valid, res.reason, "in-process verifier", tuple(s.rule for s in res.steps), False)
         a = self.node.get_one(self.node.keys.planner_verify, encode_verify_request(current, proposed),
                               timeout=self.planner_timeout)
         if a is not None and a.ok:
