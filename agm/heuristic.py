@@ -836,43 +836,10 @@ class RelaxedHeuristic:
     def _relaxed_plan(self, facts: frozenset[int]) -> float:
         """hadd's Dijkstra, keeping each fact's cheapest achiever, then the plan
         those achievers form backwards from the goal."""
-        n = self.n_facts
-        cost = [inf] * n
-        best: list[int] = [-1] * n
-        heap: list[tuple[float, int]] = [(0.0, f) for f in facts]
-        for f in facts:
-            cost[f] = 0.0
-        heapq.heapify(heap)
-        unsat = list(self.n_pre)
-        acc = [0.0] * len(self.actions)
-        actions, pre_of, goal = self.actions, self.pre_of, self.goal
-        push, pop = heapq.heappush, heapq.heappop
-        for ai in self.free:
-            _, add, c = actions[ai]
-            for e in add:
-                if c < cost[e]:
-                    cost[e], best[e] = c, ai
-                    push(heap, (c, e))
-        done = [False] * n
-        while heap:
-            c, f = pop(heap)
-            if done[f]:
-                continue
-            done[f] = True
-            if f == goal:
-                break
-            for ai in pre_of[f]:
-                acc[ai] += c
-                unsat[ai] -= 1
-                if unsat[ai] == 0:
-                    _, add, c0 = actions[ai]
-                    nc = acc[ai] + c0
-                    for e in add:
-                        if nc < cost[e]:
-                            cost[e], best[e] = nc, ai
-                            push(heap, (nc, e))
-        if cost[goal] == inf:
+        best: list[int] = [-1] * self.n_facts
+        if self._solve(facts, False, best) == inf:
             return inf
+        actions, goal = self.actions, self.goal
         chosen: set[int] = set()
         todo = [goal]
         seen = set(facts)
@@ -895,9 +862,10 @@ class RelaxedHeuristic:
             v = cache[facts] = self._solve(facts, use_max)
         return v
 
-    def _solve(self, facts: frozenset[int], use_max: bool) -> float:
+    def _solve(self, facts: frozenset[int], use_max: bool, best: list[int] | None = None) -> float:
         """Generalised Dijkstra over the relaxed task: hmax (max of the
-        preconditions' costs) or hadd (their sum)."""
+        preconditions' costs) or hadd (their sum); ``best``, when given,
+        receives each fact's cheapest achiever (for the FF plan)."""
         cost = [inf] * self.n_facts
         heap: list[tuple[float, int]] = []
         for f in facts:
@@ -915,6 +883,8 @@ class RelaxedHeuristic:
             for e in add:
                 if c < cost[e]:
                     cost[e] = c
+                    if best is not None:
+                        best[e] = ai
                     push(heap, (c, e))
         done = [False] * self.n_facts
         while heap:
@@ -939,6 +909,8 @@ class RelaxedHeuristic:
                     for e in add:
                         if nc < cost[e]:
                             cost[e] = nc
+                            if best is not None:
+                                best[e] = ai
                             push(heap, (nc, e))
         return inf
 
