@@ -30,7 +30,7 @@ from .heuristic import RelaxedHeuristic
 from .mission import Goal, pose
 from .model import WorldModel
 from .plans import PlanResult, Status, Step
-from .rewrite import Engine
+from .rewrite import Engine, Move
 from .state import State, StateKey
 
 MAX_NEW_SYMBOLS = 64  # default bound on world growth; the original AGM's was 5
@@ -159,11 +159,17 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
     parents: dict[StateKey, tuple[StateKey | None, Step | None, float]] = {}
     best_g: dict[StateKey, float] = {}
     reached: dict[StateKey, float] = {start_key: 0.0}  # fast mode: least g each state was generated at
-    open_: list[tuple[float, float, int, float, State, State | None, float | None, StateKey | None, Step | None]] = [
-        (_prio(optimal, 0.0, h0), 0.0, next(tie), 0.0, start, None, h0, None, None)]
+    # The optimal search pushes a child as the move that makes it (``Move``), applied
+    # only if it comes out: most never do.
+    open_: list[tuple[float, float, int, float, State | Move, State | None, float | None, StateKey | None,
+                      Step | None]] = [(_prio(optimal, 0.0, h0), 0.0, next(tie), 0.0, start, None, h0, None, None)]
     expanded = generated = 0
     while open_:
-        prio, _, _, g, st, parent, hst, pk, step = heapq.heappop(open_)
+        prio, _, _, g, entry, parent, hst, pk, step = heapq.heappop(open_)
+        if isinstance(entry, Move):
+            step, st = entry.apply()
+        else:
+            st = entry
         if hst is None:
             hst = hfun(st, parent)
             if hst == inf:
@@ -187,11 +193,20 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
         if deadline_passed(deadline):
             return PlanResult(Status.TIMEOUT, expanded=expanded, generated=generated,
                               message="the time limit was reached"), cut_f
-        for step, nxt, cost in engine.successors(st, active_only, include_hierarchical, useful):
+        for mv in engine.moves(st, active_only, include_hierarchical, useful):
             generated += 1
+            cost = mv.cost
+            ng = g + cost
+            if optimal and not forbidden:
+                hv = max(hst - cost, 0.0)
+                if size_cap is not None and mv.size > size_cap:
+                    cut_f = ng + hv if cut_f is None else min(cut_f, ng + hv)
+                    continue
+                heapq.heappush(open_, (ng + hv, -ng, next(tie), ng, mv, st, None, k, None))
+                continue
+            step, nxt = mv.apply()
             if forbidden and step.hierarchical and _step_key(engine, step) in forbidden:
                 continue
-            ng = g + cost
             known: float | None
             if optimal:
                 hv, known = max(hst - cost, 0.0), None

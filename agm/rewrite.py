@@ -114,6 +114,38 @@ class CompiledRule:
         return nxt, b
 
 
+class Move:
+    """A rule's match in a state, applied only when asked (``apply``)."""
+    __slots__ = ("cr", "state", "match", "cost")
+
+    def __init__(self, cr: CompiledRule, state: State, match: Binding):
+        self.cr, self.state, self.match, self.cost = cr, state, match, cr.cost
+
+    @property
+    def size(self) -> int:
+        """How many symbols the next state has."""
+        return len(self.state.types) + len(self.cr.created) - len(self.cr.deleted)
+
+    def apply(self) -> tuple[Step, State]:
+        nxt, b = self.cr.apply(self.state, self.match)
+        return Step(self.cr.name, b, self.cr.rule.hierarchical), nxt
+
+
+class Applied(Move):
+    """A move already applied (a combo rule's, found by applying its parts)."""
+    __slots__ = ("step", "next")
+
+    def __init__(self, step: Step, nxt: State, cost: float):  # (no super().__init__: nothing left to apply)
+        self.step, self.next, self.cost = step, nxt, cost
+
+    @property
+    def size(self) -> int:
+        return len(self.next.types)
+
+    def apply(self) -> tuple[Step, State]:
+        return self.step, self.next
+
+
 # See grammar_fingerprint: ((name, id, active, plan_cost, needs_activation,
 # hierarchical) per rule, id of the type hierarchy, its parents, declared).
 Fingerprint = tuple[tuple[tuple[str, int, bool, float, bool, bool], ...], int,
@@ -168,6 +200,14 @@ class Engine:
                    ) -> Iterator[tuple[Step, State, float]]:
         """Every (step, next state, cost) the grammar allows from ``state``
         (only the rule matches ``useful`` passes, when given)."""
+        for s in self.moves(state, active_only, include_hierarchical, useful):
+            step, nxt = s.apply()
+            yield step, nxt, s.cost
+
+    def moves(self, state: State, active_only: bool = True, include_hierarchical: bool = True,
+              useful: Callable[[str, Binding, State], bool] | None = None) -> Iterator[Move]:
+        """``successors`` with each rule match not yet applied: a search that
+        never looks at most of the states it generates need not build them."""
         for name, cr in self.compiled.items():
             r = cr.rule
             if (active_only and not r.active) or (r.hierarchical and not include_hierarchical):
@@ -177,15 +217,14 @@ class Engine:
             for m in cr.matches(state):
                 if useful is not None and not useful(name, m, state):
                     continue
-                nxt, b = cr.apply(state, m)
-                yield Step(name, b, r.hierarchical), nxt, cr.cost
+                yield Move(cr, state, m)
         for name, combo in self.combos.items():
             if (active_only and not combo.active) or (combo.hierarchical and not include_hierarchical):
                 continue
             if combo.needs_activation and name not in state.activated:
                 continue
             for b, nxt in self.combo_applications(combo, state):
-                yield Step(name, b, combo.hierarchical), nxt, combo.plan_cost
+                yield Applied(Step(name, b, combo.hierarchical), nxt, combo.plan_cost)
 
     def combo_applications(self, combo: ComboRule, state: State,
                            dedupe: bool = True) -> Iterator[tuple[Binding, State]]:
