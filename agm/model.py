@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
+from operator import itemgetter
 from typing import Any
 
 LinkKey = tuple[int, int, str]  # (src, dst, label)
@@ -294,9 +295,9 @@ def without_geometry(model: WorldModel) -> WorldModel:
     A symbol is kept if it is reachable from some symbol that has a
     non-geometric link, or if it has no geometric link at all.
     """
-    geo = [l for l in model.links.values() if l.label in GEOMETRIC_LABELS]
-    if not geo:
+    if GEOMETRIC_LABELS.isdisjoint(map(itemgetter(2), model.links)):   # (C speed: this runs per verification)
         return model
+    geo = [l for l in model.links.values() if l.label in GEOMETRIC_LABELS]
     touched_by_knowledge = {e for k in model.links if k[2] not in GEOMETRIC_LABELS for e in k[:2]}
     touched_by_geometry = {e for l in geo for e in (l.src, l.dst)}
     keep = {i for i in model.symbols if i in touched_by_knowledge or i not in touched_by_geometry}

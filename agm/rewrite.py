@@ -46,6 +46,16 @@ class CompiledRule:
         self.activates = frozenset(rule.activates)
         self.context = rule.creation_context
 
+    def retyped_ids(self, state: State, nxt: State, binding: Binding) -> frozenset[int]:
+        """The symbols whose type (or presence) differs between ``state`` and ``nxt``,
+        the application of this rule at ``binding`` (completed, as ``apply`` returns it)."""
+        if nxt.types is state.types:
+            return frozenset()
+        if self._effect_retypes:     # an effect may retype any symbol: compare them all
+            return frozenset(i for i, _ in state.types.items() ^ nxt.types.items())
+        return frozenset(binding[n] for n in (*(n for n, _ in self.created), *self.deleted,
+                                              *(n for n, _ in self.retyped)))
+
     def matches(self, state: State, fixed: Binding | None = None) -> Iterator[Binding]:
         return self.matcher.matches(state, fixed)
 

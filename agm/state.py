@@ -13,7 +13,8 @@ over what the parent has computed; nothing outside this module touches them.
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Collection, Iterable
+from operator import attrgetter
 from typing import Literal
 
 from .model import LinkKey, WorldModel, without_geometry
@@ -28,8 +29,67 @@ ORIGIN_DEPTH = 3
 def origin_size(o: Origin) -> int:
     """How many origins ``o`` nests, itself included."""
     return 1 + sum(origin_size(e) for e in o[2] if isinstance(e, tuple))
-# A link index: (symbol, label) -> the symbols at the other end.
-LinkIndex = dict[tuple[int, str], set[int]]
+IndexKey = tuple[int, str]
+
+
+class LinkIndex:
+    """A link index laid over another: the keys a step changed (a key changed to
+    no ends holds an empty set), then the index below.  A state derived from
+    another builds its indexes this way instead of copying the parent's, so
+    that deriving costs what changed, not the size of the model; past
+    MAX_LAYERS layers they are flattened into a dict again (lookups stay short,
+    and the copy is paid once per MAX_LAYERS steps).  Read with ``get`` only."""
+    __slots__ = ("top", "below", "depth", "reads_left")
+
+    def __init__(self, top: dict[IndexKey, set[int]], below: Index | None):
+        self.top = top
+        self.below = below
+        self.depth: int = below.depth + 1 if isinstance(below, LinkIndex) else 1
+        # An index read this often (a search matching every rule on its state) is
+        # flattened: a dict's get is several times cheaper than going down layers.
+        self.reads_left = MAX_LAYERED_READS
+
+    def get(self, key: IndexKey, default: Collection[int] = ()) -> Collection[int]:
+        below = self.below
+        if below is None:      # flattened
+            return self.top.get(key, default)
+        self.reads_left -= 1
+        if self.reads_left < 0:
+            self.top, self.below = self.flat(), None
+            return self.top.get(key, default)
+        v = self.top.get(key)
+        if v is None:
+            return below.get(key, default)
+        return v or default
+
+    def __eq__(self, other: object) -> bool:   # (as the dict it stands for)
+        if isinstance(other, LinkIndex):
+            other = other.flat()
+        return isinstance(other, dict) and self.flat() == other
+
+    __hash__ = None  # type: ignore[assignment]   # (mutable, as a dict)
+
+    def flat(self) -> dict[IndexKey, set[int]]:
+        layers = []
+        x: Index | None = self
+        while isinstance(x, LinkIndex):
+            layers.append(x.top)
+            x = x.below
+        out = dict(x) if x is not None else {}
+        for top in reversed(layers):
+            for k, v in top.items():
+                if v:
+                    out[k] = v
+                else:
+                    out.pop(k, None)
+        return out
+
+
+# A link index: (symbol, label) -> the symbols at the other end, read with ``get``
+# (a plain dict once built or flattened; layered while derived).
+Index = dict[IndexKey, set[int]] | LinkIndex
+MAX_LAYERS = 8
+MAX_LAYERED_READS = 512
 # ``State.key()``: (types, links among original symbols, links touching
 # created symbols, activated rules), created symbols renamed -1, -2, ...
 StateKey = tuple[frozenset[tuple[int, str]], frozenset[LinkKey], frozenset[LinkKey], frozenset[str]]
@@ -48,8 +108,8 @@ class State:
     base: int
     activated: frozenset[str]
     origin: dict[int, Origin]
-    _out: LinkIndex | None
-    _in: LinkIndex | None
+    _out: Index | None
+    _in: Index | None
     _bytype: dict[str, list[int]] | None
     _key: StateKey | None
     _touch: frozenset[LinkKey] | None
@@ -80,7 +140,7 @@ class State:
     @classmethod
     def from_model(cls, model: WorldModel, geometry: bool = False) -> State:
         m = model if geometry else without_geometry(model)
-        types = {s.id: s.type for s in m.symbols.values()}
+        types = dict(zip(m.symbols, map(attrgetter("type"), m.symbols.values())))   # (C speed)
         nid = max(model.symbols, default=0) + 1
         return cls(types, frozenset(m.links), nid, nid)
 
@@ -149,7 +209,8 @@ class State:
         """Take ``other``'s link and type indexes when it has the same structure
         (the verifier's previous result is usually the next current model):
         O(1) instead of rebuilding them.  Returns whether they were shared."""
-        if other is self or self.links != other.links or self.types != other.types:
+        if other is self or (self.links is not other.links and self.links != other.links) or (
+                self.types is not other.types and self.types != other.types):
             return False
         out, inc = other.out, other.inc      # built (or patched) on other, immutable from then on
         self._out, self._in, self._delta = out, inc, None
@@ -166,53 +227,57 @@ class State:
 
     # -- indexes ------------------------------------------------------------
     @property
-    def out(self) -> LinkIndex:
+    def out(self) -> Index:
         out = self._out
         if out is None:
             out = self._build()[0]
+        elif type(out) is LinkIndex and out.below is None:     # flattened by its reads: the dict itself
+            out = self._out = out.top
         return out
 
     @property
-    def inc(self) -> LinkIndex:
+    def inc(self) -> Index:
         inc = self._in
         if inc is None:
             inc = self._build()[1]
+        elif type(inc) is LinkIndex and inc.below is None:
+            inc = self._in = inc.top
         return inc
 
-    def _build(self) -> tuple[LinkIndex, LinkIndex]:
+    def _build(self) -> tuple[Index, Index]:
         """Build both link indexes (from the parent's, when it has them) and return them."""
         delta, self._delta = self._delta, None
         if delta is not None:
             parent, added, removed = delta
             pout, pinc = parent._out, parent._in  # built together: both or neither is None
             if pout is not None and pinc is not None:
-                # Copy the parent's indexes (shallow, fast) and patch what changed;
-                # the parent's sets are shared, so changed ones are copied first.
-                out, inc = defaultdict(set, pout), defaultdict(set, pinc)
-                sides: tuple[tuple[LinkIndex, Literal[0, 1], Literal[0, 1]], ...] = ((out, 0, 1), (inc, 1, 0))
+                # The parent's indexes with what changed laid over them (their
+                # sets are shared: a changed one is copied first).
+                built: list[Index] = []
+                sides: tuple[tuple[Index, Literal[0, 1], Literal[0, 1]], ...] = ((pout, 0, 1), (pinc, 1, 0))
                 for index, a, b in sides:
-                    touched: LinkIndex = {}
+                    top: dict[IndexKey, set[int]] = {}
                     for k in removed:
                         key = (k[a], k[2])
-                        if key not in touched:
-                            touched[key] = index[key] = set(index.get(key, ()))
-                        touched[key].discard(k[b])
+                        if key not in top:
+                            top[key] = set(index.get(key, ()))
+                        top[key].discard(k[b])
                     for k in added:
                         key = (k[a], k[2])
-                        if key not in touched:
-                            touched[key] = index[key] = set(index.get(key, ()))
-                        touched[key].add(k[b])
-                    for key, v in touched.items():
-                        if not v:
-                            del index[key]
-                self._out, self._in = out, inc
-                return out, inc
-        out, inc = defaultdict(set), defaultdict(set)
+                        if key not in top:
+                            top[key] = set(index.get(key, ()))
+                        top[key].add(k[b])
+                    layered = LinkIndex(top, index)
+                    built.append(layered.flat() if layered.depth > MAX_LAYERS else layered)
+                self._out, self._in = built[0], built[1]
+                return built[0], built[1]
+        out: defaultdict[IndexKey, set[int]] = defaultdict(set)
+        inc: defaultdict[IndexKey, set[int]] = defaultdict(set)
         for s, d, l in self.links:
             out[(s, l)].add(d)
             inc[(d, l)].add(s)
-        self._out, self._in = out, inc
-        return out, inc
+        self._out, self._in = out, inc     # (get on a defaultdict adds no key)
+        return self._out, self._in
 
     @property
     def by_type(self) -> dict[str, list[int]]:

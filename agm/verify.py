@@ -54,13 +54,6 @@ class VerifyResult:
                 "seconds": self.seconds, "timed_out": self.timed_out}
 
 
-def _diff_size(a: State, b: State) -> int:
-    """How many symbols (missing, extra or typed otherwise) and links differ."""
-    # symmetric differences of dict views and frozensets run at C speed (``-`` on
-    # items views is several times slower than ``^``)
-    return len({i for i, _ in a.types.items() ^ b.types.items()}) + len(a.links ^ b.links)
-
-
 class Verifier:
     """Verifies proposals against one grammar; build once, call many times."""
 
@@ -84,23 +77,42 @@ class Verifier:
     def verify(self, current: WorldModel | State, proposed: WorldModel | State,
                time_limit: float | None = 1.0) -> VerifyResult:
         t0 = time.perf_counter()
-        cur = current if isinstance(current, State) else State.from_model(current)
+        cur = current if isinstance(current, State) else self._state_of(current)
         prop = proposed if isinstance(proposed, State) else State.from_model(proposed)
         res = self._verify(cur, prop, t0 + time_limit if time_limit else None)
         res.seconds = time.perf_counter() - t0
         return res
 
+    def _state_of(self, model: WorldModel) -> State:
+        """``model`` as a State: the one the last explained proposal reached (its
+        indexes built) when ``model`` has its structure, as the next current model
+        usually has; else converted."""
+        last = self._last
+        if (last is not None and not last.activated and len(model.symbols) == len(last.types)
+                and len(model.links) == len(last.links)):
+            types = last.types
+            if all(types.get(i) == s.type for i, s in model.symbols.items()) and last.links == model.links.keys():
+                nid = max(types, default=0) + 1
+                st = State(types, last.links, nid, nid)
+                st.share_indexes(last)
+                return st
+        return State.from_model(model)
+
     # -- the search ---------------------------------------------------------
     def _verify(self, cur: State, prop: State, deadline: float | None) -> VerifyResult:
-        if cur.types == prop.types and cur.links == prop.links:
+        # The difference to the proposal: the symbols typed otherwise (or on one side
+        # only) and the links on one side only; the search updates it per step.
+        types0 = frozenset(i for i, _ in cur.types.items() ^ prop.types.items())
+        links0 = cur.links ^ prop.links
+        if not types0 and not links0:
             return VerifyResult(True, reason="no structural change")
-        new_ids = sorted(i for i in prop.types if i not in cur.types)
+        new_ids = sorted(i for i in types0 if i not in cur.types)
         # Created symbols take the proposal's ids; the counter starts past all of them.
         start = State(cur.types, cur.links, max([cur.next_id, *[i + 1 for i in new_ids]]), cur.base,
                       cur.activated)
         if self._last is not None:
             start.share_indexes(self._last)     # the model the last accepted proposal made
-        found, best, expanded = self._search(start, prop, new_ids, direct=True, deadline=deadline)
+        found, best, expanded = self._search(start, prop, new_ids, (types0, links0), deadline)
         if found is not None:
             return VerifyResult(True, found, expanded=expanded)
         why = self._explain(cur, prop, best)
@@ -136,17 +148,25 @@ class Verifier:
                       len(new_ids) + EXTRA_SYMBOLS)
         return (res.steps if res.solved else None), res.status
 
-    def _search(self, start: State, prop: State, new_ids: list[int], direct: bool,
-                deadline: float | None) -> tuple[list[Step] | None, Best, int]:
+    def _search(self, start: State, prop: State, new_ids: list[int],
+                difference: tuple[frozenset[int], frozenset[LinkKey]], deadline: float | None,
+                direct: bool = True) -> tuple[list[Step] | None, Best, int]:
+        # Each state is carried with its ``difference`` to the proposal (the start's
+        # is given), updated per step from what the step changed, never recounted
+        # over the model.  It is also the state's identity (the proposal is fixed),
+        # small where the model is big.
         tie = itertools.count()
-        d0 = _diff_size(start, prop)
-        heap: list[tuple[int, int, int, State, tuple[Step, ...]]] = [(d0, 0, next(tie), start, ())]
-        seen = {start.structure()}
+        types0, links0 = difference
+        d0 = len(types0) + len(links0)
+        heap: list[tuple[int, int, int, State, tuple[Step, ...], frozenset[int], frozenset[LinkKey]]] = [
+            (d0, 0, next(tie), start, (), types0, links0)]
+        seen = {_difference_key(start, types0, links0)}
         best: Best = (d0, ())
         expanded = 0
         budget = None if direct else self.detour_budget
+        pt = prop.types
         while heap:
-            d, depth, _, st, path = heapq.heappop(heap)
+            d, depth, _, st, path, dtypes, dlinks = heapq.heappop(heap)
             if d == 0:
                 self._last = st                 # its indexes serve the next verification
                 return list(path), best, expanded
@@ -157,24 +177,32 @@ class Verifier:
                 break
             if deadline is not None and time.perf_counter() > deadline:
                 break
-            for step, nxt, delta in self._successors(st, prop, new_ids, direct):
+            touched = set(dtypes)
+            for a, b, _ in dlinks:
+                touched.add(a)
+                touched.add(b)
+            for step, nxt, retyped, added, removed in self._successors(st, prop, new_ids, direct, touched):
                 if deadline is not None and time.perf_counter() > deadline:
                     break     # one expansion may try many id orderings: the limit holds inside it
-                k = nxt.structure()
+                nl = dlinks ^ added ^ removed
+                nt = dtypes
+                if retyped:
+                    nt = (dtypes - retyped) | {i for i in retyped if nxt.types.get(i) != pt.get(i)}
+                k = _difference_key(nxt, nt, nl)
                 if k in seen:
                     continue
                 seen.add(k)
-                nd = d + delta
+                nd = len(nt) + len(nl)
                 if nd < best[0]:
                     best = (nd, path + (step,))
-                heapq.heappush(heap, (nd, depth + 1, next(tie), nxt, path + (step,)))
+                heapq.heappush(heap, (nd, depth + 1, next(tie), nxt, path + (step,), nt, nl))
         return None, best, expanded
 
-    def _successors(self, st: State, prop: State, new_ids: list[int],
-                    direct: bool) -> Iterator[tuple[Step, State, int]]:
-        """(step, successor, change of the difference to ``prop``)."""
+    def _successors(self, st: State, prop: State, new_ids: list[int], direct: bool, touched: set[int]
+                    ) -> Iterator[tuple[Step, State, frozenset[int], frozenset[LinkKey], frozenset[LinkKey]]]:
+        """(step, successor, the symbols whose type it changed, links added, links removed);
+        ``touched``: the symbols that differ from ``prop`` (direct matches are anchored there)."""
         free_ids = [i for i in new_ids if i not in st.types]
-        touched = _touched(st, prop)
         for cr in self.rules:
             if cr.rule.needs_activation and cr.name not in st.activated:
                 continue
@@ -184,7 +212,7 @@ class Verifier:
                     added, removed = nxt.links - st.links, st.links - nxt.links
                     if direct and not _moves_toward(prop, cr, b, added, removed):
                         continue
-                    yield Step(cr.name, b), nxt, _diff_delta(st, nxt, prop, added, removed)
+                    yield Step(cr.name, b), nxt, cr.retyped_ids(st, nxt, b), added, removed
 
     def _candidate_matches(self, cr: CompiledRule, st: State, touched: set[int], direct: bool) -> Iterator[Binding]:
         anchors = self.anchors[cr.name]
@@ -385,12 +413,10 @@ def _created_part(types: dict[int, str], links: frozenset[LinkKey], base: int) -
     return g
 
 
-def _touched(st: State, prop: State) -> set[int]:
-    out = {i for i, _ in st.types.items() ^ prop.types.items()}
-    for s, d, _ in st.links ^ prop.links:
-        out.add(s)
-        out.add(d)
-    return out
+def _difference_key(st: State, types: frozenset[int], links: frozenset[LinkKey]
+                    ) -> tuple[frozenset[LinkKey], frozenset[tuple[int, str | None]]]:
+    """A state's identity, as its difference (``types``, ``links``) to the proposal."""
+    return links, frozenset((i, st.types.get(i)) for i in types)
 
 
 def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State, direct: bool,
@@ -444,22 +470,6 @@ def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State, direct: bool
             del chosen[v]
 
     yield from rec(0)
-
-
-def _diff_delta(old: State, new: State, prop: State, added: frozenset[LinkKey],
-                removed: frozenset[LinkKey]) -> int:
-    """``_diff_size(new, prop) - _diff_size(old, prop)``, from what changed only: the
-    symbols whose type changed (created and deleted ones included) and the links."""
-    pt, pl = prop.types, prop.links
-
-    def off(types: dict[int, str], i: int) -> int:
-        return int(types.get(i) != pt.get(i))
-
-    d = 0
-    if new.types is not old.types:
-        d = sum(off(new.types, i) - off(old.types, i) for i in {i for i, _ in new.types.items() ^ old.types.items()})
-    d += sum(-1 if k in pl else 1 for k in added)
-    return d + sum(1 if k in pl else -1 for k in removed)
 
 
 def _moves_toward(prop: State, cr: CompiledRule, b: Binding, added: frozenset[LinkKey],
