@@ -174,8 +174,8 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
             hst = hfun(st, parent)
             if hst == inf:
                 continue
-            if g + hst > prio + 1e-9:
-                heapq.heappush(open_, (g + hst, -g, next(tie), g, st, None, hst, pk, step))
+            if (p := _prio(optimal, g, hst)) > prio + 1e-9:
+                heapq.heappush(open_, (p, -g, next(tie), g, st, None, hst, pk, step))
                 continue
         k = start_key if pk is None and step is None else st.key()
         if g >= best_g.get(k, inf):
@@ -193,16 +193,22 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
         if deadline_passed(deadline):
             return PlanResult(Status.TIMEOUT, expanded=expanded, generated=generated,
                               message="the time limit was reached"), cut_f
-        for mv in engine.moves(st, active_only, include_hierarchical, useful):
+        moves = list(engine.moves(st, active_only, include_hierarchical, useful))
+        # The fast search evaluates FF on children as it makes them, except from a
+        # state with many (many interchangeable obstacles): there they wait with the
+        # parent's value and are evaluated only if they come out (deferred evaluation).
+        lazy = optimal or len(moves) > LAZY_CHILDREN
+        for mv in moves:
             generated += 1
             cost = mv.cost
             ng = g + cost
-            if optimal and not forbidden:
-                hv = max(hst - cost, 0.0)
+            if lazy and not forbidden:
+                hv = max(hst - cost, 0.0) if optimal else hst
                 if size_cap is not None and mv.size > size_cap:
-                    cut_f = ng + hv if cut_f is None else min(cut_f, ng + hv)
+                    f = _prio(optimal, ng, hv)
+                    cut_f = f if cut_f is None else min(cut_f, f)
                     continue
-                heapq.heappush(open_, (ng + hv, -ng, next(tie), ng, mv, st, None, k, None))
+                heapq.heappush(open_, (_prio(optimal, ng, hv), -ng, next(tie), ng, mv, st, None, k, None))
                 continue
             step, nxt = mv.apply()
             if forbidden and step.hierarchical and _step_key(engine, step) in forbidden:
@@ -233,6 +239,7 @@ OPTIMAL_HEURISTIC = "lmcut"  # admissible; "hmax" is cheaper per state but far w
 LMCUT_MAX_ACTIONS = 3000     # past this many relaxed actions LM-cut costs more than it saves: hmax
 LMCUT_GAIN = 1.1             # ... and LM-cut only where at the start it is more than 10 % above hmax
 FAST_HEURISTIC = "hff"  # fast mode: A* on the relaxed plan's cost (FF; inadmissible)
+LAZY_CHILDREN = 16  # fast mode: more children than this from one state are evaluated deferred
 FAST_WEIGHT = 1.25  # weighted A*: 1 wanders on logistics-like plateaus, 2 dives into symmetric sub-goals (tables)
 
 

@@ -89,6 +89,7 @@ class LinkIndex:
 # (a plain dict once built or flattened; layered while derived).
 Index = dict[IndexKey, set[int]] | LinkIndex
 MAX_LAYERS = 8
+LAYER_FROM = 1024  # indexes with fewer keys are copied and patched, not layered
 MAX_LAYERED_READS = 512
 # ``State.key()``: (types, links among original symbols, links touching
 # created symbols, activated rules), created symbols renamed -1, -2, ...
@@ -267,6 +268,15 @@ class State:
                         if key not in top:
                             top[key] = set(index.get(key, ()))
                         top[key].add(k[b])
+                    if isinstance(index, dict) and len(index) < LAYER_FROM:   # small: a copy is cheaper to read
+                        flat = dict(index)
+                        for key, v in top.items():
+                            if v:
+                                flat[key] = v
+                            else:
+                                flat.pop(key, None)
+                        built.append(flat)
+                        continue
                     layered = LinkIndex(top, index)
                     built.append(layered.flat() if layered.depth > MAX_LAYERS else layered)
                 self._out, self._in = built[0], built[1]
