@@ -36,6 +36,9 @@ _CODE_CACHE: dict[str, CodeType] = {}  # generated matcher source -> code object
 _NOTHING: Iterator[Binding] = iter(())  # an exhausted iterator: "no match"
 
 
+REORDER_FROM = 64  # symbols: in smaller states the static match order is as good as any
+
+
 class Matcher:
     def __init__(self, pattern: Pattern, types: TypeHierarchy, fixed_vars: frozenset[str] = frozenset(),
                  precondition: F.Formula | None = None):
@@ -44,7 +47,7 @@ class Matcher:
         self.precondition = precondition
         self.allowed = {n: types.descendants(p.type) for n, p in pattern.nodes.items()}
         self.negative = [(l.src, l.dst, l.label) for l in pattern.negative]
-        self._plans: dict[frozenset[str], list[MatchStep]] = {}
+        self._plans: dict[tuple[frozenset[str], str | None], list[MatchStep]] = {}
         # How many symbols each distinct allowed-type set needs: a cheap test
         # that spares hopeless searches over symmetric candidates.
         need: dict[frozenset[str], int] = {}
@@ -52,11 +55,14 @@ class Matcher:
             need[self.allowed[n]] = need.get(self.allowed[n], 0) + 1
         self.need = [(a, k) for a, k in need.items() if k > 1]
         self.steps = self._plan(frozenset(fixed_vars))
-        self._code: dict[frozenset[str], MatchFn] = {}
+        # Where an unbound match may start: the first of the static order, then the others.
+        self.roots = [self.steps[0][0], *(n for n in pattern.nodes if n != self.steps[0][0])] if self.steps else []
+        self._code: dict[tuple[frozenset[str], str | None], MatchFn] = {}
 
-    def _plan(self, fixed_vars: frozenset[str]) -> list[MatchStep]:
-        """Match order and per-variable checks, for a given set of pre-bound variables."""
-        plan = self._plans.get(fixed_vars)
+    def _plan(self, fixed_vars: frozenset[str], first: str | None = None) -> list[MatchStep]:
+        """Match order and per-variable checks, for a given set of pre-bound variables
+        (and, when given, the variable to bind first after them)."""
+        plan = self._plans.get((fixed_vars, first))
         if plan is not None:
             return plan
         nodes = self.pattern.nodes
@@ -67,6 +73,8 @@ class Matcher:
                 adj[l.dst].append(l)
         # Order: fixed variables first, then grow along links, most-linked first.
         order: list[str] = [n for n in nodes if n in fixed_vars]
+        if first is not None and first not in fixed_vars:
+            order.append(first)
         placed = set(order)
         while len(order) < len(nodes):
             frontier = [n for n in nodes if n not in placed and
@@ -93,7 +101,7 @@ class Matcher:
             negs = [k for k in self.negative if n in k[:2] and all(v in seen or v == n for v in k[:2])]
             steps.append((n, via, checks, negs))
             seen.add(n)
-        self._plans[fixed_vars] = steps
+        self._plans[(fixed_vars, first)] = steps
         return steps
 
     def matches(self, state: State, fixed: Binding | None = None) -> Iterator[Binding]:
@@ -115,9 +123,16 @@ class Matcher:
                 if sum(len(by_type.get(t, ())) for t in allowed_types) < k:
                     return _NOTHING
         key = frozenset(fixed)
-        fn = self._code.get(key)
+        # With nothing bound, in a big state, start from the variable with the fewest
+        # symbols of its types (the robot, not one of 8,000 walls); ties keep the
+        # most-linked order.
+        first = None
+        if not fixed and len(self.roots) > 1 and len(state.types) > REORDER_FROM:
+            bt = state.by_type
+            first = min(self.roots, key=lambda n: sum(len(bt.get(t, ())) for t in self.allowed[n]))
+        fn = self._code.get((key, first))
         if fn is None:
-            fn = self._code[key] = self._compile(self._plan(key), key)
+            fn = self._code[(key, first)] = self._compile(self._plan(key, first), key)
         return fn(state, fixed)
 
     def _compile(self, steps: list[MatchStep], fixed_names: frozenset[str]) -> MatchFn:
