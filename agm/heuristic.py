@@ -251,19 +251,33 @@ class RelaxedHeuristic:
         self.labels_by_type: dict[str, set[str]] = defaultdict(set)
         self.out: dict[tuple[str, str], set[str]] = defaultdict(set)
         self.inc: dict[tuple[str, str], set[str]] = defaultdict(set)
+        self._reached_kinds: set[tuple[str, str]] = set()  # ("T", type) / ("L", label) of facts reached lately
         for f in self.abstract_facts(initial):
             self._add_reach(f)
         self._check_deadline()
         retypes: list[tuple[Fact, str, str]] = []
+        # Semi-naive: after the first round, a rule is grounded again only if a fact
+        # its left-hand side could use (a type of one of its nodes, a label of one of
+        # its links) was reached in the round before; a rule with an effect always
+        # (its quantifiers range over every reached symbol).
+        reads: dict[str, set[tuple[str, str]] | None] = {r.name: None if r.effect is not None else
+                {("T", t) for node in r.lhs.nodes.values() for t in self.th.descendants(node.type)}
+                | {("L", l.label) for l in r.lhs.positive} for r, _ in rules}
+        fresh: set[tuple[str, str]] | None = None     # None: the first round, every rule
         changed = True
         while changed:
             n_before = len(self.reach)
+            self._reached_kinds = set()
             for r, cost in rules:
                 self._check_deadline()
+                need = reads[r.name]
+                if fresh is not None and need is not None and need.isdisjoint(fresh):
+                    continue
                 self._ground_rule(r, cost, retypes)
                 if limit is not None and len(self.actions) > limit:
                     raise _TooBig
             self._retype_transfers(retypes)
+            fresh = self._reached_kinds
             changed = len(self.reach) != n_before
         self.goal = self.intern(("GOAL",))
         goal_actions = self._goal_actions(mission.pattern, {n: (f"#{c}") for n, c in mission.constants.items()})
@@ -348,9 +362,11 @@ class RelaxedHeuristic:
         if f[0] == "T":
             self.t_by_label[f[1]].add(f[2])
             self.labels_by_type[f[2]].add(f[1])
+            self._reached_kinds.add(("T", f[2]))
         elif f[0] == "L":
             self.out[(f[1], f[2])].add(f[3])
             self.inc[(f[3], f[2])].add(f[1])
+            self._reached_kinds.add(("L", f[2]))
 
     # -- lifted grounding -------------------------------------------------
     def _order(self, p: Pattern, fixed: set[str]) -> list[tuple[str, tuple[str, str, bool] | None]]:

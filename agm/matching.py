@@ -36,6 +36,7 @@ _CODE_CACHE: dict[str, CodeType] = {}  # generated matcher source -> code object
 _NOTHING: Iterator[Binding] = iter(())  # an exhausted iterator: "no match"
 
 
+COMPILE_AFTER = 24  # matches of one order interpreted before it is compiled to Python code
 REORDER_FROM = 64  # symbols: in smaller states the static match order is as good as any
 
 
@@ -58,6 +59,8 @@ class Matcher:
         # Where an unbound match may start: the first of the static order, then the others.
         self.roots = [self.steps[0][0], *(n for n in pattern.nodes if n != self.steps[0][0])] if self.steps else []
         self._code: dict[tuple[frozenset[str], str | None], MatchFn] = {}
+        self._runs: dict[tuple[frozenset[str], str | None], int] = {}    # interpreted matches per order
+        self._pre_fn: Condition | None = None
 
     def _plan(self, fixed_vars: frozenset[str], first: str | None = None) -> list[MatchStep]:
         """Match order and per-variable checks, for a given set of pre-bound variables
@@ -132,17 +135,24 @@ class Matcher:
             first = min(self.roots, key=lambda n: sum(len(bt.get(t, ())) for t in self.allowed[n]))
         fn = self._code.get((key, first))
         if fn is None:
+            # Python code for a match order pays off only when it runs often: the
+            # first COMPILE_AFTER matches of an order are interpreted (a short
+            # search, such as the paper's mission, never compiles at all).
+            runs = self._runs[(key, first)] = self._runs.get((key, first), 0) + 1
+            if runs <= COMPILE_AFTER:
+                return self._matches_rec(state, fixed, self._plan(key, first), self._pre())
             fn = self._code[(key, first)] = self._compile(self._plan(key, first), key)
         return fn(state, fixed)
+
+    def _pre(self) -> Condition | None:
+        if self.precondition is not None and self._pre_fn is None:
+            self._pre_fn = compile_condition(self.precondition, self.hierarchy)
+        return self._pre_fn
 
     def _compile(self, steps: list[MatchStep], fixed_names: frozenset[str]) -> MatchFn:
         """Python code for one match order: nested loops over the link index,
         with the checks of each variable inlined."""
-        pre_fn: Condition | None
-        if self.precondition is not None:
-            pre_fn = compile_condition(self.precondition, self.hierarchy)
-        else:
-            pre_fn = None
+        pre_fn = self._pre()
         if len(steps) > 18:  # Python caps statically nested blocks at 20
             return lambda state, fixed: self._matches_rec(state, fixed, steps, pre_fn)
         # The generated code's globals: functions, type sets, labels.
