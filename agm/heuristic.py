@@ -812,11 +812,9 @@ class RelaxedHeuristic:
         get = counts.get
         t_gone: Collection[tuple[int, str]]
         t_new: Collection[tuple[int, str]]
-        if pt is ct:
-            t_gone = t_new = ()
-        else:
-            t_gone = pt.items() - ct.items()
-            t_new = ct.items() - pt.items()
+        changed = state.type_changes(parent)
+        t_gone = [(i, pt[i]) for i in changed if i in pt and ct.get(i) != pt[i]]
+        t_new = [(i, ct[i]) for i in changed if i in ct and pt.get(i) != ct[i]]
         plinks, clinks = parent.links, state.links
         removed = plinks - clinks
         added = clinks - plinks

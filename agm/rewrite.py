@@ -46,16 +46,6 @@ class CompiledRule:
         self.activates = frozenset(rule.activates)
         self.context = rule.creation_context
 
-    def retyped_ids(self, state: State, nxt: State, binding: Binding) -> frozenset[int]:
-        """The symbols whose type (or presence) differs between ``state`` and ``nxt``,
-        the application of this rule at ``binding`` (completed, as ``apply`` returns it)."""
-        if nxt.types is state.types:
-            return frozenset()
-        if self._effect_retypes:     # an effect may retype any symbol: compare them all
-            return frozenset(i for i, _ in state.types.items() ^ nxt.types.items())
-        return frozenset(binding[n] for n in (*(n for n, _ in self.created), *self.deleted,
-                                              *(n for n, _ in self.retyped)))
-
     def matches(self, state: State, fixed: Binding | None = None) -> Iterator[Binding]:
         return self.matcher.matches(state, fixed)
 
@@ -89,6 +79,8 @@ class CompiledRule:
             links = {k for k in links if k[0] not in gone and k[1] not in gone}
         for s, d, l in self.links_created:
             links.add((b[s], b[d], l))
+        retyped = None if same_types else [b[n] for n, _ in self.created] + [b[n] for n, _ in self.retyped] + [
+            b[n] for n in self.deleted]      # (effect retypes are added below)
         effect_fn = self._effect_fn  # None exactly when self.effect is None
         if effect_fn is not None:
             ops: list[EffectOp] = []
@@ -105,6 +97,8 @@ class CompiledRule:
                     links.discard(op[1])
                 elif op[1] in types:
                     types[op[1]] = op[2]
+                    if retyped is not None:
+                        retyped.append(op[1])
         activated = state.activated | self.activates if self.activates else state.activated
         origin = state.origin
         if self.created or (self.deleted and origin):
@@ -120,7 +114,8 @@ class CompiledRule:
                 origin[b[n]] = (self.name, n, tuple(ctx))
             for n in self.deleted:
                 origin.pop(b[n], None)
-        nxt = state.derive(types, frozenset(links), nid, activated, origin)
+        nxt = state.derive(types, frozenset(links), nid, activated, origin,
+                           None if retyped is None else frozenset(retyped))
         return nxt, b
 
 

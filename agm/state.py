@@ -44,7 +44,7 @@ class LinkIndex:
     def __init__(self, top: dict[IndexKey, set[int]], below: Index | None):
         self.top = top
         self.below = below
-        self.depth: int = below.depth + 1 if isinstance(below, LinkIndex) else 1
+        self.depth: int = below.depth + 1 if isinstance(below, LinkIndex) else 1   # 0: flattened (no below)
         # An index read this often (a search matching every rule on its state) is
         # flattened: a dict's get is several times cheaper than going down layers.
         self.reads_left = MAX_LAYERED_READS
@@ -55,7 +55,7 @@ class LinkIndex:
             return self.top.get(key, default)
         self.reads_left -= 1
         if self.reads_left < 0:
-            self.top, self.below = self.flat(), None
+            self.top, self.below, self.depth = self.flat(), None, 0
             return self.top.get(key, default)
         v = self.top.get(key)
         if v is None:
@@ -71,11 +71,11 @@ class LinkIndex:
 
     def flat(self) -> dict[IndexKey, set[int]]:
         layers = []
-        x: Index | None = self
-        while isinstance(x, LinkIndex):
+        x: Index = self
+        while isinstance(x, LinkIndex) and x.below is not None:
             layers.append(x.top)
             x = x.below
-        out = dict(x) if x is not None else {}
+        out = dict(x.top if isinstance(x, LinkIndex) else x)     # (a flattened index: its dict)
         for top in reversed(layers):
             for k, v in top.items():
                 if v:
@@ -102,7 +102,7 @@ _new = object.__new__
 
 class State:
     __slots__ = ("types", "links", "next_id", "base", "activated", "origin", "_out", "_in", "_bytype", "_key",
-                 "_touch", "_tkey", "_delta")
+                 "_touch", "_tkey", "_delta", "_retyped")
     types: dict[int, str]
     links: frozenset[LinkKey]
     next_id: int
@@ -116,6 +116,7 @@ class State:
     _touch: frozenset[LinkKey] | None
     _tkey: frozenset[tuple[int, str]] | None
     _delta: tuple[State, frozenset[LinkKey], frozenset[LinkKey]] | None
+    _retyped: tuple[int, frozenset[int]] | None
 
     def __init__(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int, base: int,
                  activated: frozenset[str] = frozenset(), origin: dict[int, Origin] | None = None):
@@ -137,6 +138,7 @@ class State:
         self._touch = None
         self._tkey = None  # frozenset(types.items()), cached
         self._delta = None  # (parent, added links, removed links): build indexes from the parent's
+        self._retyped = None  # (id of the parent, the symbols whose type differs from the parent's)
 
     @classmethod
     def from_model(cls, model: WorldModel, geometry: bool = False) -> State:
@@ -147,11 +149,15 @@ class State:
 
     # -- successors ---------------------------------------------------------
     def derive(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int,
-               activated: frozenset[str], origin: dict[int, Origin]) -> State:
+               activated: frozenset[str], origin: dict[int, Origin],
+               retyped: frozenset[int] | None = None) -> State:
         """The state a rule application makes from this one (same ``base``).
 
         ``types`` is this state's own dict when the application changed no
-        type (then the type index and type key are shared), else a new dict.
+        type (then the type index and type key are shared), else a new dict;
+        ``retyped``, when known, holds every symbol whose type it changed
+        (created and deleted ones included), so that nothing compares the
+        types whole.
         What this state has computed is carried over cheaply: the links
         touching created symbols are updated from this state's, and its link
         indexes, when built, are patched on the new state's first use."""
@@ -184,9 +190,27 @@ class State:
         if types is self.types:
             nxt._bytype = self._bytype
             nxt._tkey = self._tkey
+            nxt._retyped = None
         else:
             nxt._bytype = nxt._tkey = None
+            nxt._retyped = None if retyped is None else (id(self), retyped)
+            ptkey = self._tkey
+            if ptkey is not None and retyped is not None:   # the type key from the parent's: no tuple per symbol
+                pt = self.types
+                nxt._tkey = ptkey.difference([(i, pt[i]) for i in retyped if i in pt]).union(
+                    [(i, types[i]) for i in retyped if i in types])
         return nxt
+
+    def type_changes(self, parent: State) -> frozenset[int]:
+        """The symbols whose type may differ from ``parent``'s (created and deleted
+        ones included): as the step that derived this state from ``parent`` said,
+        or else by comparing the types whole."""
+        if self.types is parent.types:
+            return frozenset()
+        r = self._retyped
+        if r is not None and r[0] == id(parent):
+            return r[1]
+        return frozenset(i for i, _ in self.types.items() ^ parent.types.items())
 
     def with_activated(self, names: Iterable[str]) -> State:
         """This state with the rules ``names`` activated too; the structure,
@@ -251,6 +275,10 @@ class State:
         if delta is not None:
             parent, added, removed = delta
             pout, pinc = parent._out, parent._in  # built together: both or neither is None
+            if type(pout) is LinkIndex and pout.below is None:     # flattened by its reads: the dict itself
+                pout = parent._out = pout.top
+            if type(pinc) is LinkIndex and pinc.below is None:
+                pinc = parent._in = pinc.top
             if pout is not None and pinc is not None:
                 # The parent's indexes with what changed laid over them (their
                 # sets are shared: a changed one is copied first).
@@ -331,7 +359,7 @@ def _canonical_key(st: State) -> StateKey:
     tall = st._tkey
     if tall is None:
         tall = st._tkey = frozenset(types.items())
-    created = [i for i in types if i >= base]
+    created = list(filter(base.__le__, types))     # (C speed)
     if not created:
         return (tall, st.links, _EMPTY, st.activated)
     touch = st.touching_created

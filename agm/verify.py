@@ -212,7 +212,7 @@ class Verifier:
                     added, removed = nxt.links - st.links, st.links - nxt.links
                     if direct and not _moves_toward(prop, cr, b, added, removed):
                         continue
-                    yield Step(cr.name, b), nxt, cr.retyped_ids(st, nxt, b), added, removed
+                    yield Step(cr.name, b), nxt, nxt.type_changes(st), added, removed
 
     def _candidate_matches(self, cr: CompiledRule, st: State, touched: set[int], direct: bool) -> Iterator[Binding]:
         anchors = self.anchors[cr.name]
