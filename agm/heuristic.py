@@ -252,6 +252,7 @@ class RelaxedHeuristic:
         self.out: dict[tuple[str, str], set[str]] = defaultdict(set)
         self.inc: dict[tuple[str, str], set[str]] = defaultdict(set)
         self._reached_kinds: set[tuple[str, str]] = set()  # ("T", type) / ("L", label) of facts reached lately
+        self._orders: dict[tuple[int, frozenset[str]], list[tuple[str, tuple[str, str, bool] | None]]] = {}
         for f in self.abstract_facts(initial):
             self._add_reach(f)
         self._check_deadline()
@@ -371,6 +372,14 @@ class RelaxedHeuristic:
     # -- lifted grounding -------------------------------------------------
     def _order(self, p: Pattern, fixed: set[str]) -> list[tuple[str, tuple[str, str, bool] | None]]:
         """Nodes in grounding order, each with (bound node, label, node is dst) it is reached through, or None."""
+        key = (id(p), frozenset(fixed))       # (the patterns are the grammar's, alive as long as it is)
+        order = self._orders.get(key)
+        if order is None:
+            order = self._orders[key] = self._make_order(p, fixed)
+        return order
+
+    @staticmethod
+    def _make_order(p: Pattern, fixed: set[str]) -> list[tuple[str, tuple[str, str, bool] | None]]:
         adj: defaultdict[str, list[PatternLink]] = defaultdict(list)
         for l in p.positive:
             adj[l.src].append(l)
