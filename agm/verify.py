@@ -6,8 +6,8 @@ which every rule application moves the model toward the proposal (deletes
 only what the proposal lacks, creates only what it has, retypes only to the
 proposed type).  Candidate matches are anchored on the symbols that differ, so
 the cost is independent of how big the rest of the world is.  Only if that
-fails does a bounded general search (allowing detours) run, and then, with
-the time left, a complete one: the planner's A* toward the proposal itself
+fails (and no difference is obviously impossible) does a complete search
+run, with the time left: the planner's A* toward the proposal itself
 (``_exhaustive``: its heuristic is the relaxed cost of what the proposal adds,
 its goal the proposal up to the names of created symbols).  When no sequence
 exists, the answer names the differences no rule can explain; when the time
@@ -57,12 +57,10 @@ class VerifyResult:
 class Verifier:
     """Verifies proposals against one grammar; build once, call many times."""
 
-    def __init__(self, grammar: Grammar, engine: Engine | None = None, max_depth: int = 64,
-                 detour_budget: int = 2000):
+    def __init__(self, grammar: Grammar, engine: Engine | None = None, max_depth: int = 64):
         self.grammar = grammar
         self.engine = engine or Engine(grammar)
         self.max_depth = max_depth
-        self.detour_budget = detour_budget
         self._last: State | None = None   # the state the last explained proposal reached
         self.rules = [cr for cr in self.engine.compiled.values()]
         # Per rule: the LHS variables whose symbol the rule changes.
@@ -149,8 +147,9 @@ class Verifier:
         return (res.steps if res.solved else None), res.status
 
     def _search(self, start: State, prop: State, new_ids: list[int],
-                difference: tuple[frozenset[int], frozenset[LinkKey]], deadline: float | None,
-                direct: bool = True) -> tuple[list[Step] | None, Best, int]:
+                difference: tuple[frozenset[int], frozenset[LinkKey]], deadline: float | None
+                ) -> tuple[list[Step] | None, Best, int]:
+        """The direct search (every step toward the proposal)."""
         # Each state is carried with its ``difference`` to the proposal (the start's
         # is given), updated per step from what the step changed, never recounted
         # over the model.  It is also the state's identity (the proposal is fixed),
@@ -163,7 +162,6 @@ class Verifier:
         seen = {_difference_key(start, types0, links0)}
         best: Best = (d0, ())
         expanded = 0
-        budget = None if direct else self.detour_budget
         pt = prop.types
         while heap:
             d, depth, _, st, path, dtypes, dlinks = heapq.heappop(heap)
@@ -173,15 +171,13 @@ class Verifier:
             if depth >= self.max_depth:
                 continue
             expanded += 1
-            if budget is not None and expanded > budget:
-                break
             if deadline is not None and time.perf_counter() > deadline:
                 break
             touched = set(dtypes)
             for a, b, _ in dlinks:
                 touched.add(a)
                 touched.add(b)
-            for step, nxt, retyped, added, removed in self._successors(st, prop, new_ids, direct, touched):
+            for step, nxt, retyped, added, removed in self._successors(st, prop, new_ids, touched):
                 if deadline is not None and time.perf_counter() > deadline:
                     break     # one expansion may try many id orderings: the limit holds inside it
                 nl = dlinks ^ added ^ removed
@@ -198,25 +194,26 @@ class Verifier:
                 heapq.heappush(heap, (nd, depth + 1, next(tie), nxt, path + (step,), nt, nl))
         return None, best, expanded
 
-    def _successors(self, st: State, prop: State, new_ids: list[int], direct: bool, touched: set[int]
+    def _successors(self, st: State, prop: State, new_ids: list[int], touched: set[int]
                     ) -> Iterator[tuple[Step, State, frozenset[int], frozenset[LinkKey], frozenset[LinkKey]]]:
-        """(step, successor, the symbols whose type it changed, links added, links removed);
-        ``touched``: the symbols that differ from ``prop`` (direct matches are anchored there)."""
+        """(step, successor, the symbols whose type it changed, links added, links removed)
+        of the steps toward ``prop``; ``touched``: the symbols that differ from it (matches
+        are anchored there)."""
         free_ids = [i for i in new_ids if i not in st.types]
         for cr in self.rules:
             if cr.rule.needs_activation and cr.name not in st.activated:
                 continue
-            for m in self._candidate_matches(cr, st, touched, direct):
-                for ids in _id_choices(cr, free_ids, prop, direct, m):
+            for m in self._candidate_matches(cr, st, touched):
+                for ids in _id_choices(cr, free_ids, prop, m):
                     nxt, b = cr.apply(st, m, ids)
                     added, removed = nxt.links - st.links, st.links - nxt.links
-                    if direct and not _moves_toward(prop, cr, b, added, removed):
+                    if not _moves_toward(prop, cr, b, added, removed):
                         continue
                     yield Step(cr.name, b), nxt, nxt.type_changes(st), added, removed
 
-    def _candidate_matches(self, cr: CompiledRule, st: State, touched: set[int], direct: bool) -> Iterator[Binding]:
+    def _candidate_matches(self, cr: CompiledRule, st: State, touched: set[int]) -> Iterator[Binding]:
         anchors = self.anchors[cr.name]
-        if not direct or not anchors or cr.effect is not None:
+        if not anchors or cr.effect is not None:
             yield from cr.matches(st)
             return
         seen: set[tuple[tuple[str, int], ...]] = set()
@@ -419,7 +416,7 @@ def _difference_key(st: State, types: frozenset[int], links: frozenset[LinkKey]
     return links, frozenset((i, st.types.get(i)) for i in types)
 
 
-def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State, direct: bool,
+def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State,
                 match: Binding) -> Iterator[dict[str, int] | None]:
     """Proposal ids for the symbols ``cr`` creates.  Any free id will do, whatever
     its proposed type (a later rule may retype the created symbol); in a direct
@@ -432,10 +429,6 @@ def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State, direct: bool
     if len(free_ids) < n:
         return
     names = [v for v, _ in cr.created]
-    if not direct:
-        for combo in itertools.permutations(free_ids, n):
-            yield dict(zip(names, combo))
-        return
     pl = prop.links
     links = cr.rule.links_created
     # Candidates per created node from its links to matched symbols.
