@@ -10,11 +10,13 @@
 2. Attribute-update throughput: N agent processes put attribute updates on
    ``agm/<robot>/attributes`` as fast as Zenoh takes them; the rate is the executive's
    republished (journaled, fsynced) updates on ``model/attributes`` per second.
-3. Proposals from many agents: N agent processes (one Zenoh session each), each
-   switching its own lamp of a 64-lamp model (a one-step change, verified by the
-   planner service) as fast as it can, all racing for the same model versions.  One
-   proposal wins each version; the others are stale, and their agent waits for the
-   newer model and backs off as the SDK does (``agm.runtime.agent.Backoff``).
+3. Proposals from many agents: N agents (a thread and a Zenoh session each, eight to a
+   process), each switching its own lamp of a 64-lamp model (a one-step change,
+   executive-verified) as fast as it can, all racing for the same model versions.  The
+   executive moves one built on an older version onto the model the proposals verified
+   before it will make, and commits them in batches (one fsync, one model broadcast and
+   one replan per batch); a stale agent waits for the newer model and backs off as the
+   SDK does (``agm.runtime.agent.Backoff``).  Then the largest count again, paced.
 
 Targets (issue 3): proposal -> broadcast p50 <= 3 ms; >= 5,000 updates/s.  (Issue 10): at
 64 proposers, >= 80 % of one proposer's accepted proposals/s, reply p99 <= 100 ms, every
@@ -255,7 +257,8 @@ def lamp_files(tmp: Path, lamps: int = 64) -> tuple[Path, Path, Path]:
 def _proposer(endpoint: str, name: str, lamp: int, start_at, seconds: float, backoff_on: bool, pace: float,
               q) -> None:
     """One agent: switch lamp ``lamp`` on or off, propose, and again, until ``seconds`` are
-    up: at once (``pace`` 0) or after a random pause of ``pace`` s on average.  After each
+    up: at once (``pace`` 0) or after a random pause of ``pace`` s on average (the first
+    proposal too, so that the paced agents do not all start with one burst).  After each
     reply it waits for the model the reply names and backs off (the SDK's Backoff)."""
     import random
 
@@ -278,10 +281,16 @@ def _proposer(endpoint: str, name: str, lamp: int, start_at, seconds: float, bac
         replies: list[tuple[float, str]] = []     # (reply ms, code)
         waits: list[float] = []                   # ms from first attempt to acceptance
         q.put("ready")
-        while start_at.value == 0 or time.time() < start_at.value:   # every proposer is up: all start at once
-            time.sleep(0.001)
-        end = start_at.value + seconds
+        # every proposer is up: all start at once (the start is set a second ahead; 64 threads
+        # polling the shared value every millisecond would load both cores into the run)
+        while start_at.value == 0:
+            time.sleep(0.05)
+        begin = start_at.value
+        time.sleep(max(0.0, begin - time.time()))
+        end = begin + seconds
         first = None
+        if pace:
+            time.sleep(backoff.rng.expovariate(1 / pace))
         while time.time() < end:
             with cv:
                 payload = latest[1]
@@ -365,7 +374,7 @@ def bench_contention(tmp: Path, proposers: list[int], seconds: float, backoff: b
             for _ in range(n):
                 assert q.get(timeout=120) == "ready"
             start_at.value = time.time() + 1.0
-            groups = {"agents": [p.pid for p in procs], "stack": [v.pid for v in ps.procs.values()]}
+            groups = {"agents": [p.pid for p in procs], **{k: [v.pid] for k, v in ps.procs.items()}}
             time.sleep(max(0.0, start_at.value - time.time()))
             cpu0 = {k: cpu_seconds(v) for k, v in groups.items()}      # CPU time spent while they run
             time.sleep(seconds)
@@ -441,20 +450,21 @@ def contention_table(res: list[dict], args) -> str:
              f"{100 * x['rate'] / base:.0f} %" if base else "-", ms(x["reply"], 50), ms(x["reply"], 99),
              ms(x["wait"], 50), ms(x["wait"], 99), f"{x['stale'] / max(1, x['accepted']):.1f}",
              f"{x['served']} / {x['agents']}", x["min"], x["other"],
-             " / ".join(f"{1000 * x['cpu'][k] / max(1, x['accepted']):.1f}" for k in ("agents", "stack"))]
+             " / ".join(f"{1000 * x['cpu'][k] / max(1, x['accepted']):.1f}"
+                        for k in ("agents", "router", "executive", "planner"))]
             for x in res]
     return "\n".join([
         f"### Proposals from many agents ({args.seconds:g} s each, one-step lamp switches on a 64-lamp model, "
         f"executive-verified, {'back-off' if not args.no_backoff else 'no back-off'}; {load()})", "",
         table(["agents", "accepted/s", "of 1 agent", "reply p50 ms", "reply p99 ms", "to accept p50 ms",
                "to accept p99 ms", "stale per accept", "agents served", "fewest accepted", "errors",
-               "CPU ms per accept (agents / stack)"], rows), "",
+               "CPU ms per accept (agents / router / executive / planner)"], rows), "",
         "Each agent proposes as soon as it holds the model its last reply named (*paced*: after a random "
-        "pause of that mean, so that the agents together offer 80 % of what one agent got). *reply*: one "
-        "proposal's round trip, whatever its answer; *to accept*: from an agent's first try of a change to its "
-        "acceptance, stale retries included; *errors*: no reply, or an error reply; *stack*: router, "
-        "executive and planner. Targets: at 64 agents >= 80 % of one agent's accepted/s, reply p99 <= 100 ms, "
-        "every agent served.", ""])
+        "pause of that mean, the first one too, so that the agents together offer 80 % of what one agent got). "
+        "*reply*: one proposal's round trip, whatever its answer; *to accept*: from an agent's first try of a "
+        "change to its acceptance, stale retries included; *errors*: no reply, or an error reply; *CPU*: "
+        "of the agents' processes and of each service, over the run, per accepted proposal. Targets: at 64 "
+        "agents >= 80 % of one agent's accepted/s, reply p99 <= 100 ms, every agent served.", ""])
 
 
 def main() -> int:

@@ -9,9 +9,9 @@ from agm.planner import plan
 from agm.problem import load_problem
 from agm.rewrite import Engine, apply_to_model
 from agm.runtime.journal import Journal
-from agm.runtime.protocol import ACCEPTED, INVALID, STALE, AttributeUpdate, Proposal, ProtocolError
+from agm.runtime.protocol import ACCEPTED, INVALID, STALE, UNAVAILABLE, AttributeUpdate, Proposal, ProtocolError
 from agm.verify import Verifier
-from agm_services.executive.core import Decision, ExecutiveCore, Verdict, verify_here
+from agm_services.executive.core import Decision, ExecutiveCore, Head, Verdict, verify_here
 
 ROOT = Path(__file__).resolve().parent.parent
 GRAMMAR, WORLD, MISSION = (ROOT / "grammars" / n for n in ("mug.aggl", "mug-world.xml", "mug-mission.aggt"))
@@ -292,3 +292,145 @@ def test_the_agents_back_off_grows_while_stale_and_relaxes_without_contention():
     time.sleep(0.5)                                                 # ten half-lives without a stale reply
     b.after("accepted")
     assert b.window < 0.001
+
+
+# -- group commit (issue 10: one fsync, one broadcast and one replan per accepted proposal) --------
+
+LAMPS = """
+switchOn : active(1)
+{
+    { l:lamp(0,0) }
+    =>
+    { l:lit(0,0) }
+}
+switchOff : active(1)
+{
+    { l:lit(0,0) }
+    =>
+    { l:lamp(0,0) }
+}
+"""
+
+
+def _lamps(tmp_path, n: int = 8):
+    """A core on a room of ``n`` lamps (ids 1..n, room 100), and its verification."""
+    from conftest import grammar
+
+    from agm.model import WorldModel
+    g = grammar(LAMPS, "(room)\n(lamp)\n(lit)")
+    w = WorldModel()
+    w.add_symbol(100, "room")
+    for i in range(1, n + 1):
+        w.add_symbol(i, "lamp", {"watts": "40"})
+        w.add_link(i, 100, "in")
+    verify = InProcess(g)
+    return g, w, verify, ExecutiveCore(g, w, "{ 100:room }", Journal(tmp_path, snapshot_every=1000), verify)
+
+
+def _fsyncs(monkeypatch, fail: bool = False) -> list[int]:
+    """The fsyncs the journal makes from now on (fail: each raises ENOSPC, a full disk)."""
+    import errno
+    import os
+    calls: list[int] = []
+    real = os.fsync
+
+    def fsync(fd):
+        calls.append(fd)
+        if fail:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real(fd)
+    monkeypatch.setattr(os, "fsync", fsync)
+    return calls
+
+
+def test_proposals_verified_on_the_tentative_head_commit_as_one_batch_with_one_fsync(tmp_path, monkeypatch):
+    """Five agents switch five lamps, all on v0: each is verified on the model the ones
+    before it will make (not waiting for their commit), all are journaled, one fsync makes
+    them durable, and only then are they answered, accepted, v1 to v5."""
+    g, w, verify, core = _lamps(tmp_path)
+    head = Head(core)
+    v0 = core.model.copy()
+    fsyncs = _fsyncs(monkeypatch)
+    verified = [head.verify(Proposal(f"a{i}", 0, _switched(v0, i, "lit")), verify) for i in range(1, 6)]
+    assert [v.on for v in verified] == [0, 1, 2, 3, 4] and head.version == 5
+    assert all(head.known(v) for v in range(6)) and not head.known(6)     # not stale on the head
+    provisional = [core.stage(v.proposal, v.verdict, v.seconds, v.on) for v in verified]
+    assert [d.reply.code for d in provisional] == [ACCEPTED] * 5 and core.version == 5
+    assert fsyncs == [] and core.journal.pending == 5 and core.staged == 5    # written, not yet durable
+    s = core.sync()
+    assert len(fsyncs) == 1 and core.journal.pending == 0 and core.staged == 0
+    assert [(d.agent, d.reply.code, d.reply.version) for d in s.decisions] == \
+        [(f"a{i}", ACCEPTED, i) for i in range(1, 6)]
+    assert all(d.rules == ("switchOn",) for d in s.decisions) and s.error is None
+    assert core.sync().decisions == () and len(fsyncs) == 1          # nothing staged: no fsync
+    core.journal.close()
+    again = ExecutiveCore(g, w, "", Journal(tmp_path), verify)
+    assert again.version == 5 and [again.model.symbols[i].type for i in range(1, 9)] == ["lit"] * 5 + ["lamp"] * 3
+    assert [r["detail"]["base_version"] for r in again.journal.history() if r["kind"] == "proposal"] == [0] * 5
+
+
+def test_a_failed_fsync_accepts_nothing_of_its_batch_and_the_head_starts_again_from_the_journal(tmp_path,
+                                                                                                 monkeypatch):
+    """The disk fills before a batch is synced: every proposal of it is answered
+    unavailable, its attribute updates are dropped, the core is back at the last durable
+    version, what was verified on the lost head is stale, and once there is space the next
+    proposal is accepted; a restart finds exactly what was acknowledged."""
+    g, w, verify, core = _lamps(tmp_path)
+    assert core.propose(Proposal("first", 0, _switched(core.model, 8, "lit"))).reply.code == ACCEPTED    # v1
+    durable = core.model.to_dict()
+    head, v1 = Head(core), core.model.copy()
+    verified = [head.verify(Proposal(f"a{i}", 1, _switched(v1, i, "lit")), verify) for i in (1, 2, 3)]
+    for v in verified[:2]:
+        core.stage(v.proposal, v.verdict, v.seconds, v.on)
+    core.update_attributes(AttributeUpdate("body", {8: {"watts": "60"}}))
+    core.stage(verified[2].proposal, verified[2].verdict, verified[2].seconds, verified[2].on)
+    assert core.version == 4
+    journal = tmp_path / "journal.jsonl"
+    fsyncs = _fsyncs(monkeypatch, fail=True)
+    s = core.sync()
+    assert len(fsyncs) == 1
+    assert [(d.reply.code, d.reply.version) for d in s.decisions] == [(UNAVAILABLE, 1)] * 3
+    assert all("cannot be made durable (No space left on device)" in d.reply.reason for d in s.decisions)
+    assert s.updates == () and s.dropped == 1 and s.error is not None
+    assert core.version == 1 and core.model.to_dict() == durable and set(core.recent) == {0, 1}
+    assert journal.read_bytes().endswith(b"\n") and journal.read_bytes().count(b"\n") == 2   # init, first
+    monkeypatch.undo()                                                          # space is back
+    late = head.verify(Proposal("late", 1, _switched(v1, 4, "lit")), verify)    # on the lost head (v4)
+    assert late.on == 4
+    d = core.commit(late.proposal, late.verdict, late.seconds, late.on)
+    assert d.reply.code == STALE and "not accepted after all" in d.reply.reason and core.version == 1
+    for v in verified:
+        head.broken(v.epoch)                  # the service does, for each verified valid but not accepted
+    again = head.verify(Proposal("again", 1, _switched(v1, 4, "lit")), verify)
+    assert again.on == 1 and head.epoch == 1
+    assert core.commit(again.proposal, again.verdict, again.seconds, again.on).reply.code == ACCEPTED
+    core.journal.close()
+    restarted = ExecutiveCore(g, w, "", Journal(tmp_path), verify)
+    assert restarted.version == 2
+    assert [restarted.model.symbols[i].type for i in (1, 2, 3, 4, 8)] == ["lamp"] * 3 + ["lit", "lit"]
+    assert restarted.model.symbols[8].attributes["watts"] == "40"
+
+
+def test_an_attribute_update_the_head_has_not_seen_survives_a_proposal_moved_onto_the_head(tmp_path):
+    """The verify worker's head lags behind attribute updates (it only needs structure);
+    a proposal moved onto a tentative version must still keep an update made since its
+    base: it is merged with its own base at commit, not with the head."""
+    _, _, verify, core = _lamps(tmp_path)
+    head, v0 = Head(core), core.model.copy()
+    core.update_attributes(AttributeUpdate("body", {2: {"watts": "60"}}))       # the head does not see it
+    a = head.verify(Proposal("a", 0, _switched(v0, 1, "lit")), verify)
+    core.stage(a.proposal, a.verdict, a.seconds, a.on)
+    b = head.verify(Proposal("b", 0, _switched(v0, 3, "lit")), verify)          # moved onto the tentative v1
+    assert b.on == 1 and b.verdict is not None and b.verdict.valid
+    core.stage(b.proposal, b.verdict, b.seconds, b.on)
+    s = core.sync()
+    assert [d.reply.code for d in s.decisions] == [ACCEPTED, ACCEPTED] and len(s.updates) == 1
+    assert core.version == 2 and core.model.symbols[2].attributes["watts"] == "60"
+    assert [core.model.symbols[i].type for i in (1, 2, 3)] == ["lit", "lamp", "lit"]
+    # two on one base switching the same lamp: the second overlaps the first, on the head too
+    c = head.verify(Proposal("c", 2, _switched(core.model, 1, "lamp")), verify)
+    d = head.verify(Proposal("d", 2, _switched(core.model, 1, "lamp")), verify)
+    assert c.on == 2 and d.verdict is None
+    decisions = [core.stage(v.proposal, v.verdict, v.seconds, v.on) for v in (c, d)]
+    assert [x.reply.code for x in decisions] == [ACCEPTED, STALE] and "based on v2" in decisions[1].reply.reason
+    core.sync()

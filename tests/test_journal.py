@@ -154,3 +154,72 @@ def test_a_torn_change_record_is_dropped_and_a_journal_of_whole_records_still_re
         j.append("proposal" if v else "init", {"model": w.to_dict(), "mission": "{ 100:room }"})
     j.close()
     assert ExecutiveCore(LAMPS, lamps_world(), "", Journal(old), verify).version == 2
+
+
+WRITE_FAILS = r'''
+import json, resource, signal, sys
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)      # a write past the limit fails instead of killing us
+from agm.runtime.journal import Journal
+
+j = Journal(sys.argv[1])
+j.append("init", {"model": {"version": 0, "symbols": [], "links": []}, "mission": "m0"})
+path = j.journal_path
+durable = path.stat().st_size
+j.write("mission", {"mission": "one"})            # a batch: written, not yet synced
+j.write("mission", {"mission": "two"})
+out = {"written": path.stat().st_size > durable, "pending": j.pending}
+_, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+resource.setrlimit(resource.RLIMIT_FSIZE, (path.stat().st_size + 10, hard))     # the disk is full
+try:
+    j.write("mission", {"mission": "x" * 100})
+    out["third"] = "written"
+except OSError as e:
+    out["third"] = e.strerror
+out["cut_to_durable"] = path.stat().st_size == durable
+out["after"] = [j.pending, j.seq, j.recover()["mission"]]
+resource.setrlimit(resource.RLIMIT_FSIZE, (hard, hard))                          # space is back
+j.write("mission", {"mission": "three"})
+j.sync()
+j.close()
+rec = Journal(sys.argv[1]).recover()
+out["restarted"] = [rec["seq"], rec["mission"]]
+print(json.dumps(out))
+'''
+
+
+def test_a_failed_write_cuts_the_journal_back_to_its_last_durable_record_not_its_last_written(tmp_path):
+    """Group commit writes a batch of records before one fsync; a write that fails (a full
+    disk: RLIMIT_FSIZE in a child) must take the unsynced records before it with it, none
+    of which was acknowledged, so that the core reloads exactly the durable state."""
+    import json
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-c", WRITE_FAILS, str(tmp_path / "state")], capture_output=True, text=True,
+                       cwd=ROOT, timeout=60)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["written"] and out["pending"] == 2
+    assert out["third"] == "File too large" and out["cut_to_durable"]
+    assert out["after"] == [0, 1, "m0"]                   # seq and state as last durable
+    assert out["restarted"] == [2, "three"]
+
+
+def test_records_written_in_a_batch_are_durable_with_one_fsync_and_snapshot_on_schedule(tmp_path, monkeypatch):
+    """``write`` defers the fsync to ``sync``; a due snapshot is taken at the durable point."""
+    import os
+    fsyncs: list[int] = []
+    real = os.fsync
+    j = Journal(tmp_path, snapshot_every=4)
+    j.append("init", {"model": lamps_world(2).to_dict(), "mission": "m"})
+    monkeypatch.setattr(os, "fsync", lambda fd: (fsyncs.append(fd), real(fd))[1])
+    for i in range(3):
+        j.write("mission", {"mission": f"m{i}"})
+    assert fsyncs == [] and j.pending == 3
+    j.sync(full=lambda: {"model": lamps_world(2).to_dict(), "mission": "m2"})
+    assert len(fsyncs) >= 1 and j.pending == 0 and (tmp_path / "snapshot.json").exists()   # 4 records: due
+    n = len(fsyncs)
+    j.sync()
+    assert len(fsyncs) == n                                # nothing written since: no fsync
+    j.close()
+    rec = Journal(tmp_path).recover()
+    assert rec["seq"] == 4 and rec["mission"] == "m2"

@@ -9,18 +9,25 @@ record only the new ``mission``; the first record of a fresh state, and every
 snapshot, hold the whole state (``model`` and ``mission``).  Recovery starts
 from the snapshot (or that first record) and applies the records after it in
 order; each applies exactly once (``seq`` says which come after).  ``append``
-returns only after the line is on disk (fsync), and the executive replies to
-a proposal only after that, so an accepted proposal is never lost.  A torn
-last line (a crash mid-write, whose change was therefore never acknowledged)
-is dropped with a warning; damage anywhere else is an error, never silently
-skipped.
+returns only after the line is on disk (fsync).  ``write`` writes a record
+without the fsync: it is durable after the next ``sync()``, one fsync for
+every record written since the last (the executive's group commit: it writes
+a batch of accepted proposals, syncs once, and only then replies to any of
+them), so an acknowledged change is never lost.  A torn last line (a crash
+mid-write, whose change was therefore never acknowledged) is dropped with a
+warning; damage anywhere else is an error, never silently skipped.
 
 Attribute updates are journaled as *deltas* (``append_delta``: the changed
-attributes only, no fsync).  ``sync()`` makes every delta written so far
-durable with one fsync (the executive calls it once per batch, before it
-republishes the batch); a full record (``append``) syncs pending deltas with
-it.  The executive snapshots after ``checkpoint_every`` deltas (``sync``
-with the state), so recovery never replays many.
+attributes only, no fsync), made durable by ``sync()`` the same way (the
+executive syncs once per batch, before it republishes the batch); a record
+written with ``append`` syncs everything written before it.  The executive
+snapshots after ``checkpoint_every`` deltas (``sync`` with ``checkpoint``), so
+recovery never replays many.
+
+A write or fsync that fails (a full disk) cuts the journal back to the last
+durable record: every record written since that was not synced is gone, and
+the caller, which acknowledged none of them, reloads its state with
+``recover()``.
 
 Every ``snapshot_every`` records of proposals and missions the state is
 written to ``snapshot.json`` (atomically: temporary file, fsync, rename), the
@@ -68,8 +75,9 @@ class Journal:
         self.seq = 0
         self._since_snapshot = 0
         self._fh: IO[bytes] | None = None
-        self.pending = 0                 # deltas written but not yet synced
+        self.pending = 0                 # records written but not yet synced
         self.deltas_since_full = 0
+        self._last: dict[str, Any] = {}  # the last record written
 
     # -- recovery ----------------------------------------------------------------
     def _own(self) -> None:
@@ -154,13 +162,16 @@ class Journal:
             self._fh.write(data)
             self._fh.flush()
         except OSError:
-            self._undo(self._size)     # no half record stays behind (a full disk, a size limit)
+            self._undo(self._durable)  # no half record stays behind (a full disk, a size limit), nor one unsynced
             raise
         self._size += len(data)
+        self.pending += 1
+        self._last = rec
 
     def _undo(self, size: int) -> None:
-        """Cut the journal back to ``size`` bytes (the end of a record) after a failed
-        write; the records after it were never acknowledged.  seq follows."""
+        """Cut the journal back to ``size`` bytes (the end of the last durable record)
+        after a failed write or fsync; the records after it were never acknowledged.
+        seq follows."""
         if self._fh is not None:
             try:
                 self._fh.close()
@@ -173,22 +184,25 @@ class Journal:
         self.recover()                 # sets seq to the last record's
 
     def append(self, kind: str, body: dict[str, Any], full: State | None = None, **detail: Any) -> dict[str, Any]:
-        """Write one record durably (with any pending deltas before it).  ``body``
-        holds the whole state ('model' and 'mission'), or what changed: a 'change'
-        (``model_change``) and/or a new 'mission'.  ``full()`` gives the whole state
-        when a snapshot is due.  On OSError (a full disk) the journal is cut back to
-        its last durable record, pending deltas included, and the error is raised:
-        the caller acknowledges nothing and reloads its state with ``recover()``."""
+        """Write one record durably (with every record written before it): ``write``,
+        then ``sync``.  ``full()`` gives the whole state when a snapshot is due.  On
+        OSError (a full disk) the journal is cut back to its last durable record and
+        the error is raised: the caller acknowledges nothing and reloads its state
+        with ``recover()``."""
+        rec = self.write(kind, body, **detail)
+        self.sync(full=(lambda: rec) if "model" in rec else full)
+        return rec
+
+    def write(self, kind: str, body: dict[str, Any], **detail: Any) -> dict[str, Any]:
+        """Write one record, durable only after the next ``sync()``.  ``body`` holds the
+        whole state ('model' and 'mission'), or what changed: a 'change'
+        (``model_change``) and/or a new 'mission'.  On OSError the journal is cut back
+        to its last durable record (every record not yet synced goes with it) and the
+        error is raised."""
         self.seq += 1
         rec = {"seq": self.seq, "time": time.time(), "kind": kind, **body, "detail": detail}
         self._write(rec)
-        self.sync(force=True)
         self._since_snapshot += 1
-        if self._since_snapshot >= self.snapshot_every:
-            if "model" in rec:
-                self._try_snapshot(rec)
-            elif full is not None:
-                self._try_snapshot({**rec, **full()})
         return rec
 
     def _try_snapshot(self, rec: dict[str, Any]) -> None:
@@ -205,16 +219,16 @@ class Journal:
         self.seq += 1
         rec = {"seq": self.seq, "time": time.time(), "kind": kind, "delta": delta, "detail": detail}
         self._write(rec)
-        self.pending += 1
         self.deltas_since_full += 1
         return rec
 
-    def sync(self, force: bool = False, full: State | None = None) -> None:
-        """Make everything written so far durable (one fsync); then, given the whole
-        state ``full()``, snapshot it (the executive does after many deltas).  On
-        OSError the journal is cut back to what was durable before, and the error
-        raised."""
-        if self._fh is None or not (self.pending or force):
+    def sync(self, full: State | None = None, checkpoint: bool = False) -> None:
+        """Make every record written so far durable (one fsync); then, given the whole
+        state ``full()``, snapshot it when one is due: after ``snapshot_every``
+        records of changes, or when ``checkpoint`` says so (the executive does after
+        many deltas).  On OSError the journal is cut back to what was durable before,
+        every record since gone, and the error raised."""
+        if self._fh is None or not self.pending:
             return
         try:
             self._fh.flush()
@@ -224,9 +238,10 @@ class Journal:
             raise
         self.pending = 0
         self._durable = self._size
-        if full is not None:
-            self._try_snapshot({"seq": self.seq, "time": time.time(), "kind": "checkpoint", **full(),
-                                "detail": {}})
+        if full is not None and (checkpoint or self._since_snapshot >= self.snapshot_every):
+            last = {"kind": "checkpoint", "detail": {}} if checkpoint else self._last
+            self._try_snapshot({"seq": self.seq, "time": time.time(), "kind": last["kind"],
+                                "detail": last["detail"], **full()})
 
     def snapshot(self, rec: dict[str, Any]) -> None:
         tmp = self.snapshot_path.with_suffix(".json.tmp")

@@ -2,19 +2,33 @@
 
 Threads: zenoh callbacks only enqueue (proposals, attribute updates, mission
 changes) or answer from the latest published bytes (model, plan, mission get);
-a proposal built on a version neither current nor recent is answered stale
-at once, from the callback, without decoding its model; one verify worker
-decodes the others, moves one built on a recent version onto the current one
-(when its change overlaps nothing changed since) and verifies it (asking the
-planner service, or in-process when none answers in time) against the current
-model, one at a time up to its commit, so that the next is verified against
-the model this one made;
-one command worker mutates the core (commits verdicts, applies attribute
-updates and missions), so a slow verification never holds up attribute
-updates; one plan worker asks the planner service (or plans in-process) and
-publishes plans.
+a proposal built on a version neither current, tentative nor recent is
+answered stale at once, from the callback, without decoding its model.
+
+One verify worker decodes the others in arrival order and verifies each
+(asking the planner service, or in-process when none answers in time) against
+the tentative head (``core.Head``): the model the proposals it verified valid
+so far will make once committed, so it never waits for a commit.  One built
+on an older version is moved onto the head when its change overlaps nothing
+changed since.
+
+One command worker mutates the core: it stages the verdicts in the order
+verified (each accepted change journaled without an fsync), applies attribute
+updates and missions, and when no more proposals are on their way (or after
+``proposals_batch`` of them, or ``proposals_delay`` seconds) reaches a durable
+point: one fsync for the whole batch, then the batch's attribute updates
+republished, the model published once, a reply to each of its proposals, and
+one replan.  Nothing is acknowledged before the
+fsync that made it durable; if that fails, every proposal of the batch is
+answered ``unavailable`` and the verify worker's head starts again from the
+durable model.  A slow verification never holds up attribute updates.
+
+One plan worker asks the planner service (or plans in-process) and publishes
+plans; while proposals are still being verified or committed it waits for them
+(at most ``replan_delay``), so that it plans once for the model they make.
 """
 
+import collections
 import dataclasses
 import logging
 import queue
@@ -55,7 +69,7 @@ from agm.runtime.protocol import (
 from agm.runtime.service import spec_for
 from agm.verify import Verifier
 from agm.worldio import load_world
-from agm_services.executive.core import ExecutiveCore, Verdict, stale_reply, verify_here
+from agm_services.executive.core import ExecutiveCore, Head, Verdict, Verified, stale_reply, verify_here
 
 LOCAL_VERIFY = 0.05  # s: default of ``local_verify``, what verification the executive does itself
 
@@ -77,13 +91,25 @@ class ExecutiveService:
                                   Journal(state_dir, int(comp.get("snapshot_every", 20)),
                                           int(comp.get("keep_segments", 8))), self._verify,
                                   int(comp.get("checkpoint_every", 5000)), int(comp.get("recent_versions", 64)))
-        # Attribute updates are applied in batches: one fsync, then the batch is republished
-        # (durable before anyone sees it).  A batch ends when the queue is empty, after
-        # attributes_batch updates, or attributes_delay seconds after its first update.
+        # Proposals and attribute updates are committed in batches: one fsync, then the
+        # batch's proposals are answered, its updates republished (durable before anyone sees
+        # them), the model published once and one replan asked for.  A batch with proposals
+        # ends after proposals_batch of them, proposals_delay seconds after its first, or as
+        # soon as no command is waiting and no more proposals are on their way (the verify
+        # worker holds some, or agents not in the batch have lately been proposing at a rate
+        # that brings one within proposals_delay: one agent alone, or agents taking turns,
+        # never wait).  One of attribute updates alone ends after attributes_batch updates, or
+        # when no command is waiting attributes_delay seconds after its first.
+        self.proposals_batch = int(comp.get("proposals_batch", 64))
+        self.proposals_delay = float(comp.get("proposals_delay", 0.02))
         self.attributes_batch = int(comp.get("attributes_batch", 256))
         self.attributes_delay = float(comp.get("attributes_delay", 0.005))
-        self.pending_attributes: list[bytes] = []
-        self.pending_since = 0.0
+        self.replan_delay = float(comp.get("replan_delay", 0.1))   # see plan_loop
+        self.verifying = False             # the verify worker holds a proposal (not yet a command)
+        self.arrivals: collections.deque = collections.deque(maxlen=64)   # (monotonic, agent) it took
+        self.batch: list[tuple] = []       # (query, Verified) of the proposals staged, in order
+        self.pending_since = 0.0           # when the first update or proposal of the batch came
+        self.head = Head(self.core)
         self.commands: queue.Queue = queue.Queue()
         self.proposals: queue.Queue = queue.Queue()   # (query, payload) for the verify worker
         self.replan = threading.Event()
@@ -105,8 +131,11 @@ class ExecutiveService:
 
     # -- helpers ------------------------------------------------------------------
     def event(self, name: str, **detail) -> None:
-        log.info("event %s v%d %s", name, self.core.version, detail or "")
-        self.node.put(self.node.keys.events, encode_event(Event(self.name, name, self.core.version, detail)))
+        self.event_at(self.core.version, name, detail)
+
+    def event_at(self, version: int, name: str, detail: dict) -> None:
+        log.info("event %s v%d %s", name, version, detail or "")
+        self.node.put(self.node.keys.events, encode_event(Event(self.name, name, version, detail)))
 
     def _verify(self, current, proposed) -> Verdict:
         # A small change is verified here within ``local_verify`` seconds: the planner service's
@@ -169,7 +198,7 @@ class ExecutiveService:
         holds, so neither its model is decoded nor does it wait behind verifications.
         False when it is not (or cannot tell: the worker answers it in full)."""
         base, version = peek_int(payload, "base_version"), self.version
-        if base is None or base == version or base in self.core.recent:   # recent: the worker may move it
+        if base is None or self.head.known(base):     # the head, tentative or recent: the worker may move it
             return False
         key = str(query.key_expr)
         try:
@@ -185,18 +214,21 @@ class ExecutiveService:
 
     # -- verify worker ----------------------------------------------------------------
     def verify_loop(self, stop: threading.Event) -> None:
-        """Decode and verify proposals in arrival order, against the model
-        current when each is taken; the command worker commits the verdicts."""
+        """Decode and verify proposals in arrival order, against the tentative head;
+        the command worker commits the verdicts in the same order."""
         while not stop.is_set():
             try:
                 query, payload = self.proposals.get(timeout=0.5)
             except queue.Empty:
                 continue
+            self.verifying = True
             try:
                 self.verify_one(query, payload)
             except Exception:
                 log.exception("verifying a proposal failed")
                 query.drop()
+            finally:
+                self.verifying = False
 
     def verify_one(self, query, payload: bytes) -> None:
         if self._answer_if_stale(query, payload):      # the version moved on while it waited
@@ -211,107 +243,140 @@ class ExecutiveService:
         try:
             p = decode_proposal(payload, agent=agent)
         except ProtocolError as e:
-            self.node.reply(query, key, encode_proposal_reply(ProposalReply(False, self.core.version, str(e),
+            self.node.reply(query, key, encode_proposal_reply(ProposalReply(False, self.version, str(e),
                                                                             MALFORMED)))
             query.drop()
-            self.event("proposal_rejected", agent=agent, code=MALFORMED, reason=str(e))
+            self.commands.put(("event", None, ("proposal_rejected", {"agent": agent, "code": MALFORMED,
+                                                                     "reason": str(e)})))
             return
-        model, verdict, seconds, built_on = self.core.model, None, 0.0, p.base_version
-        if p.base_version != model.version:
-            p = self.core.moved(p) or p     # built on an older version: the same change on this one
-        if p.base_version == model.version:
-            t0 = time.perf_counter()
-            verdict = self._verify(model, p.model)
-            seconds = time.perf_counter() - t0
-        committed = threading.Event()
-        self.commands.put(("proposal", query, (p, verdict, seconds, built_on, committed)))
-        if verdict is not None and verdict.valid:
-            # the next proposal is verified against the model this one makes: wait for it
-            committed.wait(timeout=5.0)
+        self.arrivals.append((time.monotonic(), agent))
+        # on the head (moved there from an older base); committed in this order
+        self.commands.put(("proposal", query, self.head.verify(p, self._verify)))
 
     # -- command worker ---------------------------------------------------------------
     def command_loop(self, stop: threading.Event) -> None:
         while not stop.is_set():
             timeout = 0.5
-            if self.pending_attributes:
+            if self.batch:         # commit what is staged, unless more proposals are on their way
+                timeout = max(0.0, self.pending_since + self.proposals_delay - time.monotonic()) \
+                    if self._more_coming() else 0.0
+            elif self.core.unsynced_updates:
                 timeout = max(0.0, self.pending_since + self.attributes_delay - time.monotonic())
             try:
                 kind, query, payload = self.commands.get(timeout=timeout) if timeout > 0 else \
                     self.commands.get_nowait()
             except queue.Empty:
-                self.flush_attributes()
+                self.flush()
                 continue
             try:
                 getattr(self, f"do_{kind}")(query, payload)
             except Exception:
                 log.exception("handling %s failed", kind)
             finally:
-                if query is not None:
+                if query is not None and kind != "proposal":   # a proposal is answered at its durable point
                     query.drop()
-            if self.pending_attributes and (len(self.pending_attributes) >= self.attributes_batch
-                                            or self.commands.empty()
-                                            and time.monotonic() >= self.pending_since + self.attributes_delay):
-                self.flush_attributes()
-        self.flush_attributes()
+            if self._flush_due():
+                self.flush()
+        self.flush()
 
-    def flush_attributes(self) -> None:
-        """Make the batch of attribute updates durable (one fsync), then republish it."""
-        if not self.pending_attributes:
-            return
-        batch, self.pending_attributes = self.pending_attributes, []
-        try:
-            self.core.sync()
-        except OSError as e:      # a full disk: the batch is dropped, never republished
-            log.error("attribute updates not durable (%s): %d dropped", e.strerror or e, len(batch))
-            self.event("attributes_rejected", reason=f"cannot be made durable ({e.strerror or e}); "
-                                                     f"{len(batch)} updates dropped")
-            return
-        self.model_bytes = encode_model(self.core.model)
-        for b in batch:
-            self.node.put(self.node.keys.model_attributes, b)
+    def _verifying(self) -> bool:
+        """Whether the verify worker holds or has queued proposals (their commands will follow)."""
+        return self.verifying or not self.proposals.empty()
 
-    def do_proposal(self, query, verified) -> None:
-        p, verdict, seconds, built_on, committed = verified
-        try:
-            self.flush_attributes()                      # earlier updates first
-            d = self.core.commit(p, verdict, seconds, built_on)     # journaled before we answer
-            self.version = self.core.version
-            self.node.reply(query, str(query.key_expr), encode_proposal_reply(d.reply))
-        finally:
-            committed.set()
-        if d.reply.code == ACCEPTED:
-            self.event("proposal_accepted", agent=d.agent, rules=list(d.rules), verify_seconds=round(d.seconds, 4),
-                       base_version=built_on)
+    def _more_coming(self) -> bool:
+        """Whether more proposals are likely to join the batch within proposals_delay: the
+        verify worker holds some, or agents not in the batch (one in it waits for its
+        answer) proposed lately at a rate that brings one within the delay."""
+        if self._verifying():
+            return True
+        now, window = time.monotonic(), 5 * self.proposals_delay
+        mine = {v.proposal.agent for _, v in self.batch}
+        others = sum(1 for t, a in list(self.arrivals) if now - t < window and a not in mine)
+        return others / window * self.proposals_delay >= 0.5     # proposals expected within the delay
+
+    def _flush_due(self) -> bool:
+        n, updates = len(self.batch), self.core.unsynced_updates
+        if not n and not updates:
+            return False
+        if n >= self.proposals_batch or updates >= self.attributes_batch:
+            return True
+        now = time.monotonic()
+        if n:     # a proposal waits for no more than a short burst of commands and verdicts
+            return now >= self.pending_since + self.proposals_delay or \
+                self.commands.empty() and not self._more_coming()
+        return now >= self.pending_since + self.attributes_delay and self.commands.empty()
+
+    def _pending(self) -> None:
+        if not self.batch and not self.core.unsynced_updates:
+            self.pending_since = time.monotonic()
+
+    def flush(self) -> None:
+        """The durable point: one fsync for the proposals and attribute updates staged
+        since the last, then the answers, the updates republished, the model published
+        once, the events, and one replan."""
+        if not self.batch and not self.core.unsynced_updates and not self.core.staged:
+            return
+        batch, self.batch = self.batch, []
+        s = self.core.sync()
+        self.version = self.core.version
+        if len(s.decisions) != len(batch):       # cannot be: one decision per proposal staged
+            log.error("%d decisions for %d proposals staged", len(s.decisions), len(batch))
+        accepted = any(d.reply.code == ACCEPTED for d in s.decisions)
+        for u in s.updates:
+            self.node.put(self.node.keys.model_attributes, encode_attributes(u))
+        if accepted:          # before the replies: an agent that asks for the model gets the one its reply names
             self.publish_model()
+        elif s.updates:
+            self.model_bytes = encode_model(self.core.model)
+        for (query, v), d in zip(batch, s.decisions):
+            self.node.reply(query, str(query.key_expr), encode_proposal_reply(d.reply))
+            query.drop()
+            if d.reply.code != ACCEPTED and v.verdict is not None and v.verdict.valid:
+                self.head.broken(v.epoch)        # the head it made never came to be
+        if s.dropped:
+            why = "a write failed" if s.error is None else s.error.strerror or str(s.error)
+            log.error("attribute updates not durable (%s): %d dropped", why, s.dropped)
+            self.event("attributes_rejected", reason=f"cannot be made durable ({why}); {s.dropped} updates dropped")
+        for (_, v), d in zip(batch, s.decisions):
+            if d.reply.code == ACCEPTED:
+                self.event_at(d.reply.version, "proposal_accepted",
+                              {"agent": d.agent, "rules": list(d.rules), "verify_seconds": round(d.seconds, 4),
+                               "base_version": v.proposal.base_version})
+            else:
+                self.event_at(d.reply.version, "proposal_rejected",
+                              {"agent": d.agent, "code": d.reply.code, "reason": d.reply.reason})
+        if accepted:
             self.cancel.set()
             self.replan.set()
-        else:
-            self.event("proposal_rejected", agent=d.agent, code=d.reply.code, reason=d.reply.reason)
+
+    def do_proposal(self, query, v: Verified) -> None:
+        self._pending()
+        try:
+            self.core.stage(v.proposal, v.verdict, v.seconds, v.on)
+        except Exception:
+            query.drop()       # not staged: nobody answers it
+            raise
+        self.batch.append((query, v))     # answered at the batch's durable point
 
     def do_attributes(self, _query, sample) -> None:
         key, payload = sample
+        self._pending()
         try:
             agent = self.node.keys.sender(key, "attributes")     # the key says who sent it
-            u = self.core.update_attributes(decode_attributes(payload, agent=agent))
+            self.core.update_attributes(decode_attributes(payload, agent=agent))
         except ProtocolError as e:
             log.warning("attribute update rejected: %s", e)
             self.event("attributes_rejected", reason=str(e))
-            return
-        except OSError as e:      # a full disk: the update is not applied
+        except OSError as e:      # a full disk: the update is not applied (nor what the batch staged before it)
             log.error("attribute update not durable (%s)", e.strerror or e)
-            self.pending_attributes = []     # restore() dropped the batch's unsynced deltas too
             self.event("attributes_rejected", reason=f"cannot be made durable ({e.strerror or e})")
-            return
-        if not self.pending_attributes:
-            self.pending_since = time.monotonic()
-        self.pending_attributes.append(encode_attributes(u))
 
     def do_event(self, _query, event) -> None:
         name, detail = event
         self.event(name, **detail)
 
     def do_mission(self, query, payload) -> None:
-        self.flush_attributes()
+        self.flush()                 # what came before it first
         try:
             text = decode_mission(payload)
         except ProtocolError as e:
@@ -366,6 +431,12 @@ class ExecutiveService:
         while not stop.is_set():
             if not self.replan.wait(timeout=0.5):
                 continue
+            # Proposals still being verified or committed would make this model old before its
+            # plan is out, and the plan would be thrown away: plan once they are in (waiting at
+            # most replan_delay seconds: a verification that takes long does not hold it up).
+            due = time.monotonic() + self.replan_delay
+            while (self.batch or self._verifying()) and time.monotonic() < due and not stop.is_set():
+                time.sleep(0.002)
             self.replan.clear()
             self.cancel.clear()
             model, mission, text = self.core.snapshot()
