@@ -278,7 +278,7 @@ def _proposer(endpoint: str, name: str, lamp: int, start_at, seconds: float, bac
         a = node.get_one(k.model, timeout=5.0)
         on_model(a.payload)
         backoff = Backoff(random.Random(lamp))
-        replies: list[tuple[float, str]] = []     # (reply ms, code)
+        replies: list[tuple[float, str, float]] = []     # (reply ms, code, s into the run when sent)
         waits: list[float] = []                   # ms from first attempt to acceptance
         q.put("ready")
         # every proposer is up: all start at once (the start is set a second ahead; 64 threads
@@ -303,7 +303,7 @@ def _proposer(endpoint: str, name: str, lamp: int, start_at, seconds: float, bac
             t1 = time.perf_counter()
             reply = decode_proposal_reply(a.payload) if a is not None and a.ok else None
             code = reply.code if reply is not None else "no reply"
-            replies.append(((t1 - t0) * 1000, code))
+            replies.append(((t1 - t0) * 1000, code, time.time() - begin - (t1 - t0)))
             if code == "accepted":
                 waits.append((t1 - first) * 1000)
                 first = None
@@ -389,11 +389,15 @@ def bench_contention(tmp: Path, proposers: list[int], seconds: float, backoff: b
         accepted = [x["waits"] for x in res]
         n_accepted = sum(map(len, accepted))
         out.append({"agents": n, "pace": pace, "cpu": cpu, "accepted": n_accepted, "rate": n_accepted / seconds,
-                    "stale": sum(c == "stale" for _, c in replies),
-                    "other": sum(c not in ("stale", "accepted") for _, c in replies),
-                    "reply": [ms for ms, _ in replies], "wait": [w for ws in accepted for w in ws],
+                    "stale": sum(c == "stale" for _, c, _ in replies),
+                    "other": sum(c not in ("stale", "accepted") for _, c, _ in replies),
+                    "reply": [ms for ms, _, _ in replies], "wait": [w for ws in accepted for w in ws],
+                    "reply_steady": [ms for ms, _, at in replies if at >= WARM_UP],
                     "served": sum(bool(ws) for ws in accepted), "min": min(map(len, accepted))})
     return out
+
+
+WARM_UP = 1.0   # s: the start of a run, left out of the steady-state column
 
 
 def pct(xs, q):
@@ -448,6 +452,7 @@ def contention_table(res: list[dict], args) -> str:
 
     rows = [[f"{x['agents']}" + (f", paced ({x['pace']:.2f} s)" if x["pace"] else ""), f"{x['rate']:.0f}",
              f"{100 * x['rate'] / base:.0f} %" if base else "-", ms(x["reply"], 50), ms(x["reply"], 99),
+             ms(x["reply_steady"], 99),
              ms(x["wait"], 50), ms(x["wait"], 99), f"{x['stale'] / max(1, x['accepted']):.1f}",
              f"{x['served']} / {x['agents']}", x["min"], x["other"],
              " / ".join(f"{1000 * x['cpu'][k] / max(1, x['accepted']):.1f}"
@@ -456,12 +461,14 @@ def contention_table(res: list[dict], args) -> str:
     return "\n".join([
         f"### Proposals from many agents ({args.seconds:g} s each, one-step lamp switches on a 64-lamp model, "
         f"executive-verified, {'back-off' if not args.no_backoff else 'no back-off'}; {load()})", "",
-        table(["agents", "accepted/s", "of 1 agent", "reply p50 ms", "reply p99 ms", "to accept p50 ms",
+        table(["agents", "accepted/s", "of 1 agent", "reply p50 ms", "reply p99 ms",
+               f"reply p99 ms after {WARM_UP:g} s", "to accept p50 ms",
                "to accept p99 ms", "stale per accept", "agents served", "fewest accepted", "errors",
                "CPU ms per accept (agents / router / executive / planner)"], rows), "",
         "Each agent proposes as soon as it holds the model its last reply named (*paced*: after a random "
         "pause of that mean, the first one too, so that the agents together offer 80 % of what one agent got). "
-        "*reply*: one proposal's round trip, whatever its answer; *to accept*: from an agent's first try of a "
+        "*reply*: one proposal's round trip, whatever its answer (*after 1 s*: of the proposals sent after "
+        "the run's first second, its start-up left out); *to accept*: from an agent's first try of a "
         "change to its acceptance, stale retries included; *errors*: no reply, or an error reply; *CPU*: "
         "of the agents' processes and of each service, over the run, per accepted proposal. Targets: at 64 "
         "agents >= 80 % of one agent's accepted/s, reply p99 <= 100 ms, every agent served.", ""])
