@@ -172,7 +172,10 @@ def verification(args) -> str:
             assert ok
         cpu.sort()
         rows.append([len(w.symbols), fmt_s(cpu[len(cpu) // 2]), fmt_s(cpu[-1])])
-    out = [table(["model symbols", "one-step proposal CPU p50", "max"], rows), ""]
+    out = [table(["model symbols", "one-step proposal CPU p50", "max"], rows),
+           "", "Each proposal on a new model version (new objects made just before it, as the executive "
+               "decodes one; nothing cached per model); *max* is the first, which builds the link indexes "
+               "(and pays any garbage collection that comes due).", ""]
     whole = []
     for family in args.families:
         for n in (scenarios.QUICK[family] if args.quick else scenarios.FAMILIES[family][0]):
