@@ -82,6 +82,18 @@ def test_a_settings_file_is_checked_before_anything_starts(tmp_path):
     assert not (tmp_path / "state").exists()                # nothing started
 
 
+def test_every_component_setting_a_service_reads_is_one_the_settings_check_knows():
+    # a key read with comp.get("...") but not declared would be refused as unknown in a settings file
+    import re
+
+    from agm.runtime.settings import COMPONENT_KEYS
+    read = set()
+    for path in [*(ROOT / "services").rglob("*.py"), *(ROOT / "agm" / "runtime").glob("*.py")]:
+        read |= set(re.findall(r'\bcomp(?:onent)?(?:\.get\(|\[)"([a-z_]+)"', path.read_text(encoding="utf-8")))
+    assert {"proposals_batch", "local_verify", "attributes_batch"} <= read     # (the scan finds them)
+    assert sorted(read - set(COMPONENT_KEYS)) == []
+
+
 def test_agm_ls_lists_the_robots_and_their_live_components(tmp_path):
     from harness import Stack, executive, planner
     with Stack(tmp_path, "lsbot", [executive(), planner()]) as st:

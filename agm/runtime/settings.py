@@ -105,6 +105,7 @@ COMPONENT_KEYS: dict[str, type | tuple[type, ...]] = {
     "planner_timeout": (int, float), "local_verify": (int, float), "mode_planning": str, "snapshot_every": int,
     "checkpoint_every": int, "keep_segments": int, "recent_versions": int,
     "attributes_batch": int, "attributes_delay": (int, float),
+    "proposals_batch": int, "proposals_delay": (int, float), "replan_delay": (int, float),
     "kind": str, "rules": list, "delay": (int, float),                               # agents
     "seed": int, "speed": (int, float), "stream_hz": (int, float), "width": int, "height": int,   # sim
     "noise": (int, float), "nearest": str, "mug_on": (int, str), "colour": bool,
