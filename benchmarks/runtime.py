@@ -278,6 +278,10 @@ def _proposer(endpoint: str, name: str, lamp: int, start_at, seconds: float, bac
         a = node.get_one(k.model, timeout=5.0)
         on_model(a.payload)
         backoff = Backoff(random.Random(lamp))
+        # One proposal before the run, on a version the executive does not have (answered
+        # stale at once, nothing changes): an agent's first query on its proposal key sets up
+        # the way there and back, a cost of its start-up, not of the load measured.
+        node.get_one(k.proposal(name), encode_proposal(Proposal(name, 2**40, decode_model(a.payload))), timeout=5.0)
         replies: list[tuple[float, str, float]] = []     # (reply ms, code, s into the run when sent)
         waits: list[float] = []                   # ms from first attempt to acceptance
         q.put("ready")
@@ -465,7 +469,9 @@ def contention_table(res: list[dict], args) -> str:
                f"reply p99 ms after {WARM_UP:g} s", "to accept p50 ms",
                "to accept p99 ms", "stale per accept", "agents served", "fewest accepted", "errors",
                "CPU ms per accept (agents / router / executive / planner)"], rows), "",
-        "Each agent proposes as soon as it holds the model its last reply named (*paced*: after a random "
+        "Each agent makes one proposal before the run (on a version the executive does not have: answered "
+        "stale, nothing changes; its session's first query is a start-up cost), then proposes as soon as it "
+        "holds the model its last reply named (*paced*: after a random "
         "pause of that mean, the first one too, so that the agents together offer 80 % of what one agent got). "
         "*reply*: one proposal's round trip, whatever its answer (*after 1 s*: of the proposals sent after "
         "the run's first second, its start-up left out); *to accept*: from an agent's first try of a "
