@@ -133,6 +133,8 @@ class Matcher:
         if not fixed and len(self.roots) > 1 and len(state.types) > REORDER_FROM:
             bt = state.by_type
             first = min(self.roots, key=lambda n: sum(len(bt.get(t, ())) for t in self.allowed[n]))
+            if first == self.roots[0]:
+                first = None      # the static order: its code is shared, not compiled again
         fn = self._code.get((key, first))
         if fn is None:
             # Python code for a match order pays off only when it runs often: the
