@@ -40,7 +40,7 @@ from .model import LinkKey
 from .state import ORIGIN_DEPTH, Origin, State
 
 if TYPE_CHECKING:
-    from .rewrite import Fingerprint
+    from .rewrite import Fingerprint, Move
 
 # A node's grounding: (abstract label, type).
 Ground = tuple[str, str]
@@ -303,7 +303,8 @@ class RelaxedHeuristic:
         self._cff: dict[frozenset[int], float] = {}
         self._adders: list[list[int]] | None = None
         self._olabels: dict[Origin, str] = {}
-        self._recent: dict[int, tuple[State, dict[int, int]]] = {}
+        self._recent: dict[int, tuple[State | Move, dict[int, int]]] = {}
+        self._probe: list[str] | None = None  # labels whose links move_facts follows
         self._pc_state: State | None = None  # the state whose abstract counts are in _pc
         self._pc: dict[int, int] = {}
 
@@ -801,14 +802,10 @@ class RelaxedHeuristic:
 
     def _child_facts(self, parent: State, state: State) -> frozenset[int]:
         """The abstraction of ``state``, from that of ``parent`` and their difference."""
-        if self._pc_state is not parent:
-            self._pc_state = parent
-            kept = self._recent.pop(id(parent), None)
-            self._pc = kept[1] if kept is not None and kept[0] is parent else self._counts(parent)
         fid = self.eval_fid
         consts = self.consts
         pt, ct = parent.types, state.types
-        counts = dict(self._pc)
+        counts = dict(self._parent_counts(parent))
         po, co = (parent.origin, state.origin) if self.origins else (_NONE, _NONE)
         ol = self.origin_label
 
@@ -886,6 +883,118 @@ class RelaxedHeuristic:
             del recent[next(iter(recent))]
         return frozenset(counts)
 
+    def _parent_counts(self, parent: State) -> dict[int, int]:
+        if self._pc_state is not parent:
+            self._pc_state = parent
+            kept = self._recent.pop(id(parent), None)
+            self._pc = kept[1] if kept is not None and kept[0] is parent else self._counts(parent)
+        return self._pc
+
+    def move_facts(self, mv: Move) -> frozenset[int] | None:
+        """The abstraction of the state ``mv`` would make, from its parent's and
+        the rule's change, without making the state; None where that needs the
+        state (an effect, instance counts)."""
+        if self.counts is not None:
+            return None
+        if self._probe is None:
+            self._probe = sorted({*self.eval_labels, *(k[2] for k in self.absent_fid)})
+        ch = mv.change(self._probe)
+        if ch is None:
+            return None
+        parent = mv.state
+        counts = dict(self._parent_counts(parent))
+        fid, consts = self.eval_fid, self.consts
+        pt = parent.types
+        po = parent.origin if self.origins else _NONE
+        ol = self.origin_label
+        get = counts.get
+        ct: dict[int, str] = {}     # the child's types where they differ
+        co: dict[int, Origin] = ch.origin if self.origins else _NONE
+
+        def lab_p(i: int) -> str:
+            return f"#{i}" if i in consts else (ol(po[i]) if i in po else pt[i])
+
+        def lab_c(i: int) -> str:
+            if i in consts:
+                return f"#{i}"
+            o = co.get(i) or po.get(i)
+            return ol(o) if o is not None else ct.get(i) or pt[i]
+
+        def dec(f: int | None) -> None:
+            if f is not None:
+                k = counts[f] - 1
+                if k:
+                    counts[f] = k
+                else:
+                    del counts[f]
+
+        def inc(f: int | None) -> None:
+            if f is not None:
+                counts[f] = get(f, 0) + 1
+
+        removed, added = ch.removed, ch.added
+        moved = [i for i, _, _ in ch.retyped if i not in consts and i not in po]
+        if moved:
+            # A retyped type-labelled symbol moves its links to another abstract node.
+            pout, pinc = parent.out, parent.inc
+            extra: set[LinkKey] = set()
+            for i in moved:
+                for l in self.eval_labels:
+                    extra.update((i, d, l) for d in pout.get((i, l), ()))
+                    extra.update((s, i, l) for s in pinc.get((i, l), ()))
+            extra -= removed
+            removed = removed | extra
+            added = added | extra
+        for i, t in ch.deleted:
+            dec(fid.get(("T", lab_p(i), t)))
+        for i, old, _ in ch.retyped:
+            dec(fid.get(("T", lab_p(i), old)))
+        for s, d, l in removed:
+            dec(fid.get(("L", lab_p(s), l, lab_p(d))))
+        gone = {i for i, _ in ch.deleted}
+        for i, t in ch.created:
+            ct[i] = t
+        for i, _, t in ch.retyped:
+            ct[i] = t
+        for i, t in ch.created:
+            inc(fid.get(("T", lab_c(i), t)))
+        for i, _, t in ch.retyped:
+            inc(fid.get(("T", lab_c(i), t)))
+        for s, d, l in added:
+            if s not in gone and d not in gone:
+                inc(fid.get(("L", lab_c(s), l, lab_c(d))))
+        absent = self.absent_fid
+        if absent:
+            for key in removed:
+                if (f := absent.get(key)) is not None:
+                    counts[f] = 1
+            for key in added:
+                if (f := absent.get(key)) is not None:
+                    counts.pop(f, None)
+        recent = self._recent
+        recent[id(mv)] = (mv, counts)
+        if len(recent) > RECENT_COUNTS:
+            del recent[next(iter(recent))]
+        return frozenset(counts)
+
+    def applied(self, mv: Move, state: State) -> None:
+        """``state`` is what ``mv`` made: keep the counts ``move_facts`` found for it."""
+        kept = self._recent.pop(id(mv), None)
+        if kept is not None and kept[0] is mv:
+            self._recent[id(state)] = (state, kept[1])
+
+    def move_value(self, which: str, mv: Move) -> float | None:
+        """``which`` ("hmax", "lmcut", "hff") of the state ``mv`` would make, or
+        None where that needs the state (``move_facts``)."""
+        facts = self.move_facts(mv)
+        if facts is None:
+            return None
+        if which == "lmcut":
+            return self._lmcut_of(facts)
+        if which == "hff":
+            return self._hff_of(facts)
+        return self._value(facts, which == "hmax")
+
     def __call__(self, state: State) -> tuple[float, float]:
         """(hmax, hadd) of ``state``; inf when the mission is unreachable even relaxed."""
         facts = self.abstract(state)
@@ -899,6 +1008,9 @@ class RelaxedHeuristic:
     def lmcut(self, state: State, parent: State | None = None) -> float:
         """LM-cut of ``state``: admissible, at least hmax, usually far stronger."""
         facts = self.abstract(state) if parent is None else self._child_facts(parent, state)
+        return self._lmcut_of(facts)
+
+    def _lmcut_of(self, facts: frozenset[int]) -> float:
         v = self._clm.get(facts)
         if v is None:
             if self._adders is None:
@@ -915,6 +1027,9 @@ class RelaxedHeuristic:
         shared sub-goals (the rooms on the way) are not paid again per goal
         fact as in hadd.  Inadmissible; for the fast search."""
         facts = self.abstract(state) if parent is None else self._child_facts(parent, state)
+        return self._hff_of(facts)
+
+    def _hff_of(self, facts: frozenset[int]) -> float:
         v = self._cff.get(facts)
         if v is None:
             v = self._cff[facts] = self._relaxed_plan(facts)

@@ -138,6 +138,12 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
             return h(s)[idx]
         hfun = from_call
     h0 = hfun(start)
+    # A deferred child's value from its move, where the heuristic can (it is built only if it comes out again).
+    which = admissible if optimal else FAST_HEURISTIC
+    move_f: Callable[[str, Move], float | None] | None = getattr(h, "move_value", None)
+    applied_f: Callable[[Move, State], None] | None = getattr(h, "applied", None)
+    if move_f is not None and getattr(h, which, None) != hfun:
+        move_f = applied_f = None
     if h0 == inf:
         return PlanResult(Status.UNSOLVABLE, message="the mission is unreachable even ignoring deletions"), None
     size_cap = None if max_growth is None else len(start.types) + max_growth
@@ -167,7 +173,16 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
     while open_:
         prio, _, _, g, entry, parent, hst, pk, step = heapq.heappop(open_)
         if isinstance(entry, Move):
+            if hst is None and move_f is not None and (hst := move_f(which, entry)) is not None:
+                # Evaluated from the move: a child whose f rises goes back unbuilt.
+                if hst == inf:
+                    continue
+                if (p := _prio(optimal, g, hst)) > prio + 1e-9:
+                    heapq.heappush(open_, (p, -g, next(tie), g, entry, None, hst, pk, None))
+                    continue
             step, st = entry.apply()
+            if applied_f is not None:
+                applied_f(entry, st)
         else:
             st = entry
         if hst is None:

@@ -14,14 +14,15 @@ rule deleted are dropped.
 from __future__ import annotations
 
 import weakref
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
+from typing import NamedTuple
 
 from . import formula as F
 from .grammar import ComboRule, Grammar, Rule
 from .matching import Binding, EffectOp, Matcher, compile_effect
-from .model import GEOMETRIC_LABELS, WorldModel
+from .model import GEOMETRIC_LABELS, LinkKey, WorldModel
 from .plans import Step
-from .state import ORIGIN_DEPTH, State, StateKey, origin_size
+from .state import ORIGIN_DEPTH, Origin, State, StateKey, origin_size
 
 
 class CompiledRule:
@@ -105,18 +106,62 @@ class CompiledRule:
             origin = dict(origin)
             parent = state.origin
             for n, _ in self.created:
-                ctx = [parent.get(b[u], b[u]) for u in self.context[n]]
-                # "a mug on the table found in room 3", not "a mug on some table"; bounded.
-                while 1 + sum(origin_size(e) for e in ctx if isinstance(e, tuple)) > ORIGIN_DEPTH:
-                    i = max((i for i, e in enumerate(ctx) if isinstance(e, tuple)),
-                            key=lambda i: origin_size(ctx[i]))  # type: ignore[arg-type]
-                    ctx[i] = b[self.context[n][i]]
-                origin[b[n]] = (self.name, n, tuple(ctx))
+                origin[b[n]] = self.origin_of(n, b, parent)
             for n in self.deleted:
                 origin.pop(b[n], None)
         nxt = state.derive(types, frozenset(links), nid, activated, origin,
                            None if retyped is None else frozenset(retyped))
         return nxt, b
+
+
+    def origin_of(self, n: str, b: Binding, parent: dict[int, Origin]) -> Origin:
+        """Where the symbol created for RHS node ``n`` comes from: "a mug on the
+        table found in room 3", not "a mug on some table"; bounded in depth."""
+        ctx = [parent.get(b[u], b[u]) for u in self.context[n]]
+        while 1 + sum(origin_size(e) for e in ctx if isinstance(e, tuple)) > ORIGIN_DEPTH:
+            i = max((i for i, e in enumerate(ctx) if isinstance(e, tuple)),
+                    key=lambda i: origin_size(ctx[i]))  # type: ignore[arg-type]
+            ctx[i] = b[self.context[n][i]]
+        return (self.name, n, tuple(ctx))
+
+    def change(self, state: State, binding: Binding, labels: Collection[str]) -> Change | None:
+        """What ``apply`` would change, without building the next state; None
+        for a rule with an effect (its change depends on more than the match).
+        The links a deleted symbol loses are listed for ``labels`` only."""
+        if self._effect_fn is not None:
+            return None
+        b = dict(binding)
+        types, links = state.types, state.links
+        nid = state.next_id
+        created = []
+        for n, t in self.created:
+            b[n] = nid
+            created.append((nid, t))
+            nid += 1
+        retyped = [(b[n], types[b[n]], t) for n, t in self.retyped if types[b[n]] != t]
+        removed = {k for s, d, l in self.links_deleted if (k := (b[s], b[d], l)) in links}
+        deleted = [(b[n], types[b[n]]) for n in self.deleted]
+        if deleted:
+            out, inc = state.out, state.inc
+            for i, _ in deleted:
+                for l in labels:
+                    removed.update((i, d, l) for d in out.get((i, l), ()))
+                    removed.update((s, i, l) for s in inc.get((i, l), ()))
+        made = {(b[s], b[d], l) for s, d, l in self.links_created}
+        removed -= made
+        added = made - links
+        origin = {b[n]: self.origin_of(n, b, state.origin) for n, _ in self.created}
+        return Change(created, retyped, deleted, removed, added, origin)
+
+
+class Change(NamedTuple):
+    """A rule application's difference, by symbol id (``CompiledRule.change``)."""
+    created: list[tuple[int, str]]         # (id, type)
+    retyped: list[tuple[int, str, str]]    # (id, old type, new type): only where it differs
+    deleted: list[tuple[int, str]]         # (id, type)
+    removed: set[LinkKey]                  # links of the state that go
+    added: set[LinkKey]                    # links the state lacks that come
+    origin: dict[int, Origin]              # the created symbols' origins
 
 
 class Move:
@@ -135,6 +180,9 @@ class Move:
         nxt, b = self.cr.apply(self.state, self.match)
         return Step(self.cr.name, b, self.cr.rule.hierarchical), nxt
 
+    def change(self, labels: Collection[str]) -> Change | None:
+        return self.cr.change(self.state, self.match, labels)
+
 
 class Applied(Move):
     """A move already applied (a combo rule's, found by applying its parts)."""
@@ -149,6 +197,9 @@ class Applied(Move):
 
     def apply(self) -> tuple[Step, State]:
         return self.step, self.next
+
+    def change(self, labels: Collection[str]) -> Change | None:
+        return None  # (already applied: the next state itself is there)
 
 
 # See grammar_fingerprint: ((name, id, active, plan_cost, needs_activation,

@@ -105,3 +105,61 @@ def test_walls_are_measured_in_order_in_the_relaxation_too(case):
     g, w, m = CASES[case]()
     start, _, h = _heuristic(g, w, m)
     assert h.lmcut(start) == plan(g, w, m).cost
+
+
+def _move_cases():
+    """Small grammars that create, delete and retype (the random conformance
+    generator's), the constructs, and two of the project's families."""
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from agm.problem import load_problem
+    root = Path(__file__).resolve().parent.parent
+    sys.path.insert(0, str(root / "tools"))
+    from conformance_gen import generate
+    tmp = Path(tempfile.mkdtemp(prefix="agm-move-facts-"))
+    for i in range(0, 600, 4):
+        d = tmp / f"c{i}"
+        d.mkdir()
+        for name, text in generate(0, i).items():
+            (d / name).write_text(text)
+        try:
+            p = load_problem(d / "grammar.aggl", d / "world.xml", d / "mission.aggt")
+        except ValueError:
+            continue
+        yield f"random-{i}", p.grammar, p.world, p.mission
+    for d in sorted((root / "tests" / "conformance" / "constructs").glob("*/grammar.aggl")):
+        try:
+            p = load_problem(d, d.with_name("world.xml"), d.with_name("mission.aggt"))
+        except ValueError:
+            continue
+        yield d.parent.name, p.grammar, p.world, p.mission
+    yield ("tables-2", *tables_case(2))
+    yield ("rooms-2", *rooms_case(2))
+
+
+def test_a_childs_abstraction_from_its_move_is_the_one_from_the_child_itself():
+    """``move_facts`` (the state a move would make, never built) agrees with
+    ``_child_facts`` (the state built) on every move of the first states of
+    each case, in every abstraction."""
+    compared = 0
+    for name, g, w, m in _move_cases():
+        engine = Engine.for_grammar(g)
+        start = State.from_model(w)
+        goal = pose(g, m, start)
+        for distinct in ("all", "constants", "auto"):
+            h = RelaxedHeuristic(g, goal.mission, start, distinct=distinct)
+            frontier, seen = [start], 0
+            while frontier and seen < 30:
+                st = frontier.pop(0)
+                seen += 1
+                for mv in engine.moves(st):
+                    facts = h.move_facts(mv)
+                    _, nxt = mv.apply()
+                    if facts is not None:
+                        assert facts == h._child_facts(st, nxt), (name, distinct, mv.cr.name)
+                        assert facts == h.abstract(nxt), (name, distinct, mv.cr.name)
+                        compared += 1
+                    frontier.append(nxt)
+    assert compared > 2000
