@@ -253,8 +253,7 @@ class RelaxedHeuristic:
         self.inc: dict[tuple[str, str], set[str]] = defaultdict(set)
         self._reached_kinds: set[tuple[str, str]] = set()  # ("T", type) / ("L", label) of facts reached lately
         self._orders: dict[tuple[int, frozenset[str]], list[tuple[str, tuple[str, str, bool] | None]]] = {}
-        for f in self.abstract_facts(initial):
-            self._add_reach(f)
+        self._add_reach_all(self.abstract_facts(initial))
         self._check_deadline()
         retypes: list[tuple[Fact, str, str]] = []
         # Semi-naive: after the first round, a rule is grounded again only if a fact
@@ -356,6 +355,24 @@ class RelaxedHeuristic:
     def _check_deadline(self) -> None:
         if self._deadline is not None and time.perf_counter() > self._deadline:
             raise BuildTimeout("the time limit was reached building the heuristic")
+
+    def _add_reach_all(self, facts: set[Fact]) -> None:
+        """``_add_reach`` for many facts at once (a big world's start: one pass per index)."""
+        facts = facts - self.reach
+        self.reach |= facts
+        t_by_label, labels_by_type, out, inc = self.t_by_label, self.labels_by_type, self.out, self.inc
+        types: set[str] = set()
+        labels: set[str] = set()
+        for f in facts:
+            if f[0] == "T":
+                t_by_label[f[1]].add(f[2])
+                labels_by_type[f[2]].add(f[1])
+                types.add(f[2])
+            elif f[0] == "L":
+                out[(f[1], f[2])].add(f[3])
+                inc[(f[3], f[2])].add(f[1])
+                labels.add(f[2])
+        self._reached_kinds |= {("T", t) for t in types} | {("L", lb) for lb in labels}
 
     def _add_reach(self, f: Fact) -> None:
         if f in self.reach:
@@ -821,9 +838,8 @@ class RelaxedHeuristic:
         changed = state.type_changes(parent)
         t_gone = [(i, pt[i]) for i in changed if i in pt and ct.get(i) != pt[i]]
         t_new = [(i, ct[i]) for i in changed if i in ct and pt.get(i) != ct[i]]
-        plinks, clinks = parent.links, state.links
-        removed = plinks - clinks
-        added = clinks - plinks
+        clinks = state.links
+        added, removed = state.link_changes(parent)
         if t_gone or t_new:
             # A kept symbol whose label changes (retyped, not a constant) moves
             # all its links from one abstract node to another.

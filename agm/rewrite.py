@@ -70,16 +70,22 @@ class CompiledRule:
         nid = max(nid, max((b[n] for n, _ in self.created), default=0) + 1)
         for n, t in self.retyped:
             types[b[n]] = t
-        links = set(state.links)
-        for s, d, l in self.links_deleted:
-            links.discard((b[s], b[d], l))
+        # The links are edited as what goes and what comes (the state's own are
+        # never copied one by one): the next state, and its heuristic, need only that.
+        plinks = state.links
+        removed = {k for s, d, l in self.links_deleted if (k := (b[s], b[d], l)) in plinks}
+        added: set[LinkKey] = set()
         if self.deleted:
             gone = {b[n] for n in self.deleted}
             for i in gone:
                 del types[i]
-            links = {k for k in links if k[0] not in gone and k[1] not in gone}
+            removed.update(k for k in plinks if k[0] in gone or k[1] in gone)
         for s, d, l in self.links_created:
-            links.add((b[s], b[d], l))
+            k = (b[s], b[d], l)
+            if k in removed:
+                removed.discard(k)
+            elif k not in plinks:
+                added.add(k)
         retyped = None if same_types else [b[n] for n, _ in self.created] + [b[n] for n, _ in self.retyped] + [
             b[n] for n in self.deleted]      # (effect retypes are added below)
         effect_fn = self._effect_fn  # None exactly when self.effect is None
@@ -93,9 +99,16 @@ class CompiledRule:
                 if op[0] == "+":
                     k = op[1]
                     if k[0] in types and k[1] in types:
-                        links.add(k)
+                        if k in removed:
+                            removed.discard(k)
+                        elif k not in plinks:
+                            added.add(k)
                 elif op[0] == "-":
-                    links.discard(op[1])
+                    k = op[1]
+                    if k in added:
+                        added.discard(k)
+                    elif k in plinks:
+                        removed.add(k)
                 elif op[1] in types:
                     types[op[1]] = op[2]
                     if retyped is not None:
@@ -109,8 +122,9 @@ class CompiledRule:
                 origin[b[n]] = self.origin_of(n, b, parent)
             for n in self.deleted:
                 origin.pop(b[n], None)
-        nxt = state.derive(types, frozenset(links), nid, activated, origin,
-                           None if retyped is None else frozenset(retyped))
+        links = plinks.difference(removed).union(added) if removed or added else plinks
+        nxt = state.derive(types, links, nid, activated, origin,
+                           None if retyped is None else frozenset(retyped), (added, removed))
         return nxt, b
 
 

@@ -13,7 +13,7 @@ over what the parent has computed; nothing outside this module touches them.
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Collection, Iterable
+from collections.abc import Collection, Iterable, Set
 from operator import attrgetter
 from typing import Literal
 
@@ -102,7 +102,7 @@ _new = object.__new__
 
 class State:
     __slots__ = ("types", "links", "next_id", "base", "activated", "origin", "_out", "_in", "_bytype", "_key",
-                 "_touch", "_tkey", "_delta", "_retyped")
+                 "_touch", "_tkey", "_delta", "_retyped", "_ldiff")
     types: dict[int, str]
     links: frozenset[LinkKey]
     next_id: int
@@ -115,8 +115,9 @@ class State:
     _key: StateKey | None
     _touch: frozenset[LinkKey] | None
     _tkey: frozenset[tuple[int, str]] | None
-    _delta: tuple[State, frozenset[LinkKey], frozenset[LinkKey]] | None
+    _delta: tuple[State, Set[LinkKey], Set[LinkKey]] | None
     _retyped: tuple[int, frozenset[int]] | None
+    _ldiff: tuple[int, Set[LinkKey], Set[LinkKey]] | None
 
     def __init__(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int, base: int,
                  activated: frozenset[str] = frozenset(), origin: dict[int, Origin] | None = None):
@@ -139,6 +140,7 @@ class State:
         self._tkey = None  # frozenset(types.items()), cached
         self._delta = None  # (parent, added links, removed links): build indexes from the parent's
         self._retyped = None  # (id of the parent, the symbols whose type differs from the parent's)
+        self._ldiff = None  # (id of the parent, links added, links removed), as the step said
 
     @classmethod
     def from_model(cls, model: WorldModel, geometry: bool = False) -> State:
@@ -150,14 +152,16 @@ class State:
     # -- successors ---------------------------------------------------------
     def derive(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int,
                activated: frozenset[str], origin: dict[int, Origin],
-               retyped: frozenset[int] | None = None) -> State:
+               retyped: frozenset[int] | None = None,
+               link_changes: tuple[Set[LinkKey], Set[LinkKey]] | None = None) -> State:
         """The state a rule application makes from this one (same ``base``).
 
         ``types`` is this state's own dict when the application changed no
         type (then the type index and type key are shared), else a new dict;
         ``retyped``, when known, holds every symbol whose type it changed
         (created and deleted ones included), so that nothing compares the
-        types whole.
+        types whole; ``link_changes``, when known, is (links added, links
+        removed), so that nothing compares the links whole either.
         What this state has computed is carried over cheaply: the links
         touching created symbols are updated from this state's, and its link
         indexes, when built, are patched on the new state's first use."""
@@ -176,14 +180,18 @@ class State:
         if ptouch is None and not plinks:
             ptouch = _EMPTY
         touch: frozenset[LinkKey] | None = None
-        delta: tuple[State, frozenset[LinkKey], frozenset[LinkKey]] | None = None
+        delta: tuple[State, Set[LinkKey], Set[LinkKey]] | None = None
+        if link_changes is not None:
+            nxt._ldiff = (id(self), *link_changes)
+        else:
+            nxt._ldiff = None
         if ptouch is not None or self._out is not None:
-            added = links - plinks
+            added = links - plinks if link_changes is None else link_changes[0]
             if ptouch is not None:
                 new = frozenset(k for k in added if k[0] >= base or k[1] >= base)
                 touch = (ptouch & links) | new if ptouch else new
             if self._out is not None:
-                delta = (self, added, plinks - links)
+                delta = (self, added, plinks - links if link_changes is None else link_changes[1])
         nxt._touch = touch
         nxt._delta = delta
         nxt._out = nxt._in = None
@@ -211,6 +219,14 @@ class State:
         if r is not None and r[0] == id(parent):
             return r[1]
         return frozenset(i for i, _ in self.types.items() ^ parent.types.items())
+
+    def link_changes(self, parent: State) -> tuple[Set[LinkKey], Set[LinkKey]]:
+        """(links added, links removed) from ``parent``'s: as the step that derived
+        this state from ``parent`` said, or else by comparing the links whole."""
+        d = self._ldiff
+        if d is not None and d[0] == id(parent):
+            return d[1], d[2]
+        return self.links - parent.links, parent.links - self.links
 
     def with_activated(self, names: Iterable[str]) -> State:
         """This state with the rules ``names`` activated too; the structure,

@@ -142,7 +142,7 @@ def _move_cases():
 def test_a_childs_abstraction_from_its_move_is_the_one_from_the_child_itself():
     """``move_facts`` (the state a move would make, never built) agrees with
     ``_child_facts`` (the state built) on every move of the first states of
-    each case, in every abstraction."""
+    each case, in every abstraction; so do the link changes a step records."""
     compared = 0
     for name, g, w, m in _move_cases():
         engine = Engine.for_grammar(g)
@@ -157,6 +157,8 @@ def test_a_childs_abstraction_from_its_move_is_the_one_from_the_child_itself():
                 for mv in engine.moves(st):
                     facts = h.move_facts(mv)
                     _, nxt = mv.apply()
+                    added, removed = nxt.link_changes(st)
+                    assert (set(added), set(removed)) == (nxt.links - st.links, st.links - nxt.links)
                     if facts is not None:
                         assert facts == h._child_facts(st, nxt), (name, distinct, mv.cr.name)
                         assert facts == h.abstract(nxt), (name, distinct, mv.cr.name)
