@@ -102,7 +102,7 @@ _new = object.__new__
 
 class State:
     __slots__ = ("types", "links", "next_id", "base", "activated", "origin", "_out", "_in", "_bytype", "_key",
-                 "_touch", "_tkey", "_delta", "_retyped", "_ldiff")
+                 "_touch", "_tkey", "_delta", "_retyped", "_ldiff", "_btfrom")
     types: dict[int, str]
     links: frozenset[LinkKey]
     next_id: int
@@ -118,6 +118,7 @@ class State:
     _delta: tuple[State, Set[LinkKey], Set[LinkKey]] | None
     _retyped: tuple[int, frozenset[int]] | None
     _ldiff: tuple[int, Set[LinkKey], Set[LinkKey]] | None
+    _btfrom: tuple[dict[str, list[int]], dict[int, str], frozenset[int]] | None
 
     def __init__(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int, base: int,
                  activated: frozenset[str] = frozenset(), origin: dict[int, Origin] | None = None):
@@ -141,6 +142,7 @@ class State:
         self._delta = None  # (parent, added links, removed links): build indexes from the parent's
         self._retyped = None  # (id of the parent, the symbols whose type differs from the parent's)
         self._ldiff = None  # (id of the parent, links added, links removed), as the step said
+        self._btfrom = None  # (the parent's type index, its types, the symbols retyped): patch on first use
 
     @classmethod
     def from_model(cls, model: WorldModel, geometry: bool = False) -> State:
@@ -197,11 +199,14 @@ class State:
         nxt._out = nxt._in = None
         if types is self.types:
             nxt._bytype = self._bytype
+            nxt._btfrom = self._btfrom
             nxt._tkey = self._tkey
             nxt._retyped = None
         else:
             nxt._bytype = nxt._tkey = None
             nxt._retyped = None if retyped is None else (id(self), retyped)
+            pbt = self._bytype
+            nxt._btfrom = None if pbt is None or retyped is None else (pbt, self.types, retyped)
             ptkey = self._tkey
             if ptkey is not None and retyped is not None:   # the type key from the parent's: no tuple per symbol
                 pt = self.types
@@ -235,6 +240,7 @@ class State:
                     self.origin)
         nxt._out, nxt._in, nxt._delta = self._out, self._in, self._delta
         nxt._bytype, nxt._touch, nxt._tkey = self._bytype, self._touch, self._tkey
+        nxt._btfrom = self._btfrom
         return nxt
 
     def structure(self) -> tuple[frozenset[tuple[int, str]], frozenset[LinkKey]]:
@@ -255,7 +261,7 @@ class State:
             return False
         out, inc = other.out, other.inc      # built (or patched) on other, immutable from then on
         self._out, self._in, self._delta = out, inc, None
-        self._bytype, self._tkey = other._bytype, other._tkey
+        self._bytype, self._tkey, self._btfrom = other._bytype, other._tkey, other._btfrom
         return True
 
     def to_model(self, version: int = 0) -> WorldModel:
@@ -335,11 +341,28 @@ class State:
 
     @property
     def by_type(self) -> dict[str, list[int]]:
+        """Symbol ids by exact type (read with ``.get``); patched from the parent's
+        where a step retyped, created or deleted a few symbols."""
         bt = self._bytype
         if bt is None:
-            bt = defaultdict(list)
-            for i, t in self.types.items():
-                bt[t].append(i)
+            src = self._btfrom
+            if src is not None:
+                self._btfrom = None
+                pbt, ptypes, retyped = src
+                bt = dict(pbt)
+                types = self.types
+                for i in retyped:
+                    old, new = ptypes.get(i), types.get(i)
+                    if old == new:
+                        continue
+                    if old is not None:
+                        bt[old] = [x for x in bt[old] if x != i]
+                    if new is not None:
+                        bt[new] = [*bt.get(new, ()), i]
+            else:
+                bt = defaultdict(list)
+                for i, t in self.types.items():
+                    bt[t].append(i)
             self._bytype = bt
         return bt
 

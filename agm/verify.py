@@ -23,6 +23,7 @@ import time
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from operator import attrgetter
 from typing import Any
 
 import networkx as nx
@@ -89,7 +90,8 @@ class Verifier:
         if (last is not None and not last.activated and len(model.symbols) == len(last.types)
                 and len(model.links) == len(last.links)):
             types = last.types
-            if all(types.get(i) == s.type for i, s in model.symbols.items()) and last.links == model.links.keys():
+            if types == dict(zip(model.symbols, map(attrgetter("type"), model.symbols.values()))) and \
+                    last.links == model.links.keys():     # (both compared at C speed)
                 nid = max(types, default=0) + 1
                 st = State(types, last.links, nid, nid)
                 st.share_indexes(last)
@@ -206,7 +208,7 @@ class Verifier:
             for m in self._candidate_matches(cr, st, touched):
                 for ids in _id_choices(cr, free_ids, prop, m):
                     nxt, b = cr.apply(st, m, ids)
-                    added, removed = nxt.links - st.links, st.links - nxt.links
+                    added, removed = map(frozenset, nxt.link_changes(st))   # (as the step says: O(change))
                     if not _moves_toward(prop, cr, b, added, removed):
                         continue
                     yield Step(cr.name, b), nxt, nxt.type_changes(st), added, removed

@@ -15,8 +15,10 @@ request:
   (how often each creating rule fires in it), so no retry inflates its time.
 
 Runs are interleaved per instance (native optimal, native fast, FD optimal, FD lama-first), and
-the machine's load average is printed before and after.  Each family ends with a growth
-exponent: the slope of log(time) over log(size) across the sizes solved.
+the machine's load average is printed before and after.  A run under 5 s is repeated
+(``--repeat``, 3 by default, still interleaved: each a new process) and the median shown, on
+both sides alike: a shared machine's speed drifts by tens of percent from one second to the next.
+Each family ends with a growth exponent: the slope of log(time) over log(size) across the sizes solved.
 """
 
 from __future__ import annotations
@@ -118,17 +120,38 @@ def exponent(points: list[tuple[int, float]]) -> str:
     return f"{sum((x - mx) * (y - my) for x, y in pts) / den:.1f}" if den else "-"
 
 
+REPEAT_UNDER = 5.0   # seconds: shorter runs are repeated (--repeat) and their median shown
+
+
+def _short(ds: list[dict]) -> bool:
+    return ds[-1].get("first_s") is not None and ds[-1]["first_s"] < REPEAT_UNDER
+
+
+def _median(ds: list[dict]) -> dict:
+    """The run of median time (an odd count; an even one takes the slower middle)."""
+    timed = sorted((d for d in ds if d.get("first_s") is not None), key=lambda d: d["first_s"])
+    return timed[len(timed) // 2] if timed else ds[0]
+
+
 def planning(args) -> str:
     lines = []
     for family in args.families:
         sizes = scenarios.QUICK[family] if args.quick else scenarios.FAMILIES[family][0]
         rows, growth = [], {k: [] for k in ("opt", "fast", "fdopt", "lama")}
         for n in sizes:
-            opt = fresh(family, n, "native", "optimal", args.time_limit)
-            fast = fresh(family, n, "native", "fast", args.time_limit)
-            pool = opt.get("pool") or fast.get("pool") or None
-            fdo = fresh(family, n, "fd", "optimal", args.time_limit, pool)
-            lama = fresh(family, n, "fd", "fast", args.time_limit, pool)
+            runs: dict[str, list[dict]] = {k: [] for k in ("opt", "fast", "fdopt", "lama")}
+            for rep in range(args.repeat):
+                # Interleaved, each a fresh process; a run over REPEAT_UNDER is not repeated.
+                if not rep or _short(runs["opt"]):
+                    runs["opt"].append(fresh(family, n, "native", "optimal", args.time_limit))
+                if not rep or _short(runs["fast"]):
+                    runs["fast"].append(fresh(family, n, "native", "fast", args.time_limit))
+                pool = runs["opt"][0].get("pool") or runs["fast"][0].get("pool") or None
+                if not rep or _short(runs["fdopt"]):
+                    runs["fdopt"].append(fresh(family, n, "fd", "optimal", args.time_limit, pool))
+                if not rep or _short(runs["lama"]):
+                    runs["lama"].append(fresh(family, n, "fd", "fast", args.time_limit, pool))
+            opt, fast, fdo, lama = (_median(runs[k]) for k in ("opt", "fast", "fdopt", "lama"))
             for k, d in (("opt", opt), ("fast", fast), ("fdopt", fdo), ("lama", lama)):
                 if d.get("cost") is not None:
                     growth[k].append((n, d["first_s"]))
@@ -213,6 +236,8 @@ def main(argv=None) -> int:
     ap.add_argument("--families", default=",".join(scenarios.FAMILIES),
                     help=f"comma-separated, from {', '.join(scenarios.FAMILIES)}")
     ap.add_argument("--time-limit", type=float, default=60.0, help="seconds per planning run (default 60)")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="fresh processes per measurement under 5 s; the median is shown (default 3)")
     ap.add_argument("--verify-limit", type=float, default=5.0, help="verification time limit (default 5 s)")
     ap.add_argument("--markdown", help="also write the tables to this file")
     args = ap.parse_args(argv)

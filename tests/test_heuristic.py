@@ -165,3 +165,28 @@ def test_a_childs_abstraction_from_its_move_is_the_one_from_the_child_itself():
                         compared += 1
                     frontier.append(nxt)
     assert compared > 2000
+
+
+def test_a_type_index_patched_from_the_parent_is_the_one_built_whole():
+    """``State.by_type`` of a state a step made (patched from its parent's) lists
+    the same symbols per type as one built from the state's types."""
+    from collections import defaultdict
+    checked = 0
+    for name, g, w, _m in _move_cases():
+        engine = Engine.for_grammar(g)
+        frontier = [State.from_model(w)]
+        for _ in range(20):
+            if not frontier:
+                break
+            st = frontier.pop(0)
+            assert st.by_type  # (built, so that children patch it)
+            for mv in engine.moves(st):
+                _, nxt = mv.apply()
+                whole = defaultdict(set)
+                for i, t in nxt.types.items():
+                    whole[t].add(i)
+                got = {t: set(v) for t, v in nxt.by_type.items() if v}
+                assert got == dict(whole), name
+                checked += 1
+                frontier.append(nxt)
+    assert checked > 1000
