@@ -54,6 +54,9 @@ GroundingKey = tuple[str, tuple[tuple[str, Ground], ...]]
 TypeFact = tuple[Literal["T"], str, str]
 LinkFact = tuple[Literal["L"], str, str, str]
 AbsentFact = tuple[Literal["N"], str, str, str]
+# A node in grounding order: (node, (bound node, label, node is dst) it is reached
+# through or None, the types it may have, the links to test once it is bound).
+_Step = tuple[str, tuple[str, str, bool] | None, Collection[str], list[tuple[str, str, str]]]
 CountFact = tuple[Literal["C"], str, str, int]  # counting.py: >= n symbols of a label (of a type)
 Fact = (TypeFact | LinkFact | AbsentFact | CountFact | tuple[Literal["GOAL"]] | tuple[Literal["PART"], int]
         | tuple[Literal["RETYPED"], GroundingKey] | tuple[Literal["APPLIED"], GroundingKey])
@@ -252,7 +255,7 @@ class RelaxedHeuristic:
         self.out: dict[tuple[str, str], set[str]] = defaultdict(set)
         self.inc: dict[tuple[str, str], set[str]] = defaultdict(set)
         self._reached_kinds: set[tuple[str, str]] = set()  # ("T", type) / ("L", label) of facts reached lately
-        self._orders: dict[tuple[int, frozenset[str]], list[tuple[str, tuple[str, str, bool] | None]]] = {}
+        self._step_cache: dict[tuple[int, frozenset[str]], tuple[Pattern, list[_Step]]] = {}
         self._add_reach_all(self.abstract_facts(initial))
         self._check_deadline()
         retypes: list[tuple[Fact, str, str]] = []
@@ -388,13 +391,23 @@ class RelaxedHeuristic:
             self._reached_kinds.add(("L", f[2]))
 
     # -- lifted grounding -------------------------------------------------
-    def _order(self, p: Pattern, fixed: set[str]) -> list[tuple[str, tuple[str, str, bool] | None]]:
-        """Nodes in grounding order, each with (bound node, label, node is dst) it is reached through, or None."""
-        key = (id(p), frozenset(fixed))       # (the patterns are the grammar's, alive as long as it is)
-        order = self._orders.get(key)
-        if order is None:
-            order = self._orders[key] = self._make_order(p, fixed)
-        return order
+    def _steps(self, p: Pattern, fixed: set[str]) -> list[_Step]:
+        """``_order`` with, per node, the types it may have and the links to test once
+        it is bound (to nodes bound before it): what a grounding needs of the pattern."""
+        key = (id(p), frozenset(fixed))
+        hit = self._step_cache.get(key)
+        if hit is not None and hit[0] is p:      # (held with the pattern: an id is not reused while cached)
+            return hit[1]
+        positive = p.positive
+        placed: set[str] = set()
+        steps: list[_Step] = []
+        for n, via in self._make_order(p, fixed):
+            placed.add(n)
+            steps.append((n, via, self.th.descendants(p.nodes[n].type),
+                          [(l.src, l.label, l.dst) for l in positive
+                           if n in (l.src, l.dst) and l.src in placed and l.dst in placed]))
+        self._step_cache[key] = (p, steps)
+        return steps
 
     @staticmethod
     def _make_order(p: Pattern, fixed: set[str]) -> list[tuple[str, tuple[str, str, bool] | None]]:
@@ -425,23 +438,19 @@ class RelaxedHeuristic:
     def _groundings(self, p: Pattern, fixed: dict[str, str] | None = None) -> list[dict[str, Ground]]:
         """Assignments node -> (label, type) whose facts are all reachable."""
         fixed = fixed or {}
-        th, reach = self.th, self.reach
+        reach = self.reach
         # Per position of the order: the node, how its candidates are found, the
         # types it may have, and the links to test once it is bound (those to
         # nodes bound before it).  The indexes do not change during one call.
         steps: list[tuple[str, tuple[str, str, bool] | None, Collection[str], Collection[str],
                           list[tuple[str, str, str]]]] = []
-        placed: set[str] = set()
-        for n, via in self._order(p, set(fixed)):
-            placed.add(n)
-            allowed = th.descendants(p.nodes[n].type)
+        lbt = self.labels_by_type
+        for n, via, allowed, checks in self._steps(p, set(fixed)):
             pool: Collection[str] = ()
             if n in fixed:
                 pool = (fixed[n],)
             elif via is None:
-                pool = {lb for t in allowed for lb in self.labels_by_type.get(t, ())}
-            checks = [(l.src, l.label, l.dst) for l in p.positive
-                      if n in (l.src, l.dst) and l.src in placed and l.dst in placed]
+                pool = {lb for t in allowed for lb in lbt.get(t, ())}
             steps.append((n, via, allowed, pool, checks))
         out: list[dict[str, Ground]] = []
         sigma: dict[str, Ground] = {}

@@ -168,6 +168,31 @@ class CompiledRule:
         return Change(created, retyped, deleted, removed, added, origin)
 
 
+    def apply_change(self, state: State, binding: Binding, ch: Change) -> tuple[State, Binding]:
+        """``apply`` from the change ``change`` found (a rule that deletes nothing
+        and has no effect): the same state, without matching the edits again."""
+        b = dict(binding)
+        for (n, _), (i, _) in zip(self.created, ch.created):
+            b[n] = i
+        types = state.types
+        retyped = None
+        if ch.created or ch.retyped:
+            types = dict(types)
+            for i, t in ch.created:
+                types[i] = t
+            for i, _, t in ch.retyped:
+                types[i] = t
+            retyped = frozenset([i for i, _ in ch.created] + [i for i, _, _ in ch.retyped])
+        plinks = state.links
+        links = plinks.difference(ch.removed).union(ch.added) if ch.removed or ch.added else plinks
+        activated = state.activated | self.activates if self.activates else state.activated
+        origin = state.origin
+        if ch.origin:
+            origin = {**origin, **ch.origin}
+        nid = state.next_id + len(ch.created)
+        return state.derive(types, links, nid, activated, origin, retyped, (ch.added, ch.removed)), b
+
+
 class Change(NamedTuple):
     """A rule application's difference, by symbol id (``CompiledRule.change``)."""
     created: list[tuple[int, str]]         # (id, type)
@@ -180,10 +205,11 @@ class Change(NamedTuple):
 
 class Move:
     """A rule's match in a state, applied only when asked (``apply``)."""
-    __slots__ = ("cr", "state", "match", "cost")
+    __slots__ = ("cr", "state", "match", "cost", "_change")
 
     def __init__(self, cr: CompiledRule, state: State, match: Binding):
         self.cr, self.state, self.match, self.cost = cr, state, match, cr.cost
+        self._change: Change | None = None
 
     @property
     def size(self) -> int:
@@ -191,11 +217,16 @@ class Move:
         return len(self.state.types) + len(self.cr.created) - len(self.cr.deleted)
 
     def apply(self) -> tuple[Step, State]:
-        nxt, b = self.cr.apply(self.state, self.match)
+        ch = self._change
+        if ch is not None and not self.cr.deleted:   # (a deletion's change lists only some links)
+            nxt, b = self.cr.apply_change(self.state, self.match, ch)
+        else:
+            nxt, b = self.cr.apply(self.state, self.match)
         return Step(self.cr.name, b, self.cr.rule.hierarchical), nxt
 
     def change(self, labels: Collection[str]) -> Change | None:
-        return self.cr.change(self.state, self.match, labels)
+        ch = self._change = self.cr.change(self.state, self.match, labels)
+        return ch
 
 
 class Applied(Move):

@@ -9,7 +9,7 @@ from agm.heuristic import RelaxedHeuristic
 from agm.mission import pose
 from agm.planner import plan, replay, search
 from agm.plans import Status
-from agm.rewrite import Engine
+from agm.rewrite import Engine, Move
 from agm.state import State
 
 CASES = {"rooms-3": lambda: rooms_case(3), "tables-2": lambda: tables_case(2), "tables-3": lambda: tables_case(3),
@@ -142,7 +142,8 @@ def _move_cases():
 def test_a_childs_abstraction_from_its_move_is_the_one_from_the_child_itself():
     """``move_facts`` (the state a move would make, never built) agrees with
     ``_child_facts`` (the state built) on every move of the first states of
-    each case, in every abstraction; so do the link changes a step records."""
+    each case, in every abstraction; so do the link changes a step records, and
+    the state a move builds from its change is the one rule application builds."""
     compared = 0
     for name, g, w, m in _move_cases():
         engine = Engine.for_grammar(g)
@@ -157,6 +158,9 @@ def test_a_childs_abstraction_from_its_move_is_the_one_from_the_child_itself():
                 for mv in engine.moves(st):
                     facts = h.move_facts(mv)
                     _, nxt = mv.apply()
+                    ref = Move(mv.cr, st, mv.match).apply()[1] if type(mv) is Move else nxt  # (unevaluated)
+                    assert (nxt.types, nxt.links, nxt.next_id, nxt.origin, nxt.activated) == \
+                        (ref.types, ref.links, ref.next_id, ref.origin, ref.activated), (name, mv.cr.name)
                     added, removed = nxt.link_changes(st)
                     assert (set(added), set(removed)) == (nxt.links - st.links, st.links - nxt.links)
                     if facts is not None:
