@@ -40,7 +40,7 @@ from .model import LinkKey
 from .state import ORIGIN_DEPTH, Origin, State
 
 if TYPE_CHECKING:
-    from .rewrite import Fingerprint, Move
+    from .rewrite import CompiledRule, Fingerprint, Move
 
 # A node's grounding: (abstract label, type).
 Ground = tuple[str, str]
@@ -92,6 +92,33 @@ class BuildTimeout(Exception):
 
 JOINT_GOALS = 256  # a mission's groundings enumerated whole up to this many, else part by part
 WHEN_BINDINGS = 4096  # a `when` is one relaxed action per binding of its terms up to this many, else unconditional
+
+
+# The LHS nodes a rule's edits touch, those it retypes, and the links between LHS
+# nodes it deletes or creates (RelaxedHeuristic._signature).
+_SignatureSpec = tuple[list[str], set[str], list[tuple[str, str, str]]]
+
+
+def _with_delta(counts: dict[int, int], delta: dict[int, int]) -> dict[int, int]:
+    out = dict(counts)
+    for f, d in delta.items():
+        k = out.get(f, 0) + d
+        if k > 0:
+            out[f] = k
+        else:
+            out.pop(f, None)
+    return out
+
+
+def _signature_spec(cr: CompiledRule) -> _SignatureSpec | None:
+    """``_SignatureSpec`` of a rule; None for a rule with an effect or a deletion
+    (its change needs more than that)."""
+    if cr.effect is not None or cr.deleted:
+        return None
+    lhs = cr.rule.lhs.nodes
+    edits = [*cr.links_deleted, *cr.links_created]
+    nodes = sorted({n for s, d, _ in edits for n in (s, d) if n in lhs} | {n for n, _ in cr.retyped})
+    return nodes, {n for n, _ in cr.retyped}, [k for k in edits if k[0] in lhs and k[1] in lhs]
 
 
 def _components(p: Pattern, constants: set[str]) -> list[Pattern]:
@@ -305,8 +332,12 @@ class RelaxedHeuristic:
         self._cff: dict[frozenset[int], float] = {}
         self._adders: list[list[int]] | None = None
         self._olabels: dict[Origin, str] = {}
-        self._recent: dict[int, tuple[State | Move, dict[int, int]]] = {}
+        # counts of recently made states and moves (a move's as its parent's and a delta)
+        self._recent: dict[int, tuple[State | Move, dict[int, int] | tuple[dict[int, int], dict[int, int]]]] = {}
         self._probe: list[str] | None = None  # labels whose links move_facts follows
+        self._deltas: dict[tuple[str, tuple[object, ...], tuple[bool, ...]], dict[int, int]] = {}  # by _signature
+        self._pf: frozenset[int] = frozenset()  # the facts of _pc_state
+        self._sig_spec: dict[str, _SignatureSpec | None] = {}
         self._pc_state: State | None = None  # the state whose abstract counts are in _pc
         self._pc: dict[int, int] = {}
 
@@ -912,27 +943,56 @@ class RelaxedHeuristic:
         if self._pc_state is not parent:
             self._pc_state = parent
             kept = self._recent.pop(id(parent), None)
-            self._pc = kept[1] if kept is not None and kept[0] is parent else self._counts(parent)
+            if kept is not None and kept[0] is parent:
+                c = kept[1]
+                self._pc = c if isinstance(c, dict) else _with_delta(*c)
+            else:
+                self._pc = self._counts(parent)
+            self._pf = frozenset(self._pc)
         return self._pc
 
     def move_facts(self, mv: Move) -> frozenset[int] | None:
         """The abstraction of the state ``mv`` would make, from its parent's and
         the rule's change, without making the state; None where that needs the
         state (an effect, instance counts)."""
-        if self.counts is not None:
+        if self.counts is not None or getattr(mv, "cr", None) is None:   # (a combo's move is applied already)
             return None
+        sig = self._signature(mv) if not self.origins else None
+        delta = self._deltas.get(sig) if sig is not None else None
+        if delta is None:
+            delta = self._move_delta(mv)
+            if delta is None:
+                return None
+            if sig is not None:
+                if len(self._deltas) > RECENT_COUNTS:
+                    self._deltas.clear()
+                self._deltas[sig] = delta
+        pc = self._parent_counts(mv.state)
+        get = pc.get
+        gone = [f for f, d in delta.items() if d < 0 and get(f, 0) + d <= 0]
+        new = [f for f, d in delta.items() if d > 0 and not get(f, 0)]
+        # The child's counts only if it is built later (``applied``): the parent's and the delta.
+        recent = self._recent
+        recent[id(mv)] = (mv, (pc, delta))
+        if len(recent) > RECENT_COUNTS:
+            del recent[next(iter(recent))]
+        return self._pf.difference(gone).union(new) if gone or new else self._pf
+
+    def _move_delta(self, mv: Move) -> dict[int, int] | None:
+        """How the counts of ``mv``'s child differ from its parent's (fact -> change),
+        from the rule's change (``Move.change``); None where that needs the state."""
         if self._probe is None:
             self._probe = sorted({*self.eval_labels, *(k[2] for k in self.absent_fid)})
         ch = mv.change(self._probe)
         if ch is None:
             return None
         parent = mv.state
-        counts = dict(self._parent_counts(parent))
         fid, consts = self.eval_fid, self.consts
         pt = parent.types
         po = parent.origin if self.origins else _NONE
         ol = self.origin_label
-        get = counts.get
+        delta: dict[int, int] = {}
+        get = delta.get
         ct: dict[int, str] = {}     # the child's types where they differ
         co: dict[int, Origin] = ch.origin if self.origins else _NONE
 
@@ -945,17 +1005,9 @@ class RelaxedHeuristic:
             o = co.get(i) or po.get(i)
             return ol(o) if o is not None else ct.get(i) or pt[i]
 
-        def dec(f: int | None) -> None:
+        def add(f: int | None, d: int) -> None:
             if f is not None:
-                k = counts[f] - 1
-                if k:
-                    counts[f] = k
-                else:
-                    del counts[f]
-
-        def inc(f: int | None) -> None:
-            if f is not None:
-                counts[f] = get(f, 0) + 1
+                delta[f] = get(f, 0) + d
 
         removed, added = ch.removed, ch.added
         moved = [i for i, _, _ in ch.retyped if i not in consts and i not in po]
@@ -971,36 +1023,56 @@ class RelaxedHeuristic:
             removed = removed | extra
             added = added | extra
         for i, t in ch.deleted:
-            dec(fid.get(("T", lab_p(i), t)))
+            add(fid.get(("T", lab_p(i), t)), -1)
         for i, old, _ in ch.retyped:
-            dec(fid.get(("T", lab_p(i), old)))
+            add(fid.get(("T", lab_p(i), old)), -1)
         for s, d, l in removed:
-            dec(fid.get(("L", lab_p(s), l, lab_p(d))))
+            add(fid.get(("L", lab_p(s), l, lab_p(d))), -1)
         gone = {i for i, _ in ch.deleted}
         for i, t in ch.created:
             ct[i] = t
         for i, _, t in ch.retyped:
             ct[i] = t
         for i, t in ch.created:
-            inc(fid.get(("T", lab_c(i), t)))
+            add(fid.get(("T", lab_c(i), t)), 1)
         for i, _, t in ch.retyped:
-            inc(fid.get(("T", lab_c(i), t)))
+            add(fid.get(("T", lab_c(i), t)), 1)
         for s, d, l in added:
             if s not in gone and d not in gone:
-                inc(fid.get(("L", lab_c(s), l, lab_c(d))))
+                add(fid.get(("L", lab_c(s), l, lab_c(d))), 1)
         absent = self.absent_fid
-        if absent:
+        if absent:      # "no link k": present (1) exactly while k is absent
             for key in removed:
-                if (f := absent.get(key)) is not None:
-                    counts[f] = 1
+                add(absent.get(key), 1)
             for key in added:
-                if (f := absent.get(key)) is not None:
-                    counts.pop(f, None)
-        recent = self._recent
-        recent[id(mv)] = (mv, counts)
-        if len(recent) > RECENT_COUNTS:
-            del recent[next(iter(recent))]
-        return frozenset(counts)
+                add(absent.get(key), -1)
+        return {f: d for f, d in delta.items() if d}
+
+    def _signature(self, mv: Move) -> tuple[str, tuple[object, ...], tuple[bool, ...]] | None:
+        """What the change of ``mv``'s child's counts depends on, where symbols are
+        labelled by type (no origins): the rule, the labels of the symbols its edits
+        touch, and which of the links it deletes or creates the parent has.  None
+        where more counts (a retyped symbol labelled by type moves all its links; a
+        deleted one loses them)."""
+        cr = mv.cr
+        if cr.name not in self._sig_spec:
+            self._sig_spec[cr.name] = _signature_spec(cr)
+        spec = self._sig_spec[cr.name]
+        if spec is None:
+            return None
+        nodes, retyped, links = spec
+        consts, pt, b = self.consts, mv.state.types, mv.match
+        labs: list[object] = []
+        for n in nodes:
+            i = b[n]
+            if i in consts:
+                labs.append((i, pt[i]))
+            elif n in retyped:
+                return None
+            else:
+                labs.append(pt[i])
+        plinks = mv.state.links
+        return (cr.name, tuple(labs), tuple((b[s], b[d], l) in plinks for s, d, l in links))
 
     def applied(self, mv: Move, state: State) -> None:
         """``state`` is what ``mv`` made: keep the counts ``move_facts`` found for it."""
