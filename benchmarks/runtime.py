@@ -80,7 +80,7 @@ class Procs:
             f'robot = "{ROBOT}"\nstate_dir = "{tmp}/state"\n[zenoh]\nendpoint = "{self.endpoint}"\nmode = "{mode}"\n'
             '[[component]]\nname = "router"\nrole = "router"\n'
             f'[[component]]\nname = "executive"\nrole = "executive"\ngrammar = "{grammar}"\n'
-            f'world = "{world}"\nmission = "{mission}"\nsnapshot_every = 20\n'
+            f'world = "{world}"\nmission = "{mission}"\n'
             f'[[component]]\nname = "planner"\nrole = "planner"\ngrammar = "{grammar}"\n')
         self.procs: dict[str, subprocess.Popen] = {}
         self.log = open(tmp / "bench.log", "ab")

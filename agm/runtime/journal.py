@@ -62,7 +62,7 @@ class JournalError(RuntimeError):
 
 
 class Journal:
-    def __init__(self, state_dir: str | os.PathLike[str], snapshot_every: int = 20, keep_segments: int = 8):
+    def __init__(self, state_dir: str | os.PathLike[str], snapshot_every: int = 200, keep_segments: int = 8):
         self.dir = Path(state_dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         self._lock: IO[str] | None = None   # the writer's: taken by recover() or the first write

@@ -88,7 +88,7 @@ class ExecutiveService:
             log.warning("%s", w)
         self.verifier = Verifier(grammar)
         self.core = ExecutiveCore(grammar, world, Path(comp["mission"]).read_text(encoding="utf-8"),
-                                  Journal(state_dir, int(comp.get("snapshot_every", 20)),
+                                  Journal(state_dir, int(comp.get("snapshot_every", 200)),
                                           int(comp.get("keep_segments", 8))), self._verify,
                                   int(comp.get("checkpoint_every", 5000)), int(comp.get("recent_versions", 64)))
         # Proposals and attribute updates are committed in batches: one fsync, then the
@@ -101,7 +101,7 @@ class ExecutiveService:
         # never wait).  One of attribute updates alone ends after attributes_batch updates, or
         # when no command is waiting attributes_delay seconds after its first.
         self.proposals_batch = int(comp.get("proposals_batch", 64))
-        self.proposals_delay = float(comp.get("proposals_delay", 0.02))
+        self.proposals_delay = float(comp.get("proposals_delay", 0.005))
         self.attributes_batch = int(comp.get("attributes_batch", 256))
         self.attributes_delay = float(comp.get("attributes_delay", 0.005))
         self.replan_delay = float(comp.get("replan_delay", 0.1))   # see plan_loop
