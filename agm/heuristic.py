@@ -487,8 +487,13 @@ class RelaxedHeuristic:
         sigma: dict[str, Ground] = {}
         taken: set[str] = set()  # constants bound so far: a constant is one symbol (injective)
 
+        t_by_label, out_idx, inc_idx = self.t_by_label, self.out, self.inc
+        calls = [0]
+
         def rec(i: int) -> None:
-            self._check_deadline()
+            calls[0] += 1
+            if not calls[0] & 255:
+                self._check_deadline()
             if self._work_left is not None:
                 self._work_left -= 1
                 if self._work_left < 0:
@@ -502,22 +507,31 @@ class RelaxedHeuristic:
             if via is not None and n not in fixed:
                 other, label, n_is_dst = via
                 ol = sigma[other][0]
-                labels = self.out.get((ol, label), ()) if n_is_dst else self.inc.get((ol, label), ())
+                labels = out_idx.get((ol, label), ()) if n_is_dst else inc_idx.get((ol, label), ())
             for lb in labels:
                 const = lb[0] == "#"
                 if const and lb in taken:
                     continue
-                for t in self.t_by_label.get(lb, ()):
-                    if t not in allowed:
-                        continue
-                    sigma[n] = (lb, t)
-                    if all(("L", sigma[a][0], lab, sigma[b][0]) in reach for a, lab, b in checks):
-                        if const:
-                            taken.add(lb)
+                types = t_by_label.get(lb)
+                if not types:
+                    continue
+                # The links to test read labels only: once per label, not per type.
+                ok = True
+                for a, lab, b in checks:
+                    if ("L", lb if a == n else sigma[a][0], lab, lb if b == n else sigma[b][0]) not in reach:
+                        ok = False
+                        break
+                if not ok:
+                    continue
+                if const:
+                    taken.add(lb)
+                for t in types:
+                    if t in allowed:
+                        sigma[n] = (lb, t)
                         rec(i + 1)
-                        if const:
-                            taken.discard(lb)
-                    del sigma[n]
+                        del sigma[n]
+                if const:
+                    taken.discard(lb)
 
         rec(0)
         return out
