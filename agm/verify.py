@@ -23,7 +23,8 @@ import time
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from operator import attrgetter
+from itertools import compress
+from operator import attrgetter, eq, ne
 from typing import Any
 
 import networkx as nx
@@ -90,8 +91,10 @@ class Verifier:
         if (last is not None and not last.activated and len(model.symbols) == len(last.types)
                 and len(model.links) == len(last.links)):
             types = last.types
-            if types == dict(zip(model.symbols, map(attrgetter("type"), model.symbols.values()))) and \
-                    last.links == model.links.keys():     # (both compared at C speed)
+            syms = model.symbols
+            # (compared at C speed, without building the model's types)
+            if all(map(eq, map(attrgetter("type"), syms.values()), map(types.get, syms))) and \
+                    last.links == model.links.keys():
                 nid = max(types, default=0) + 1
                 st = State(types, last.links, nid, nid)
                 st.share_indexes(last)
@@ -102,7 +105,7 @@ class Verifier:
     def _verify(self, cur: State, prop: State, deadline: float | None) -> VerifyResult:
         # The difference to the proposal: the symbols typed otherwise (or on one side
         # only) and the links on one side only; the search updates it per step.
-        types0 = frozenset(i for i, _ in cur.types.items() ^ prop.types.items())
+        types0 = _retyped_ids(cur.types, prop.types)
         links0 = cur.links ^ prop.links
         if not types0 and not links0:
             return VerifyResult(True, reason="no structural change")
@@ -410,6 +413,13 @@ def _created_part(types: dict[int, str], links: frozenset[LinkKey], base: int) -
     for (s, d), ls in labels.items():
         g.add_edge(s, d, l=frozenset(ls))
     return g
+
+
+def _retyped_ids(a: dict[int, str], b: dict[int, str]) -> frozenset[int]:
+    """The symbols typed otherwise in ``a`` and ``b``, or in one of them only: at C speed,
+    without a tuple per symbol (a big model's types are compared on every proposal)."""
+    ids = list(a)
+    return frozenset(a.keys() ^ b.keys()).union(compress(ids, map(ne, a.values(), map(b.get, ids))))
 
 
 def _difference_key(st: State, types: frozenset[int], links: frozenset[LinkKey]
