@@ -899,14 +899,7 @@ class RelaxedHeuristic:
             # all its links from one abstract node to another.
             moved = {i for i, _ in t_gone if i in ct and i not in consts and i not in po}
             if moved:
-                # Only labels of used facts can change a count: probe those,
-                # not every link of the state.
-                pout, pinc = parent.out, parent.inc
-                extra: set[LinkKey] = set()
-                for i in moved:
-                    for l in self.eval_labels:
-                        extra.update((i, d, l) for d in pout.get((i, l), ()))
-                        extra.update((s, i, l) for s in pinc.get((i, l), ()))
+                extra = self._links_of(parent, moved)
                 removed = removed | extra
                 added = added | (extra & clinks)
             for i, t in t_gone:
@@ -952,6 +945,17 @@ class RelaxedHeuristic:
         if len(recent) > RECENT_COUNTS:
             del recent[next(iter(recent))]
         return frozenset(counts)
+
+    def _links_of(self, state: State, symbols: Collection[int]) -> set[LinkKey]:
+        """The links of ``symbols`` in ``state`` whose labels a used fact has: only those
+        can change a count when the symbols' labels change (not every link of the state)."""
+        out, inc = state.out, state.inc
+        links: set[LinkKey] = set()
+        for i in symbols:
+            for l in self.eval_labels:
+                links.update((i, d, l) for d in out.get((i, l), ()))
+                links.update((s, i, l) for s in inc.get((i, l), ()))
+        return links
 
     def _parent_counts(self, parent: State) -> dict[int, int]:
         if self._pc_state is not parent:
@@ -1027,13 +1031,7 @@ class RelaxedHeuristic:
         moved = [i for i, _, _ in ch.retyped if i not in consts and i not in po]
         if moved:
             # A retyped type-labelled symbol moves its links to another abstract node.
-            pout, pinc = parent.out, parent.inc
-            extra: set[LinkKey] = set()
-            for i in moved:
-                for l in self.eval_labels:
-                    extra.update((i, d, l) for d in pout.get((i, l), ()))
-                    extra.update((s, i, l) for s in pinc.get((i, l), ()))
-            extra -= removed
+            extra = self._links_of(parent, moved) - removed
             removed = removed | extra
             added = added | extra
         for i, t in ch.deleted:
