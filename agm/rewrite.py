@@ -127,7 +127,6 @@ class CompiledRule:
                            None if retyped is None else frozenset(retyped), (added, removed))
         return nxt, b
 
-
     def origin_of(self, n: str, b: Binding, parent: dict[int, Origin]) -> Origin:
         """Where the symbol created for RHS node ``n`` comes from: "a mug on the
         table found in room 3", not "a mug on some table"; bounded in depth."""
@@ -167,9 +166,8 @@ class CompiledRule:
         origin = {b[n]: self.origin_of(n, b, state.origin) for n, _ in self.created}
         return Change(created, retyped, deleted, removed, added, origin)
 
-
     def apply_change(self, state: State, binding: Binding, ch: Change) -> tuple[State, Binding]:
-        """``apply`` from the change ``change`` found (a rule that deletes nothing
+        """``apply`` from the change ``ch`` that ``change`` found (a rule that deletes nothing
         and has no effect): the same state, without matching the edits again."""
         b = dict(binding)
         for (n, _), (i, _) in zip(self.created, ch.created):
