@@ -54,9 +54,6 @@ GroundingKey = tuple[str, tuple[tuple[str, Ground], ...]]
 TypeFact = tuple[Literal["T"], str, str]
 LinkFact = tuple[Literal["L"], str, str, str]
 AbsentFact = tuple[Literal["N"], str, str, str]
-# A node in grounding order: (node, (bound node, label, node is dst) it is reached
-# through or None, the types it may have, the links to test once it is bound).
-_Step = tuple[str, tuple[str, str, bool] | None, Collection[str], list[tuple[str, str, str]]]
 CountFact = tuple[Literal["C"], str, str, int]  # counting.py: >= n symbols of a label (of a type)
 Fact = (TypeFact | LinkFact | AbsentFact | CountFact | tuple[Literal["GOAL"]] | tuple[Literal["PART"], int]
         | tuple[Literal["RETYPED"], GroundingKey] | tuple[Literal["APPLIED"], GroundingKey])
@@ -64,6 +61,9 @@ Fact = (TypeFact | LinkFact | AbsentFact | CountFact | tuple[Literal["GOAL"]] | 
 CondAdds = list[tuple[tuple[Fact, ...], set[Fact]]]
 # ``_seen_actions``: rule groundings and ("transfer", marker, fact, derived fact).
 SeenKey = GroundingKey | tuple[str, Fact, Fact, Fact]
+# A node in grounding order: (node, (bound node, label, node is dst) it is reached
+# through or None, the types it may have, the links to test once it is bound).
+_Step = tuple[str, tuple[str, str, bool] | None, Collection[str], list[tuple[str, str, str]]]
 MissionKey = tuple[tuple[tuple[str, str], ...], tuple[tuple[str, str, str, bool], ...]]
 # RelaxedHeuristic.cached: (id(grammar), its fingerprint, mission, initial types,
 # initial links, active_only, distinct, hierarchical).
@@ -423,8 +423,8 @@ class RelaxedHeuristic:
 
     # -- lifted grounding -------------------------------------------------
     def _steps(self, p: Pattern, fixed: set[str]) -> list[_Step]:
-        """``_order`` with, per node, the types it may have and the links to test once
-        it is bound (to nodes bound before it): what a grounding needs of the pattern."""
+        """``_make_order``'s nodes with, per node, the types it may have and the links to test
+        once it is bound (to nodes bound before it): what a grounding needs of the pattern."""
         key = (id(p), frozenset(fixed))
         hit = self._step_cache.get(key)
         if hit is not None and hit[0] is p:      # (held with the pattern: an id is not reused while cached)

@@ -120,6 +120,7 @@ def exponent(points: list[tuple[int, float]]) -> str:
     return f"{sum((x - mx) * (y - my) for x, y in pts) / den:.1f}" if den else "-"
 
 
+KINDS = (("opt", "native", "optimal"), ("fast", "native", "fast"), ("fdopt", "fd", "optimal"), ("lama", "fd", "fast"))
 REPEAT_UNDER = 5.0   # seconds: shorter runs are repeated (--repeat) and their median shown
 
 
@@ -139,19 +140,17 @@ def planning(args) -> str:
         sizes = scenarios.QUICK[family] if args.quick else scenarios.FAMILIES[family][0]
         rows, growth = [], {k: [] for k in ("opt", "fast", "fdopt", "lama")}
         for n in sizes:
-            runs: dict[str, list[dict]] = {k: [] for k in ("opt", "fast", "fdopt", "lama")}
+            runs: dict[str, list[dict]] = {k: [] for k, _, _ in KINDS}
             for rep in range(args.repeat):
                 # Interleaved, each a fresh process; a run over REPEAT_UNDER is not repeated.
-                if not rep or _short(runs["opt"]):
-                    runs["opt"].append(fresh(family, n, "native", "optimal", args.time_limit))
-                if not rep or _short(runs["fast"]):
-                    runs["fast"].append(fresh(family, n, "native", "fast", args.time_limit))
-                pool = runs["opt"][0].get("pool") or runs["fast"][0].get("pool") or None
-                if not rep or _short(runs["fdopt"]):
-                    runs["fdopt"].append(fresh(family, n, "fd", "optimal", args.time_limit, pool))
-                if not rep or _short(runs["lama"]):
-                    runs["lama"].append(fresh(family, n, "fd", "fast", args.time_limit, pool))
-            opt, fast, fdo, lama = (_median(runs[k]) for k in ("opt", "fast", "fdopt", "lama"))
+                for k, backend, mode in KINDS:
+                    if rep and not _short(runs[k]):
+                        continue
+                    # Fast Downward gets the pool the native plan needs (the native runs come first).
+                    pool = (runs["opt"][0].get("pool") or runs["fast"][0].get("pool") or None) \
+                        if backend == "fd" else None
+                    runs[k].append(fresh(family, n, backend, mode, args.time_limit, pool))
+            opt, fast, fdo, lama = (_median(runs[k]) for k, _, _ in KINDS)
             for k, d in (("opt", opt), ("fast", fast), ("fdopt", fdo), ("lama", lama)):
                 if d.get("cost") is not None:
                     growth[k].append((n, d["first_s"]))
