@@ -23,8 +23,8 @@ import time
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from itertools import compress
-from operator import attrgetter, eq, ne
+from itertools import compress, repeat
+from operator import attrgetter, eq, itemgetter, ne
 from typing import Any
 
 import networkx as nx
@@ -33,11 +33,15 @@ from .aggl import parse_mission
 from .grammar import Grammar
 from .matching import Binding
 from .mission import retype_closure
-from .model import LinkKey, WorldModel
+from .model import GEOMETRIC_LABELS, LinkKey, Symbol, WorldModel
 from .plans import Status, Step
 from .rewrite import CompiledRule, Engine
 from .state import State
 
+# (the symbols typed otherwise or on one side only, the links on one side only)
+Difference = tuple[frozenset[int], frozenset[LinkKey]]
+# A symbol the proposal lacks, as its type is compared.
+_GONE = Symbol(-1, "")
 # The closest a search came: (differences left, the steps that got there).
 Best = tuple[int, tuple[Step, ...]]
 
@@ -50,6 +54,10 @@ class VerifyResult:
     seconds: float = 0.0
     expanded: int = 0
     timed_out: bool = False   # the time limit ended the search: neither valid nor proven invalid
+    # When valid: the proposal's structure as a State, its link indexes built where the
+    # search built them.  A caller that keeps the proposal as its next current model
+    # passes this instead (``verify(result.state, ...)``): nothing is converted or compared.
+    state: State | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict[str, Any]:  # plain data (JSON): values of mixed types
         return {"valid": self.valid, "steps": [s.to_dict() for s in self.steps], "reason": self.reason,
@@ -73,15 +81,48 @@ class Verifier:
             for s, d, _ in r.links_deleted + r.links_created:
                 vs |= {v for v in (s, d) if v in r.lhs.nodes}
             self.anchors[cr.name] = sorted(vs)
+        # Whether a rule makes geometric links: then a State may hold some, and a proposal
+        # is always converted whole (``State.from_model`` leaves them out).
+        self._geometric = any(l in GEOMETRIC_LABELS for cr in self.rules for _, _, l in cr.rule.links_created)
 
     def verify(self, current: WorldModel | State, proposed: WorldModel | State,
                time_limit: float | None = 1.0) -> VerifyResult:
+        """Whether ``proposed`` is reachable from ``current``: each a model, or its
+        structure as a State (as ``State.from_model`` or a valid result's ``state`` gives)."""
         t0 = time.perf_counter()
         cur = current if isinstance(current, State) else self._state_of(current)
-        prop = proposed if isinstance(proposed, State) else State.from_model(proposed)
-        res = self._verify(cur, prop, t0 + time_limit if time_limit else None)
+        if isinstance(proposed, State):
+            prop, diff = proposed, _difference(cur, proposed)
+        else:
+            prop, diff = self._proposal(cur, proposed)
+        res = self._verify(cur, prop, diff, t0 + time_limit if time_limit else None)
         res.seconds = time.perf_counter() - t0
         return res
+
+    def _proposal(self, cur: State, model: WorldModel) -> tuple[State, Difference]:
+        """``model`` as a State, with its difference to ``cur``: found first, from the
+        model's own dicts (their stored hashes: no link key is hashed), then laid over
+        ``cur``, so that a small change of a big model builds nothing big."""
+        links = cur.links.symmetric_difference(model.links)
+        if self._geometric or not GEOMETRIC_LABELS.isdisjoint(map(itemgetter(2), links)):
+            prop = State.from_model(model)       # geometry to leave out: converted whole
+            return prop, _difference(cur, prop)
+        syms, ct = model.symbols, cur.types
+        ids = list(ct)
+        changed = list(compress(ids, map(ne, ct.values(), map(attrgetter("type"), map(syms.get, ids, repeat(_GONE))))))
+        gone = [i for i in changed if i not in syms]
+        new = [i for i in syms.keys() - ct.keys()] if len(syms) != len(ct) - len(gone) else []
+        types = ct
+        if changed or new:
+            types = dict(ct)
+            for i in gone:
+                del types[i]
+            for i in itertools.chain(changed, new):
+                if i in syms:
+                    types[i] = syms[i].type
+        nid = max(types, default=0) + 1
+        prop = State(types, cur.links ^ links if links else cur.links, nid, nid)
+        return prop, (frozenset(changed).union(new), frozenset(links))
 
     def _state_of(self, model: WorldModel) -> State:
         """``model`` as a State: the one the last explained proposal reached (its
@@ -95,20 +136,24 @@ class Verifier:
             # (compared at C speed, without building the model's types)
             if all(map(eq, map(attrgetter("type"), syms.values()), map(types.get, syms))) and \
                     last.links == model.links.keys():
-                nid = max(types, default=0) + 1
-                st = State(types, last.links, nid, nid)
-                st.share_indexes(last)
-                return st
+                return self._current(last)
         return State.from_model(model)
 
+    @staticmethod
+    def _current(last: State) -> State:
+        """A search's last state as a model's (ids counted from its own), its indexes shared."""
+        nid = max(last.types, default=0) + 1
+        st = State(last.types, last.links, nid, nid)
+        st.share_indexes(last)
+        return st
+
     # -- the search ---------------------------------------------------------
-    def _verify(self, cur: State, prop: State, deadline: float | None) -> VerifyResult:
-        # The difference to the proposal: the symbols typed otherwise (or on one side
-        # only) and the links on one side only; the search updates it per step.
-        types0 = _retyped_ids(cur.types, prop.types)
-        links0 = cur.links ^ prop.links
+    def _verify(self, cur: State, prop: State, difference: Difference, deadline: float | None) -> VerifyResult:
+        # ``difference``: the symbols typed otherwise (or on one side only) and the links on
+        # one side only; the search updates it per step.
+        types0, links0 = difference
         if not types0 and not links0:
-            return VerifyResult(True, reason="no structural change")
+            return VerifyResult(True, reason="no structural change", state=cur)
         new_ids = sorted(i for i in types0 if i not in cur.types)
         # Created symbols take the proposal's ids; the counter starts past all of them.
         start = State(cur.types, cur.links, max([cur.next_id, *[i + 1 for i in new_ids]]), cur.base,
@@ -117,12 +162,13 @@ class Verifier:
             start.share_indexes(self._last)     # the model the last accepted proposal made
         found, best, expanded = self._search(start, prop, new_ids, (types0, links0), deadline)
         if found is not None:
-            return VerifyResult(True, found, expanded=expanded)
+            assert self._last is not None       # the state ``found`` reached
+            return VerifyResult(True, found, expanded=expanded, state=self._current(self._last))
         why = self._explain(cur, prop, best)
         if why.startswith(_NO_SEQUENCE):       # nothing obviously impossible: search completely
             steps, status = self._exhaustive(start, prop, new_ids, deadline)
             if steps is not None:
-                return VerifyResult(True, steps, expanded=expanded)
+                return VerifyResult(True, steps, expanded=expanded, state=prop)
             if status is Status.TIMEOUT:
                 return VerifyResult(False, reason=f"verification time limit reached before an explanation was "
                                                   f"found or ruled out ({_describe(cur, prop)})",
@@ -413,6 +459,11 @@ def _created_part(types: dict[int, str], links: frozenset[LinkKey], base: int) -
     for (s, d), ls in labels.items():
         g.add_edge(s, d, l=frozenset(ls))
     return g
+
+
+def _difference(cur: State, prop: State) -> Difference:
+    """What differs between two states: the symbols typed otherwise (or in one only), the links in one only."""
+    return _retyped_ids(cur.types, prop.types), cur.links ^ prop.links
 
 
 def _retyped_ids(a: dict[int, str], b: dict[int, str]) -> frozenset[int]:

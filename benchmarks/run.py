@@ -181,23 +181,37 @@ def verification(args) -> str:
     for symbols in (200, 10000):
         g, w, m = scenarios.world_of(symbols)
         res = plan(g, w, m)
-        eng, v = Engine(g), Verifier(g)
+        eng = Engine(g)
         states = [State.from_model(w)]
         for s in res.steps:
             states.append(eng.apply_step(states[-1], s))
-        cpu = []
+        # Two ways to hand over the current model, interleaved (one verifier each): as the
+        # executive's head holds it, the State the last valid verdict returned (the model that
+        # proposal made), and as a new WorldModel object, which the verifier then compares
+        # with its last result (or converts).
+        v_held, v_fresh = Verifier(g), Verifier(g)
+        held, fresh, known = [], [], None
         for a, b in zip(states, states[1:]):
-            ma, mb = a.to_model(), b.to_model()   # new objects: nothing cached per model
-            c0 = time.process_time()
-            ok = v.verify(ma, mb).valid
-            cpu.append(time.process_time() - c0)
-            assert ok
-        cpu.sort()
-        rows.append([len(w.symbols), fmt_s(cpu[len(cpu) // 2]), fmt_s(cpu[-1])])
-    out = [table(["model symbols", "one-step proposal CPU p50", "max"], rows),
-           "", "Each proposal on a new model version (new objects made just before it, as the executive "
-               "decodes one; nothing cached per model); *max* is the first, which builds the link indexes "
-               "(and pays any garbage collection that comes due).", ""]
+            for v, times in ((v_held, held), (v_fresh, fresh)):
+                ma, mb = a.to_model(), b.to_model()   # new objects: nothing cached per model
+                current = known if v is v_held and known is not None else ma
+                c0 = time.process_time()
+                r = v.verify(current, mb)
+                times.append(time.process_time() - c0)
+                assert r.valid
+                if v is v_held:
+                    known = r.state
+        held.sort()
+        fresh.sort()
+        rows.append([len(w.symbols), fmt_s(held[len(held) // 2]), fmt_s(held[-1]), fmt_s(fresh[len(fresh) // 2]),
+                     fmt_s(fresh[-1])])
+    out = [table(["model symbols", "one-step proposal CPU p50", "max", "current as a new model: p50", "max"], rows),
+           "", "Each proposal is a new model version (new objects made just before it, as the executive "
+               "decodes one; nothing cached per model).  The current model is handed over as the executive's "
+               "verify worker holds it: the `state` of the last valid verdict (the structure of the model that "
+               "proposal made, its link indexes built).  The last two columns hand it over as a new WorldModel "
+               "object instead, which the verifier must compare with its last result.  *max* is "
+               "the first, which builds the link indexes (and pays any garbage collection that comes due).", ""]
     whole = []
     for family in args.families:
         for n in (scenarios.QUICK[family] if args.quick else scenarios.FAMILIES[family][0]):

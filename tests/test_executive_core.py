@@ -10,6 +10,7 @@ from agm.problem import load_problem
 from agm.rewrite import Engine, apply_to_model
 from agm.runtime.journal import Journal
 from agm.runtime.protocol import ACCEPTED, INVALID, STALE, UNAVAILABLE, AttributeUpdate, Proposal, ProtocolError
+from agm.state import State
 from agm.verify import Verifier
 from agm_services.executive.core import Decision, ExecutiveCore, Head, Verdict, verify_here
 
@@ -21,11 +22,12 @@ class InProcess:
     """The executive's in-process verification, counting its calls."""
 
     def __init__(self, grammar):
-        self.verifier, self.calls = Verifier(grammar), 0
+        self.verifier, self.calls, self.known = Verifier(grammar), 0, []
 
-    def __call__(self, current, proposed) -> Verdict:
+    def __call__(self, current, proposed, known=None) -> Verdict:
         self.calls += 1
-        return verify_here(self.verifier, current, proposed)
+        self.known.append(known)
+        return verify_here(self.verifier, current, proposed, known)
 
 
 @pytest.fixture
@@ -367,6 +369,24 @@ def test_proposals_verified_on_the_tentative_head_commit_as_one_batch_with_one_f
     again = ExecutiveCore(g, w, "", Journal(tmp_path), verify)
     assert again.version == 5 and [again.model.symbols[i].type for i in range(1, 9)] == ["lit"] * 5 + ["lamp"] * 3
     assert [r["detail"]["base_version"] for r in again.journal.history() if r["kind"] == "proposal"] == [0] * 5
+
+
+def test_the_head_verifies_on_the_structure_its_last_valid_verdict_left(tmp_path):
+    """Each valid verdict's state is handed back with the head's model (nothing is
+    converted or compared); an invalid one leaves the head as it was, and a head started
+    again after a lost batch has none."""
+    _, _, verify, core = _lamps(tmp_path)
+    head, v0 = Head(core), core.model.copy()
+    a = head.verify(Proposal("a", 0, _switched(v0, 1, "lit")), verify)
+    b = head.verify(Proposal("b", 0, _switched(v0, 2, "lit")), verify)         # moved onto v1
+    assert a.verdict.valid and b.verdict.valid and verify.known == [None, a.verdict.state]
+    want = State.from_model(head.model)
+    assert (head.state.types, head.state.links) == (want.types, want.links)
+    c = head.verify(Proposal("c", 2, _switched(head.model, 100, "lamp")), verify)   # no rule makes a room a lamp
+    assert not c.verdict.valid and verify.known[-1] is b.verdict.state and head.state is b.verdict.state
+    head.broken(b.epoch)
+    d = head.verify(Proposal("d", 0, _switched(v0, 3, "lit")), verify)
+    assert d.verdict.valid and d.on == 0 and verify.known[-1] is None
 
 
 def test_a_failed_fsync_accepts_nothing_of_its_batch_and_the_head_starts_again_from_the_journal(tmp_path,

@@ -249,3 +249,32 @@ def test_a_verification_cut_by_its_time_limit_says_so_and_is_not_invalid():
         st = eng.apply_step(st, s)
     r = Verifier(g).verify(w, st.to_model(), time_limit=1e-4)
     assert not r.valid and r.timed_out and "time limit" in r.reason
+
+
+def test_a_valid_result_hands_over_the_proposal_as_the_next_current_model(mug):
+    """A valid result's ``state`` passed back as the current model (as the executive's
+    head does) gives the verdicts the model itself gives, and is the proposal's structure."""
+    g, w, m = mug
+    eng = Engine(g)
+    held, fresh = Verifier(g), Verifier(g)
+    st, known = State.from_model(w), None
+    for step in plan(g, w, m).steps:
+        nxt = eng.apply_step(st, step)
+        a = held.verify(st.to_model() if known is None else known, nxt.to_model())
+        b = fresh.verify(st.to_model(), nxt.to_model())
+        assert a.valid and b.valid, (step, a.reason, b.reason)
+        assert [s.rule for s in a.steps] == [s.rule for s in b.steps] == [step.rule]
+        want = State.from_model(nxt.to_model())
+        assert a.state is not None
+        assert (a.state.types, a.state.links, a.state.next_id) == (want.types, want.links, want.next_id)
+        # Geometry (a pose hung on an RT link) is left out as converting the model does.
+        posed = nxt.to_model()
+        posed.add_symbol(999, "pose")
+        posed.add_link(1, 999, "RT")
+        assert Verifier(g).verify(a.state, posed).reason == "no structural change"
+        known, st = a.state, nxt
+    # On the handed-over state, a change no rule makes is still rejected, and holds no state.
+    bad = st.to_model()
+    bad.symbols[1].type = "table"
+    out = held.verify(known, bad)
+    assert not out.valid and out.state is None and "symbol 1 changes type" in out.reason

@@ -57,6 +57,6 @@ def make_plan(grammar: Grammar, model: WorldModel, mission: Mission | Goal, mode
     return PlanMsg.of(res, model.version, planner)
 
 
-def verify_proposal(verifier: Verifier, current: WorldModel, proposed: WorldModel,
+def verify_proposal(verifier: Verifier, current: WorldModel | State, proposed: WorldModel,
                     time_limit: float = 1.0) -> VerifyResult:
     return verifier.verify(current, proposed, time_limit=time_limit)

@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Protocol
 
 from agm.aggl import GrammarError
 from agm.grammar import Grammar, Mission
@@ -51,6 +51,7 @@ from agm.runtime.protocol import (
     ProposalReply,
     ProtocolError,
 )
+from agm.state import State
 from agm.verify import Verifier
 
 log = logging.getLogger("agm.executive")
@@ -64,6 +65,9 @@ class Verdict:
     via: str                       # who verified: "planner service", "in-process verifier"
     rules: tuple[str, ...] = ()    # the rules of the step sequence that explains the change
     timed_out: bool = False        # the time limit ended verification: not proven either way
+    # When valid and verified here: the proposed model's structure as the verifier holds it,
+    # passed back as ``known`` when that model is the current one (``Head``).
+    state: State | None = field(default=None, repr=False, compare=False)
 
 
 @dataclass(frozen=True)
@@ -76,14 +80,18 @@ class Verified:
     epoch: int = 0                 # the head's epoch (``Head.broken``)
 
 
-# verify(current, proposed) -> Verdict
-Verification = Callable[[WorldModel, WorldModel], Verdict]
+class Verification(Protocol):
+    """verify(current, proposed) -> Verdict; ``known``, when given, is ``current``'s
+    structure as an earlier valid verdict's ``state`` held it (``current`` unchanged since)."""
+
+    def __call__(self, current: WorldModel, proposed: WorldModel, known: State | None = None) -> Verdict: ...
 
 
-def verify_here(verifier: Verifier, current: WorldModel, proposed: WorldModel, time_limit: float = 1.0) -> Verdict:
+def verify_here(verifier: Verifier, current: WorldModel, proposed: WorldModel, known: State | None = None,
+                time_limit: float = 1.0) -> Verdict:
     """Verify in this process (the grammar's own verifier), as a Verdict."""
-    r = verify_proposal(verifier, current, proposed, time_limit=time_limit)
-    return Verdict(r.valid, r.reason, "in-process verifier", tuple(s.rule for s in r.steps), r.timed_out)
+    r = verify_proposal(verifier, current if known is None else known, proposed, time_limit=time_limit)
+    return Verdict(r.valid, r.reason, "in-process verifier", tuple(s.rule for s in r.steps), r.timed_out, r.state)
 
 
 @dataclass(frozen=True)
@@ -367,6 +375,9 @@ class Head:
     def __init__(self, core: ExecutiveCore):
         self.core = core
         self.model, self.version = core.model, core.model.version
+        # ``model``'s structure as the last valid verdict left it (None: not known).  Sound
+        # because no model is changed in place once made: the core copies before it updates.
+        self.state: State | None = None
         self.chain: dict[int, WorldModel] = {}   # tentative models by version (structure is what counts)
         self.epoch = 0
         self._broken = -1
@@ -388,7 +399,7 @@ class Head:
             self.epoch += 1
             self.chain.clear()
             m = self.core.model       # one read: the model and its version agree
-            self.model, self.version = m, m.version
+            self.model, self.version, self.state = m, m.version, None
         base = self.chain.get(p.base_version)
         return _moved(p, self.core.recent.get(p.base_version) if base is None else base, self.model, self.version)
 
@@ -399,14 +410,16 @@ class Head:
         if proposed is None:
             return Verified(p, on, None, 0.0, epoch)
         t0 = time.perf_counter()
-        verdict = verification(self.model, proposed)
+        verdict = verification(self.model, proposed, known=self.state)
         seconds = time.perf_counter() - t0
         if verdict.valid:
-            self.advance(proposed)       # the next is verified against the model this one makes
+            self.advance(proposed, verdict.state)   # the next is verified against the model this one makes
         return Verified(p, on, verdict, seconds, epoch)
 
-    def advance(self, proposed: WorldModel) -> None:
-        """``proposed`` (from ``prepare``) was verified valid: it is the head now."""
+    def advance(self, proposed: WorldModel, state: State | None = None) -> None:
+        """``proposed`` (from ``prepare``) was verified valid: it is the head now
+        (``state``: its structure, from the verdict)."""
         self.version += 1
         self.model = self.chain[self.version] = proposed
+        self.state = state
         self.chain.pop(self.version - self.core.recent_versions, None)

@@ -37,6 +37,7 @@ import time
 from pathlib import Path
 
 from agm.aggl import load_grammar
+from agm.model import WorldModel
 from agm.problem import align_types
 from agm.runtime.journal import Journal, JournalError
 from agm.runtime.node import Node, query_payload
@@ -67,6 +68,7 @@ from agm.runtime.protocol import (
     peek_int,
 )
 from agm.runtime.service import spec_for
+from agm.state import State
 from agm.verify import Verifier
 from agm.worldio import load_world
 from agm_services.executive.core import ExecutiveCore, Head, Verdict, Verified, stale_reply, verify_here
@@ -137,12 +139,12 @@ class ExecutiveService:
         log.info("event %s v%d %s", name, version, detail or "")
         self.node.put(self.node.keys.events, encode_event(Event(self.name, name, version, detail)))
 
-    def _verify(self, current, proposed) -> Verdict:
+    def _verify(self, current: WorldModel, proposed: WorldModel, known: State | None = None) -> Verdict:
         # A small change is verified here within ``local_verify`` seconds: the planner service's
         # round trip cost more than the verification itself, and every agent waited behind it.
         # What that budget does not settle goes to the planner service, with the full limit.
         if self.local_verify > 0:
-            local = verify_here(self.verifier, current, proposed, time_limit=self.local_verify)
+            local = verify_here(self.verifier, current, proposed, known, time_limit=self.local_verify)
             if not local.timed_out:
                 return local
         a = self.node.get_one(self.node.keys.planner_verify, encode_verify_request(current, proposed),
@@ -155,7 +157,7 @@ class ExecutiveService:
                                r["timed_out"])
             except ProtocolError as e:
                 log.warning("planner service sent a bad verify reply (%s); verifying in-process", e)
-        return verify_here(self.verifier, current, proposed)
+        return verify_here(self.verifier, current, proposed, known)
 
     def _on_agent_token(self, key: str, alive: bool) -> None:
         role_name = self.node.keys.parse_alive(key)
