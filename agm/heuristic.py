@@ -279,6 +279,7 @@ class RelaxedHeuristic:
         self.reach: set[Fact] = set()
         self.t_by_label: dict[str, set[str]] = defaultdict(set)
         self.labels_by_type: dict[str, set[str]] = defaultdict(set)
+        self._link_labels: set[str] = set()  # the labels of reached links
         self.out: dict[tuple[str, str], set[str]] = defaultdict(set)
         self.inc: dict[tuple[str, str], set[str]] = defaultdict(set)
         self._reached_kinds: set[tuple[str, str]] = set()  # ("T", type) / ("L", label) of facts reached lately
@@ -293,6 +294,11 @@ class RelaxedHeuristic:
         reads: dict[str, set[tuple[str, str]] | None] = {r.name: None if r.effect is not None else
                 {("T", t) for node in r.lhs.nodes.values() for t in self.th.descendants(node.type)}
                 | {("L", l.label) for l in r.lhs.positive} for r, _ in rules}
+        # A rule is not grounded (in any round) while a node of its left-hand side has no
+        # reached symbol of its types, or a link of it no reached link of its label.
+        needs = {r.name: ([self.th.descendants(node.type) for node in r.lhs.nodes.values()],
+                          {l.label for l in r.lhs.positive}) for r, _ in rules}
+        lbt, link_labels = self.labels_by_type, self._link_labels
         fresh: set[tuple[str, str]] | None = None     # None: the first round, every rule
         changed = True
         while changed:
@@ -302,6 +308,9 @@ class RelaxedHeuristic:
                 self._check_deadline()
                 need = reads[r.name]
                 if fresh is not None and need is not None and need.isdisjoint(fresh):
+                    continue
+                node_types, labels = needs[r.name]
+                if not labels <= link_labels or not all(any(t in lbt for t in ts) for ts in node_types):
                     continue
                 self._ground_rule(r, cost, retypes)
                 if limit is not None and len(self.actions) > limit:
@@ -406,6 +415,7 @@ class RelaxedHeuristic:
                 out[(f[1], f[2])].add(f[3])
                 inc[(f[3], f[2])].add(f[1])
                 labels.add(f[2])
+        self._link_labels |= labels
         self._reached_kinds |= {("T", t) for t in types} | {("L", lb) for lb in labels}
 
     def _add_reach(self, f: Fact) -> None:
@@ -419,6 +429,7 @@ class RelaxedHeuristic:
         elif f[0] == "L":
             self.out[(f[1], f[2])].add(f[3])
             self.inc[(f[3], f[2])].add(f[1])
+            self._link_labels.add(f[2])
             self._reached_kinds.add(("L", f[2]))
 
     # -- lifted grounding -------------------------------------------------

@@ -208,7 +208,7 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
         if deadline_passed(deadline):
             return PlanResult(Status.TIMEOUT, expanded=expanded, generated=generated,
                               message="the time limit was reached"), cut_f
-        moves = list(engine.moves(st, active_only, include_hierarchical, useful))
+        moves = list(engine.moves(st, active_only, include_hierarchical, useful, parent))
         # The fast search evaluates FF on children as it makes them, except from a
         # state with many (many interchangeable obstacles): there they wait with the
         # parent's value and are evaluated only if they come out (deferred evaluation).

@@ -14,7 +14,7 @@ rule deleted are dropped.
 from __future__ import annotations
 
 import weakref
-from collections.abc import Callable, Collection, Iterator
+from collections.abc import Callable, Collection, Iterator, Set
 from typing import NamedTuple
 
 from . import formula as F
@@ -46,9 +46,22 @@ class CompiledRule:
         self._effect_retypes = bool(rule.effect is not None and F.retypes(rule.effect))
         self.activates = frozenset(rule.activates)
         self.context = rule.creation_context
+        # What a step must change for this rule to match where it matched nothing before:
+        # give a symbol one of its nodes' types, add a link of a label its left-hand side
+        # needs, or remove one of a label it forbids.  A precondition may read anything.
+        lhs = rule.lhs
+        self._wakes = (frozenset(t for node in lhs.nodes.values() for t in grammar.types.descendants(node.type)),
+                       frozenset(l.label for l in lhs.positive), frozenset(l.label for l in lhs.negative))
+        self._always_wakes = rule.precondition is not None
 
     def matches(self, state: State, fixed: Binding | None = None) -> Iterator[Binding]:
         return self.matcher.matches(state, fixed)
+
+    def wakes(self, types: Set[str], added: Set[str], removed: Set[str]) -> bool:
+        """Whether a step that gave symbols ``types`` and added and removed links of the
+        labels ``added`` and ``removed`` may have made a match where there was none."""
+        t, pos, neg = self._wakes
+        return self._always_wakes or not (t.isdisjoint(types) and pos.isdisjoint(added) and neg.isdisjoint(removed))
 
     def apply(self, state: State, binding: Binding, new_ids: dict[str, int] | None = None) -> tuple[State, Binding]:
         """Apply to a match; return the new state and the binding completed with
@@ -304,19 +317,33 @@ class Engine:
             yield step, nxt, s.cost
 
     def moves(self, state: State, active_only: bool = True, include_hierarchical: bool = True,
-              useful: Callable[[str, Binding, State], bool] | None = None) -> Iterator[Move]:
+              useful: Callable[[str, Binding, State], bool] | None = None,
+              parent: State | None = None) -> Iterator[Move]:
         """``successors`` with each rule match not yet applied: a search that
-        never looks at most of the states it generates need not build them."""
+        never looks at most of the states it generates need not build them.
+        ``parent``: the state ``state`` was derived from by one step, if known; a
+        rule that matched nothing there is not matched again unless the step
+        changed something it needs (``CompiledRule.wakes``)."""
+        asleep = self._asleep(state, parent)
+        unmatched: list[str] = []
         for name, cr in self.compiled.items():
             r = cr.rule
             if (active_only and not r.active) or (r.hierarchical and not include_hierarchical):
                 continue
             if r.needs_activation and name not in state.activated:
                 continue
+            if name in asleep:
+                unmatched.append(name)
+                continue
+            found = False
             for m in cr.matches(state):
+                found = True
                 if useful is not None and not useful(name, m, state):
                     continue
                 yield Move(cr, state, m)
+            if not found:
+                unmatched.append(name)
+        state.unmatched = (self, frozenset(unmatched))
         for name, combo in self.combos.items():
             if (active_only and not combo.active) or (combo.hierarchical and not include_hierarchical):
                 continue
@@ -324,6 +351,26 @@ class Engine:
                 continue
             for b, nxt in self.combo_applications(combo, state):
                 yield Applied(Step(name, b, combo.hierarchical), nxt, combo.plan_cost)
+
+    def _asleep(self, state: State, parent: State | None) -> frozenset[str]:
+        """The rules known to match nothing in ``state``: as found there before, or as
+        found in ``parent`` and not woken by the step from it."""
+        known = state.unmatched
+        if known is not None and known[0] is self:
+            return known[1]
+        was = None if parent is None else parent.unmatched
+        if was is None or was[0] is not self or not was[1]:
+            return frozenset()
+        assert parent is not None
+        step = state.step_from(parent)
+        if step is None:
+            return frozenset()
+        retyped, added, removed = step
+        types = state.types
+        new_types = {types[i] for i in retyped if i in types}
+        added_labels, removed_labels = {k[2] for k in added}, {k[2] for k in removed}
+        compiled = self.compiled
+        return frozenset(n for n in was[1] if not compiled[n].wakes(new_types, added_labels, removed_labels))
 
     def combo_applications(self, combo: ComboRule, state: State,
                            dedupe: bool = True) -> Iterator[tuple[Binding, State]]:

@@ -102,7 +102,7 @@ _new = object.__new__
 
 class State:
     __slots__ = ("types", "links", "next_id", "base", "activated", "origin", "_out", "_in", "_bytype", "_key",
-                 "_touch", "_tkey", "_delta", "_retyped", "_ldiff", "_btfrom")
+                 "_touch", "_tkey", "_delta", "_retyped", "_ldiff", "_btfrom", "unmatched")
     types: dict[int, str]
     links: frozenset[LinkKey]
     next_id: int
@@ -119,6 +119,7 @@ class State:
     _retyped: tuple[int, frozenset[int]] | None
     _ldiff: tuple[int, Set[LinkKey], Set[LinkKey]] | None
     _btfrom: tuple[dict[str, list[int]], dict[int, str], frozenset[int]] | None
+    unmatched: tuple[object, frozenset[str]] | None
 
     def __init__(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int, base: int,
                  activated: frozenset[str] = frozenset(), origin: dict[int, Origin] | None = None):
@@ -143,6 +144,7 @@ class State:
         self._retyped = None  # (id of the parent, the symbols whose type differs from the parent's)
         self._ldiff = None  # (id of the parent, links added, links removed), as the step said
         self._btfrom = None  # (the parent's type index, its types, the symbols retyped): patch on first use
+        self.unmatched = None  # (an engine, its rules that have no match here): ``Engine.moves``
 
     @classmethod
     def from_model(cls, model: WorldModel, geometry: bool = False) -> State:
@@ -177,6 +179,7 @@ class State:
         nxt.activated = activated
         nxt.origin = origin if origin is not None else _NO_ORIGIN
         nxt._key = None
+        nxt.unmatched = None
         plinks = self.links
         ptouch = self._touch
         if ptouch is None and not plinks:
@@ -224,6 +227,19 @@ class State:
         if r is not None and r[0] == id(parent):
             return r[1]
         return frozenset(i for i, _ in self.types.items() ^ parent.types.items())
+
+    def step_from(self, parent: State) -> tuple[Collection[int], Set[LinkKey], Set[LinkKey]] | None:
+        """(symbols whose type may differ, links added, links removed) from ``parent``,
+        as the step that derived this state from it recorded them; None when it did not."""
+        d = self._ldiff
+        if d is None or d[0] != id(parent):
+            return None
+        if self.types is parent.types:
+            return (), d[1], d[2]
+        r = self._retyped
+        if r is None or r[0] != id(parent):
+            return None
+        return r[1], d[1], d[2]
 
     def link_changes(self, parent: State) -> tuple[Set[LinkKey], Set[LinkKey]]:
         """(links added, links removed) from ``parent``'s: as the step that derived

@@ -194,3 +194,48 @@ def test_a_type_index_patched_from_the_parent_is_the_one_built_whole():
                 checked += 1
                 frontier.append(nxt)
     assert checked > 1000
+
+
+def test_a_rule_that_matched_nothing_in_the_parent_is_skipped_only_where_no_match_is_lost():
+    """``Engine.moves`` given the parent skips a rule that matched nothing there unless
+    the step changed something it needs; what it yields is what matching every rule
+    from scratch yields (another engine: nothing known), and a state asked again
+    yields the same."""
+    def found(moves):
+        return sorted((mv.cr.name, tuple(sorted(mv.match.items()))) if type(mv) is Move
+                      else (mv.step.rule, tuple(sorted(mv.step.params.items()))) for mv in moves)
+
+    from conftest import grammar
+
+    from agm.model import WorldModel
+    # ``go`` needs the lock gone, which only ``unlock`` (a link removed) makes possible.
+    locks = grammar("""
+unlock : active(1)
+{
+    { a:ta(0,0) b:tb(0,0) a->b(lk) } => { a:ta(0,0) b:tb(0,0) }
+}
+go : active(1)
+{
+    { a:ta(0,0) b:tb(0,0) a->b(lk)* } => { a:ta(0,0) b:tb(0,0) a->b(done) }
+}
+""", "(ta)\n(tb)")
+    locked = WorldModel()
+    locked.add_symbol(1, "ta")
+    locked.add_symbol(2, "tb")
+    locked.add_link(1, 2, "lk")
+    compared = skipped = 0
+    for name, g, w, _m in [*_move_cases(), ("locks", locks, locked, None)]:
+        engine, fresh = Engine(g), Engine(g)
+        frontier: list[tuple[State, State | None]] = [(State.from_model(w), None)]
+        for _ in range(25):
+            if not frontier:
+                break
+            st, parent = frontier.pop(0)
+            skipped += len(engine._asleep(st, parent))
+            got = found(engine.moves(st, parent=parent))
+            assert got == found(fresh.moves(st)), name
+            assert got == found(engine.moves(st)), name       # (asked again: as found the first time)
+            compared += 1
+            for mv in engine.moves(st, parent=parent):
+                frontier.append((mv.apply()[1], st))
+    assert compared > 2000 and skipped > 1000
