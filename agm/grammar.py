@@ -148,14 +148,27 @@ class Pattern:
 
     nodes: dict[str, PatternNode] = field(default_factory=dict)
     links: list[PatternLink] = field(default_factory=list)
+    # (how many links there were, the positive ones, the negated ones): read often by
+    # matching and grounding; links are only ever appended, so their count tells it is current.
+    _split: tuple[int, list[PatternLink], list[PatternLink]] | None = field(
+        default=None, init=False, repr=False, compare=False)
+
+    def _links_split(self) -> tuple[int, list[PatternLink], list[PatternLink]]:
+        s = self._split
+        if s is None or s[0] != len(self.links):
+            s = self._split = (len(self.links), [l for l in self.links if not l.negated],
+                               [l for l in self.links if l.negated])
+        return s
 
     @property
     def positive(self) -> list[PatternLink]:
-        return [l for l in self.links if not l.negated]
+        """The links the pattern needs (a shared list: do not change it)."""
+        return self._links_split()[1]
 
     @property
     def negative(self) -> list[PatternLink]:
-        return [l for l in self.links if l.negated]
+        """The links the pattern forbids (a shared list: do not change it)."""
+        return self._links_split()[2]
 
 
 @dataclass

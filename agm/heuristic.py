@@ -1181,8 +1181,62 @@ class RelaxedHeuristic:
         cache = self._cmax if use_max else self._cadd
         v = cache.get(facts)
         if v is None:
-            v = cache[facts] = self._solve(facts, use_max)
+            v = cache[facts] = self._hmax_solve(facts) if use_max else self._solve(facts, False)
         return v
+
+    def _hmax_solve(self, facts: frozenset[int]) -> float:
+        """``_solve`` for hmax alone, leaner: facts come out in order of cost, so an
+        action's last precondition to come out is its dearest (no running max); and
+        those that cost nothing (the state's) come out first, without the heap."""
+        n = self.n_facts
+        cost = [inf] * n
+        for f in facts:
+            cost[f] = 0.0
+        unsat = list(self.n_pre)
+        actions, goal, pre_of = self.actions, self.goal, self.pre_of
+        push, pop = heapq.heappush, heapq.heappop
+        heap: list[tuple[float, int]] = []
+        free = list(facts)
+        for ai in self.free:
+            _, add, c = actions[ai]
+            for e in add:
+                if c < cost[e]:
+                    cost[e] = c
+                    free.append(e) if c == 0.0 else push(heap, (c, e))
+        done = [False] * n
+        for f in free:     # (grows while it is read: what costs nothing more)
+            if done[f]:
+                continue
+            done[f] = True
+            if f == goal:
+                return 0.0
+            for ai in pre_of[f]:
+                u = unsat[ai] - 1
+                unsat[ai] = u
+                if u == 0:
+                    _, add, c0 = actions[ai]
+                    for e in add:
+                        if c0 < cost[e]:
+                            cost[e] = c0
+                            free.append(e) if c0 == 0.0 else push(heap, (c0, e))
+        while heap:
+            c, f = pop(heap)
+            if done[f]:
+                continue
+            done[f] = True
+            if f == goal:
+                return c
+            for ai in pre_of[f]:
+                u = unsat[ai] - 1
+                unsat[ai] = u
+                if u == 0:
+                    _, add, c0 = actions[ai]
+                    nc = c + c0
+                    for e in add:
+                        if nc < cost[e]:
+                            cost[e] = nc
+                            push(heap, (nc, e))
+        return inf
 
     def _solve(self, facts: frozenset[int], use_max: bool, best: list[int] | None = None) -> float:
         """Generalised Dijkstra over the relaxed task: hmax (max of the

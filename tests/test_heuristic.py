@@ -239,3 +239,24 @@ go : active(1)
             for mv in engine.moves(st, parent=parent):
                 frontier.append((mv.apply()[1], st))
     assert compared > 2000 and skipped > 1000
+
+
+def test_the_lean_hmax_is_the_general_solvers_hmax():
+    """``_hmax_solve`` (no running max; the state's facts settled first, off the heap)
+    gives what the general Dijkstra gives for hmax, on the abstractions of the first
+    states of each case."""
+    compared = 0
+    for name, g, w, m in _move_cases():
+        engine = Engine.for_grammar(g)
+        start = State.from_model(w)
+        h = RelaxedHeuristic(g, pose(g, m, start).mission, start, distinct="auto")
+        frontier = [start]
+        for _ in range(15):
+            if not frontier:
+                break
+            st = frontier.pop(0)
+            facts = h.abstract(st)
+            assert h._hmax_solve(facts) == h._solve(facts, True), name
+            compared += 1
+            frontier += [mv.apply()[1] for mv in engine.moves(st)]
+    assert compared > 1500
