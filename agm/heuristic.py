@@ -544,7 +544,11 @@ class RelaxedHeuristic:
                 if const:
                     taken.discard(lb)
 
-        rec(0)
+        try:
+            rec(0)
+        finally:
+            # It refers to itself: a cycle, else freed only by the garbage collector, with all it holds.
+            rec = None  # type: ignore[assignment]
         return out
 
     def _goal_actions(self, p: Pattern, fixed: dict[str, str]) -> list[tuple[int, dict[str, Ground]]]:

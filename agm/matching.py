@@ -269,7 +269,11 @@ class Matcher:
                     used.discard(c)
                 del binding[n]
 
-        yield from rec(0)
+        try:
+            yield from rec(0)
+        finally:
+            # It refers to itself: a cycle, else freed only by the garbage collector, with all it holds.
+            rec = None  # type: ignore[assignment]
 
     def first(self, state: State, fixed: Binding | None = None) -> Binding | None:
         return next(self.matches(state, fixed), None)
@@ -430,7 +434,10 @@ def compile_effect(f: F.Formula, hierarchy: TypeHierarchy, domain_after: bool = 
                     b3 = dict(b2)
                     b3[name] = sym
                     rec(i + 1, b3)
-            rec(0, b)
+            try:
+                rec(0, b)
+            finally:
+                rec = None  # type: ignore[assignment]   # (a cycle otherwise: see _matches_rec)
         return every
     if isinstance(f, F.When):
         cond = compile_condition(f.cond, hierarchy)

@@ -418,7 +418,11 @@ class Engine:
             if part.optional:
                 yield from rec(k + 1, st, chosen, params, applied)
 
-        yield from rec(0, state, {}, {}, 0)
+        try:
+            yield from rec(0, state, {}, {}, 0)
+        finally:
+            # It refers to itself: a cycle, else freed only by the garbage collector, with all it holds.
+            rec = None  # type: ignore[assignment]
 
     def apply_step(self, state: State, step: Step) -> State:
         """Replay a plan step (e.g. one received over the wire)."""

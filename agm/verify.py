@@ -525,7 +525,11 @@ def _id_choices(cr: CompiledRule, free_ids: list[int], prop: State,
                 yield from rec(k + 1)
             del chosen[v]
 
-    yield from rec(0)
+    try:
+        yield from rec(0)
+    finally:
+        # It refers to itself: a cycle, else freed only by the garbage collector, with all it holds.
+        rec = None  # type: ignore[assignment]
 
 
 def _moves_toward(prop: State, cr: CompiledRule, b: Binding, added: frozenset[LinkKey],

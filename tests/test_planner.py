@@ -347,3 +347,29 @@ hierarchical twice : active(1)
                              [(1, 2, "in"), (2, 3, "way"), (3, 4, "way")])
     res = plan(g, w, parse_mission("{ 1:robot 4:place 1->4(in) }"))
     assert res.solved and [s.rule for s in res.steps] == ["move", "move"]
+
+
+def test_planning_and_verifying_leave_no_cycles_for_the_garbage_collector():
+    """The recursive matchers and groundings break their own reference cycles: what
+    a search made is freed as it goes, not held until the garbage collector runs."""
+    import gc
+
+    from conftest import rooms_case, tables_case
+
+    from agm.verify import Verifier
+    cases = [rooms_case(2), tables_case(2)]
+    gc.collect()
+    gc.set_debug(gc.DEBUG_SAVEALL)
+    try:
+        for g, w, m in cases:
+            for mode in ("optimal", "fast"):
+                res = plan(g, w, m, mode=mode)
+                assert res.solved
+            st = Engine(g).apply_step(State.from_model(w), res.steps[0])
+            assert Verifier(g).verify(w, st.to_model()).valid
+        gc.collect()
+        left = [type(o).__name__ for o in gc.garbage]
+    finally:
+        gc.set_debug(0)
+        gc.garbage.clear()
+    assert left == []
