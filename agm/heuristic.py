@@ -499,19 +499,21 @@ class RelaxedHeuristic:
         taken: set[str] = set()  # constants bound so far: a constant is one symbol (injective)
 
         t_by_label, out_idx, inc_idx = self.t_by_label, self.out, self.inc
+        last, limit, check = len(steps), self._limit, self._check_deadline
+        # Partial groundings tried (past the build's bound, ``_TooBig``): counted here, the
+        # bound's account settled once at the end.
+        work = self._work_left
         calls = [0]
 
         def rec(i: int) -> None:
-            calls[0] += 1
-            if not calls[0] & 255:
-                self._check_deadline()
-            if self._work_left is not None:
-                self._work_left -= 1
-                if self._work_left < 0:
-                    raise _TooBig
-            if i == len(steps):
+            n_calls = calls[0] = calls[0] + 1
+            if not n_calls & 255:
+                check()
+            if work is not None and n_calls > work:
+                raise _TooBig
+            if i == last:
                 out.append(dict(sigma))
-                if self._limit is not None and len(out) > self._limit:
+                if limit is not None and len(out) > limit:
                     raise _TooBig
                 return
             n, via, allowed, labels, checks = steps[i]
@@ -547,6 +549,8 @@ class RelaxedHeuristic:
         try:
             rec(0)
         finally:
+            if work is not None:
+                self._work_left = work - calls[0]
             # It refers to itself: a cycle, else freed only by the garbage collector, with all it holds.
             rec = None  # type: ignore[assignment]
         return out
