@@ -418,33 +418,37 @@ def _canonical_key(st: State) -> StateKey:
     if not created:
         return (tall, st.links, _EMPTY, st.activated)
     touch = st.touching_created
-    # Colour refinement over created symbols: start from the type and the links
-    # to original symbols, then fold in the colours of created neighbours.
-    nbrs: dict[int, list[tuple[str, int, int]]] = {c: [] for c in created}
-    fixed: dict[int, list[tuple[str, int, int]]] = {c: [] for c in created}
-    for s, d, l in touch:
-        if s >= base:
-            (nbrs[s].append((l, 1, d)) if d >= base else fixed[s].append((l, 1, d)))
-        if d >= base:
-            (nbrs[d].append((l, 0, s)) if s >= base else fixed[d].append((l, 0, s)))
     if len(created) == 1:
-        c = created[0]
-        rename = {c: -1}
+        rename = {created[0]: -1}
     else:
+        # Colour refinement over created symbols: start from the type and the links
+        # to original symbols, then fold in the colours of created neighbours.
+        nbrs: dict[int, list[tuple[str, int, int]]] = {c: [] for c in created}
+        fixed: dict[int, list[tuple[str, int, int]]] = {c: [] for c in created}
+        for s, d, l in touch:            # (each has an end among the created symbols)
+            if s >= base:
+                if d >= base:
+                    nbrs[s].append((l, 1, d))
+                    nbrs[d].append((l, 0, s))
+                else:
+                    fixed[s].append((l, 1, d))
+            else:
+                fixed[d].append((l, 0, s))
         colour = {c: hash((types[c], tuple(sorted(fixed[c])))) for c in created}
         n_colours = len(set(colour.values()))
         if n_colours < len(created) and any(nbrs.values()):  # (all told apart already: nothing to refine)
             for _ in range(len(created)):
-                new = {c: hash((colour[c], tuple(sorted((l, o, colour[n]) for l, o, n in nbrs[c]))))
+                new = {c: hash((colour[c], tuple(sorted([(l, o, colour[n]) for l, o, n in nbrs[c]]))))
                        for c in created}
                 k = len(set(new.values()))
                 colour = new
                 if k == n_colours:
                     break
                 n_colours = k
-        order = sorted(created, key=lambda c: (colour[c], c))
-        rename = {c: -1 - i for i, c in enumerate(order)}
+        order = sorted(zip(map(colour.__getitem__, created), created))
+        rename = {c: -1 - i for i, (_, c) in enumerate(order)}
     r = rename.get
-    tkey = tall - {(c, types[c]) for c in created} | {(rename[c], types[c]) for c in created}
-    rel = frozenset((r(s, s), r(d, d), l) for s, d, l in touch)
+    typed = list(map(types.__getitem__, created))
+    tkey = tall.difference(zip(created, typed)).union(zip(map(rename.__getitem__, created), typed))
+    rel = frozenset([(r(s, s), r(d, d), l) for s, d, l in touch])
     return (tkey, st.links - touch, rel, st.activated)
