@@ -133,9 +133,10 @@ class Verifier:
                 and len(model.links) == len(last.links)):
             types = last.types
             syms = model.symbols
-            # (compared at C speed, without building the model's types)
+            # (compared at C speed, without building the model's types; the links against
+            # the model's dict, whose stored hashes spare hashing every link key again)
             if all(map(eq, map(attrgetter("type"), syms.values()), map(types.get, syms))) and \
-                    last.links == model.links.keys():
+                    not last.links.symmetric_difference(model.links):
                 return self._current(last)
         return State.from_model(model)
 
