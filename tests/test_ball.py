@@ -15,6 +15,7 @@ from agm.aggl import load_grammar, load_mission
 from agm.planner import plan
 from agm.rewrite import Engine
 from agm.runtime.agent import apply_step_to_model
+from agm.runtime.journal import Journal
 from agm.runtime.settings import load_settings
 from agm.worldio import load_world
 from agm_services.agents.ball import KINDS, ArmAgent, EyesAgent
@@ -82,9 +83,10 @@ def test_the_stack_touches_the_ball_the_person_holds(tmp_path):
         poses: list[dict] = []
         st.subscribe(st.keys.model_attributes, lambda s: poses.append(s.payload.to_bytes()))
         st.achieved(timeout=60)
-        accepted = st.wait(lambda: (a := [(e["detail"]["agent"], e["detail"]["rules"]) for e in st.events
-                                          if e["event"] == "proposal_accepted"]) and len(a) >= 4 and a, 10,
-                           "four proposal_accepted events")
+        # From the executive's journal, not from its events: the first changes are accepted
+        # within milliseconds of start, before this test's session may have subscribed.
+        accepted = [(r["detail"]["agent"], r["detail"]["rules"])
+                    for r in Journal(st.state_dir / "executive").history() if r["kind"] == "proposal"]
         assert accepted == [("eyes", ["findPerson"]), ("eyes", ["findBallInHand"]), ("base", ["approachBall"]),
                             ("arm", ["touchBall"])], accepted
         m = st.model()

@@ -4,7 +4,9 @@ periodic snapshot, in one state directory.
 A record holds what one change did, so that what is written (and fsynced)
 per change is the size of the change, not of the model and mission: a
 proposal's record holds its ``change`` (``model_change``: the symbols and
-links added or altered, whole, those removed, and the new version), a mission
+links added or altered, whole, those removed, and the new version; its
+``detail`` says which agent proposed it, on which version, and the rules that
+explained it), a mission
 record only the new ``mission``; the first record of a fresh state, and every
 snapshot, hold the whole state (``model`` and ``mission``).  Recovery starts
 from the snapshot (or that first record) and applies the records after it in

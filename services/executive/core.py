@@ -269,7 +269,8 @@ class ExecutiveCore:
         new.version = self.version + 1
         old, self.model = self.model, new
         try:
-            self.journal.write("proposal", {"change": model_change(old, new)}, agent=p.agent, base_version=built_on)
+            self.journal.write("proposal", {"change": model_change(old, new)}, agent=p.agent, base_version=built_on,
+                               rules=list(verdict.rules))     # (what explained it: for the record)
         except OSError as e:
             self._lost(e)
             return Decision(unavailable_reply(self.version, e), p.agent, seconds=seconds)
