@@ -291,13 +291,13 @@ class RelaxedHeuristic:
         # its left-hand side could use (a type of one of its nodes, a label of one of
         # its links) was reached in the round before; a rule with an effect always
         # (its quantifiers range over every reached symbol).
-        reads: dict[str, set[tuple[str, str]] | None] = {r.name: None if r.effect is not None else
-                {("T", t) for node in r.lhs.nodes.values() for t in self.th.descendants(node.type)}
-                | {("L", l.label) for l in r.lhs.positive} for r, _ in rules}
         # A rule is not grounded (in any round) while a node of its left-hand side has no
         # reached symbol of its types, or a link of it no reached link of its label.
         needs = {r.name: ([self.th.descendants(node.type) for node in r.lhs.nodes.values()],
                           {l.label for l in r.lhs.positive}) for r, _ in rules}
+        reads: dict[str, set[tuple[str, str]] | None] = {r.name: None if r.effect is not None else
+                {("T", t) for ts in needs[r.name][0] for t in ts} | {("L", lb) for lb in needs[r.name][1]}
+                for r, _ in rules}
         lbt, link_labels = self.labels_by_type, self._link_labels
         fresh: set[tuple[str, str]] | None = None     # None: the first round, every rule
         changed = True

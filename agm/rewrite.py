@@ -50,7 +50,7 @@ class CompiledRule:
         # give a symbol one of its nodes' types, add a link of a label its left-hand side
         # needs, or remove one of a label it forbids.  A precondition may read anything.
         lhs = rule.lhs
-        self._wakes = (frozenset(t for node in lhs.nodes.values() for t in grammar.types.descendants(node.type)),
+        self._wakes = (frozenset().union(*self.matcher.allowed.values()),
                        frozenset(l.label for l in lhs.positive), frozenset(l.label for l in lhs.negative))
         self._always_wakes = rule.precondition is not None
 
