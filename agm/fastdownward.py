@@ -46,6 +46,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any, TypedDict
@@ -135,18 +136,32 @@ _MEMORY = {20, 22}
 
 
 def _run(cmd: list[str], cwd: str, timeout: float | None) -> tuple[int | None, str]:
-    """Run a command in its own process group; rc None on timeout."""
+    """Run a command in its own process group; rc None on timeout.
+
+    The wait blocks, and a timer kills the group at the time limit:
+    ``Popen.wait(timeout)`` polls instead, sleeping up to 50 ms between polls,
+    which a run of a fraction of a second would pay as latency."""
     with open(os.path.join(cwd, "fd.log"), "a+") as log:
         start = log.tell()
         proc = subprocess.Popen(cmd, cwd=cwd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-        try:
-            rc = proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
+        expired = threading.Event()
+
+        def kill() -> None:
+            expired.set()
             try:
                 os.killpg(proc.pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
-            proc.wait()
+        timer = None if timeout is None else threading.Timer(max(timeout, 0.0), kill)
+        if timer is not None:
+            timer.daemon = True
+            timer.start()
+        try:
+            rc: int | None = proc.wait()
+        finally:
+            if timer is not None:
+                timer.cancel()
+        if expired.is_set() and rc is not None and rc < 0:  # (killed by the timer, not done before it fired)
             rc = None
         log.seek(start)
         return rc, log.read()

@@ -87,15 +87,22 @@ def dead_actions(h: RelaxedHeuristic, start: set[int]) -> set[int]:
     compact = [([local[p] for p in pre], [local[e] for e in add], c) for pre, add, c in actions]
     lm = landmarks(compact, len(used), {local[f] for f in start if f in local})
     # exclusive[p]: the facts that cannot hold with p (a singleton's old type).
+    pairs = [(p, q2) for ts in types_of.values() for t1, p in ts for t2, q2 in ts
+             if t2 != t1 and t1 not in up.get(t2, {t2})]
+    wanted = 0
+    for _, q2 in pairs:
+        wanted |= 1 << q2
+    holders: dict[int, int] = defaultdict(int)  # bit of q2 -> the facts whose landmarks hold q2
+    for q, marks in enumerate(lm):
+        if marks != -1 and (m := marks & wanted):
+            while m:
+                b = m & -m
+                holders[b] |= 1 << q
+                m ^= b
     exclusive: dict[int, int] = defaultdict(int)
-    for ts in types_of.values():
-        for t1, p in ts:
-            for t2, q2 in ts:
-                if t2 != t1 and t1 not in up.get(t2, {t2}):
-                    bit = 1 << q2
-                    for q, marks in enumerate(lm):
-                        if marks != -1 and marks & bit:
-                            exclusive[p] |= 1 << q
+    for p, q2 in pairs:
+        if held := holders.get(1 << q2, 0):
+            exclusive[p] |= held
     if not exclusive:
         return set()
     dead = set()

@@ -157,14 +157,14 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
     # h(parent) - cost <= h*(parent) - cost <= h*(child)), and gets its own h,
     # from the parent state's abstraction, when it comes out; if that raises
     # its f, it goes back with that h (parent None).  States never expanded
-    # cost no LM-cut.  Duplicates are detected when a state comes out, not when
-    # it is generated: most children never come out, and a state's canonical
-    # key (symmetry among created symbols) is the dearest thing about it.
+    # cost no LM-cut.  In both searches duplicates are detected when a state
+    # comes out, not when it is generated: most children never come out, and a
+    # state's canonical key (symmetry among created symbols) costs about what
+    # FF does.
     # A state that comes out again with a smaller g is expanded again.
     start_key = start.key()
     parents: dict[StateKey, tuple[StateKey | None, Step | None, float]] = {}
     best_g: dict[StateKey, float] = {}
-    reached: dict[StateKey, float] = {start_key: 0.0}  # fast mode: least g each state was generated at
     # The optimal search pushes a child as the move that makes it (``Move``), applied
     # only if it comes out: most never do.
     open_: list[tuple[float, float, int, float, State | Move, State | None, float | None, StateKey | None,
@@ -232,12 +232,9 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
             if optimal:
                 hv, known = max(hst - cost, 0.0), None
             else:
-                # The fast search pays FF for every child it keeps: a child reached
-                # before at no greater cost is dropped first, at the price of its key.
-                nk = nxt.key()
-                if ng >= reached.get(nk, inf):
-                    continue
-                reached[nk] = ng
+                # The fast search pays FF for every child, and a child's key only if it
+                # comes out: a key costs about what FF does, most children never come
+                # out, and FF is cached by abstract facts (a duplicate's is known).
                 hv = known = hfun(nxt, st)
                 if hv == inf:
                     continue

@@ -12,7 +12,7 @@ over what the parent has computed; nothing outside this module touches them.
 
 from __future__ import annotations
 
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Collection, Iterable, Set
 from operator import attrgetter
 from typing import Literal
@@ -436,15 +436,22 @@ def _canonical_key(st: State) -> StateKey:
                 fixed[d].append((l, 0, s))
         colour = {c: hash((types[c], tuple(sorted(fixed[c])))) for c in created}
         n_colours = len(set(colour.values()))
-        if n_colours < len(created) and any(nbrs.values()):  # (all told apart already: nothing to refine)
-            for _ in range(len(created)):
-                new = {c: hash((colour[c], tuple(sorted([(l, o, colour[n]) for l, o, n in nbrs[c]]))))
-                       for c in created}
-                k = len(set(new.values()))
-                colour = new
-                if k == n_colours:
-                    break
-                n_colours = k
+        while n_colours < len(created):
+            # Only symbols not yet told apart are refined (and only those with created
+            # neighbours): which they are depends on the state alone, so the key stays
+            # canonical; once all are apart, no further round changes the order.
+            count = Counter(colour.values())
+            live = [c for c in created if nbrs[c] and count[colour[c]] > 1]
+            if not live:
+                break
+            new = colour.copy()
+            for c in live:
+                new[c] = hash((colour[c], tuple(sorted([(l, o, colour[n]) for l, o, n in nbrs[c]]))))
+            k = len(set(new.values()))
+            colour = new
+            if k == n_colours:
+                break
+            n_colours = k
         order = sorted(zip(map(colour.__getitem__, created), created))
         rename = {c: -1 - i for i, (_, c) in enumerate(order)}
     r = rename.get

@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -768,6 +770,37 @@ def test_unsupported_feature():
 def test_timeout(mug):
     fd = solve(*mug, time_limit=0.01)
     assert fd.status is Status.TIMEOUT
+
+
+def _processes_in(directory: Path) -> list[int]:
+    """The processes whose working directory is ``directory``."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        try:
+            if d.name.isdigit() and Path(os.readlink(d / "cwd")) == directory:
+                pids.append(int(d.name))
+        except OSError:
+            continue
+    return pids
+
+
+def test_a_run_past_its_time_limit_is_killed_at_the_limit(tmp_path):
+    """tables-4 takes Fast Downward about 2 s: with 0.5 s, its process group is killed
+    at the limit (the wait blocks and a timer kills; it does not poll) and the answer is
+    TIMEOUT, with no process of it left a moment later."""
+    from conftest import tables_case
+    t0 = time.perf_counter()
+    fd = solve(*tables_case(4), time_limit=0.5, pool={"lookFirstWall": 1, "detectObstacle": 4,
+                                                        "detectObjectInTable": 4}, keep_dir=str(tmp_path))
+    took = time.perf_counter() - t0
+    assert fd.status is Status.TIMEOUT, fd.message
+    assert "time limit" in fd.message
+    assert took < 0.5 + 1.0
+    # Killed processes of the group may take a moment to exit (the translator's memory).
+    end = time.monotonic() + 2.0
+    while (left := _processes_in(tmp_path.resolve())) and time.monotonic() < end:
+        time.sleep(0.05)
+    assert not left
 
 
 ALIVE = """

@@ -222,6 +222,47 @@ def test_state_key_ignores_names_of_created_symbols():
     assert a.key() != ab.key()
 
 
+def _rooms_with_wall_chains(order: list[int]) -> State:
+    """Rooms 1-3 (original), each with four created walls in a chain (first, next,
+    next, next), the rooms' walls numbered in ``order``: symbols told apart only
+    by refining colours along the chain."""
+    types: dict[int, str] = {1: "room", 2: "room", 3: "room", 4: "robot"}
+    links = {(4, 1, "in")}
+    ids = iter(range(10, 10 + 4 * len(order)))
+    for room in order:
+        walls = [next(ids) for _ in range(4)]
+        for w in walls:
+            types[w] = "wall"
+            links.add((w, room, "of"))
+        links.add((room, walls[0], "first"))
+        links |= {(a, b, "next") for a, b in zip(walls, walls[1:])}
+    return State(types, frozenset(links), 10 + 4 * len(order), 10)
+
+
+def test_state_key_is_canonical_where_only_refinement_tells_created_symbols_apart():
+    import random
+    rng = random.Random(7)
+    reference = _rooms_with_wall_chains([1, 2, 3]).key()
+    for _ in range(50):
+        order = [1, 2, 3]
+        rng.shuffle(order)
+        st = _rooms_with_wall_chains(order)
+        # Created ids permuted at random as well (not only room by room).
+        perm = list(range(10, 22))
+        rng.shuffle(perm)
+        ren = dict(zip(range(10, 22), perm))
+        moved = State({ren.get(i, i): t for i, t in st.types.items()},
+                      frozenset((ren.get(a, a), ren.get(b, b), lb) for a, b, lb in st.links), 22, 10)
+        assert st.key() == moved.key() == reference
+    # Not the same state: room 2's chain forks (its first wall is followed by two).
+    st = _rooms_with_wall_chains([1, 2, 3])
+    links = (set(st.links) - {(15, 16, "next")}) | {(14, 16, "next")}
+    assert State(dict(st.types), frozenset(links), 22, 10).key() != reference
+    # Nor is one with a wall moved to another room.
+    links = (set(st.links) - {(10, 1, "of")}) | {(10, 2, "of")}
+    assert State(dict(st.types), frozenset(links), 22, 10).key() != reference
+
+
 def test_combo_applies_parts_in_sequence_with_where_bindings():
     g = grammar("""
 move : active(1)
