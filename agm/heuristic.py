@@ -1164,15 +1164,80 @@ class RelaxedHeuristic:
         return v
 
     def _relaxed_plan(self, facts: frozenset[int]) -> float:
-        """hadd's Dijkstra, keeping each fact's cheapest achiever, then the plan
-        those achievers form backwards from the goal."""
-        best: list[int] = [-1] * self.n_facts
-        if self._solve(facts, False, best) == inf:
+        """FF: hadd's Dijkstra, keeping each fact's cheapest achiever, then the plan
+        those achievers form backwards from the goal.  The state's facts, which cost
+        nothing, come out first without the heap, in id order (as from a heap of
+        (cost, fact): ties decide the achievers), merged with whatever else costs
+        nothing; then the rest by cost."""
+        n = self.n_facts
+        cost = [inf] * n
+        best = [-1] * n
+        done = [False] * n
+        actions, goal, pre_of = self.actions, self.goal, self.pre_of
+        unsat = list(self.n_pre)
+        acc = [0.0] * len(actions)
+        push, pop = heapq.heappush, heapq.heappop
+        for f in facts:
+            cost[f] = 0.0
+        heap: list[tuple[float, int]] = []
+        zh: list[int] = []  # facts found to cost nothing (free achievers), by id
+        for ai in self.free:
+            _, add, c = actions[ai]
+            for e in add:
+                if c < cost[e]:
+                    cost[e] = c
+                    best[e] = ai
+                    zh.append(e) if c == 0.0 else heap.append((c, e))
+        heapq.heapify(heap)
+        heapq.heapify(zh)
+        zero = sorted(facts)
+        i, nz = 0, len(zero)
+        while True:
+            if zh and (i == nz or zh[0] < zero[i]):
+                f = pop(zh)
+            elif i < nz:
+                f = zero[i]
+                i += 1
+            else:
+                break
+            if done[f]:
+                continue
+            done[f] = True
+            if f == goal:
+                return 0.0
+            for ai in pre_of[f]:
+                u = unsat[ai] = unsat[ai] - 1
+                if u == 0:      # (its preconditions cost nothing: acc is 0)
+                    _, add, c0 = actions[ai]
+                    for e in add:
+                        if c0 < cost[e]:
+                            cost[e] = c0
+                            best[e] = ai
+                            push(zh, e) if c0 == 0.0 else push(heap, (c0, e))
+        while heap:
+            c, f = pop(heap)
+            if done[f]:
+                continue
+            done[f] = True
+            if f == goal:
+                break
+            for ai in pre_of[f]:
+                a = acc[ai] = acc[ai] + c
+                u = unsat[ai] = unsat[ai] - 1
+                if u == 0:
+                    _, add, c0 = actions[ai]
+                    nc = a + c0
+                    for e in add:
+                        if nc < cost[e]:
+                            cost[e] = nc
+                            best[e] = ai
+                            push(heap, (nc, e))
+        else:
             return inf
-        actions, goal = self.actions, self.goal
         chosen: set[int] = set()
         todo = [goal]
         seen = set(facts)
+        total = 0.0
         while todo:
             f = todo.pop()
             if f in seen:
@@ -1182,8 +1247,10 @@ class RelaxedHeuristic:
             if ai < 0 or ai in chosen:
                 continue
             chosen.add(ai)
-            todo.extend(actions[ai][0])
-        return sum(actions[ai][2] for ai in chosen)
+            pre, _, c0 = actions[ai]
+            total += c0
+            todo.extend(pre)
+        return total
 
     def _value(self, facts: frozenset[int], use_max: bool) -> float:
         cache = self._cmax if use_max else self._cadd
@@ -1246,10 +1313,9 @@ class RelaxedHeuristic:
                             push(heap, (nc, e))
         return inf
 
-    def _solve(self, facts: frozenset[int], use_max: bool, best: list[int] | None = None) -> float:
+    def _solve(self, facts: frozenset[int], use_max: bool) -> float:
         """Generalised Dijkstra over the relaxed task: hmax (max of the
-        preconditions' costs) or hadd (their sum); ``best``, when given,
-        receives each fact's cheapest achiever (for the FF plan)."""
+        preconditions' costs) or hadd (their sum)."""
         cost = [inf] * self.n_facts
         heap: list[tuple[float, int]] = []
         for f in facts:
@@ -1267,8 +1333,6 @@ class RelaxedHeuristic:
             for e in add:
                 if c < cost[e]:
                     cost[e] = c
-                    if best is not None:
-                        best[e] = ai
                     push(heap, (c, e))
         done = [False] * self.n_facts
         while heap:
@@ -1293,8 +1357,6 @@ class RelaxedHeuristic:
                     for e in add:
                         if nc < cost[e]:
                             cost[e] = nc
-                            if best is not None:
-                                best[e] = ai
                             push(heap, (nc, e))
         return inf
 

@@ -2,6 +2,9 @@
 origins, instance counts, relevance pruning): each keeps the optimal search
 optimal, and each sees more than before."""
 
+import heapq
+import math
+
 import pytest
 from conftest import rooms_case, tables_case
 
@@ -239,6 +242,74 @@ go : active(1)
             for mv in engine.moves(st, parent=parent):
                 frontier.append((mv.apply()[1], st))
     assert compared > 2000 and skipped > 1000
+
+
+def _reference_ff(h: RelaxedHeuristic, facts: frozenset[int]) -> float:
+    """FF as first written: every fact on one heap of (cost, fact), each fact's
+    first cheapest achiever kept, the relaxed plan read back from the goal."""
+    cost = [math.inf] * h.n_facts
+    best = [-1] * h.n_facts
+    heap = [(0.0, f) for f in facts]
+    for f in facts:
+        cost[f] = 0.0
+    heapq.heapify(heap)
+    unsat, acc = list(h.n_pre), [0.0] * len(h.actions)
+    for ai in h.free:
+        _, add, c = h.actions[ai]
+        for e in add:
+            if c < cost[e]:
+                cost[e], best[e] = c, ai
+                heapq.heappush(heap, (c, e))
+    done = set()
+    while heap:
+        c, f = heapq.heappop(heap)
+        if f in done:
+            continue
+        done.add(f)
+        if f == h.goal:
+            break
+        for ai in h.pre_of[f]:
+            acc[ai] += c
+            unsat[ai] -= 1
+            if unsat[ai] == 0:
+                _, add, c0 = h.actions[ai]
+                for e in add:
+                    if acc[ai] + c0 < cost[e]:
+                        cost[e], best[e] = acc[ai] + c0, ai
+                        heapq.heappush(heap, (cost[e], e))
+    else:
+        return math.inf
+    chosen, todo, seen = set(), [h.goal], set(facts)
+    while todo:
+        f = todo.pop()
+        if f not in seen:
+            seen.add(f)
+            if best[f] >= 0:
+                chosen.add(best[f])
+                todo.extend(h.actions[best[f]][0])
+    return sum(h.actions[ai][2] for ai in chosen)
+
+
+def test_ff_is_what_one_heap_of_every_fact_gives():
+    """``_relaxed_plan`` settles the state's facts off the heap, in the order the heap
+    would: its FF is the one-heap reference's on the first states of each case (random
+    grammars, constructs, families) and on 60 states of rooms-3 and tables-3."""
+    compared = 0
+    cases = [*_move_cases(), ("rooms-3", *rooms_case(3)), ("tables-3", *tables_case(3))]
+    for name, g, w, m in cases:
+        engine = Engine.for_grammar(g)
+        start = State.from_model(w)
+        h = RelaxedHeuristic(g, pose(g, m, start).mission, start, distinct="auto")
+        frontier = [start]
+        for _ in range(60 if name in ("rooms-3", "tables-3") else 15):
+            if not frontier:
+                break
+            st = frontier.pop(0)
+            facts = h.abstract(st)
+            assert h._relaxed_plan(facts) == _reference_ff(h, facts), name
+            compared += 1
+            frontier += [mv.apply()[1] for mv in engine.moves(st)]
+    assert compared > 1500
 
 
 def test_the_lean_hmax_is_the_general_solvers_hmax():
