@@ -31,7 +31,7 @@ from .mission import Goal, pose
 from .model import WorldModel
 from .plans import PlanResult, Status, Step
 from .rewrite import Engine, Move
-from .state import State, StateKey
+from .state import State, StateIds
 
 MAX_NEW_SYMBOLS = 64  # default bound on world growth; the original AGM's was 5
 
@@ -162,12 +162,13 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
     # state's canonical key (symmetry among created symbols) costs about what
     # FF does.
     # A state that comes out again with a smaller g is expanded again.
-    start_key = start.key()
-    parents: dict[StateKey, tuple[StateKey | None, Step | None, float]] = {}
-    best_g: dict[StateKey, float] = {}
+    ids = StateIds()   # a state's number, up to renaming of created symbols
+    start_key = ids(start)
+    parents: dict[int, tuple[int | None, Step | None, float]] = {}
+    best_g: dict[int, float] = {}
     # The optimal search pushes a child as the move that makes it (``Move``), applied
     # only if it comes out: most never do.
-    open_: list[tuple[float, float, int, float, State | Move, State | None, float | None, StateKey | None,
+    open_: list[tuple[float, float, int, float, State | Move, State | None, float | None, int | None,
                       Step | None]] = [(_prio(optimal, 0.0, h0), 0.0, next(tie), 0.0, start, None, h0, None, None)]
     expanded = generated = 0
     while open_:
@@ -192,7 +193,7 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
             if (p := _prio(optimal, g, hst)) > prio + 1e-9:
                 heapq.heappush(open_, (p, -g, next(tie), g, st, None, hst, pk, step))
                 continue
-        k = start_key if pk is None and step is None else st.key()
+        k = start_key if pk is None and step is None else ids(st)
         if g >= best_g.get(k, inf):
             continue
         best_g[k] = g
@@ -259,7 +260,7 @@ def _prio(optimal: bool, g: float, hv: float) -> float:
     return g + hv if optimal else g + FAST_WEIGHT * hv
 
 
-def _path(parents: dict[StateKey, tuple[StateKey | None, Step | None, float]], k: StateKey) -> list[Step]:
+def _path(parents: dict[int, tuple[int | None, Step | None, float]], k: int) -> list[Step]:
     steps: list[Step] = []
     while True:
         pk, step, _ = parents[k]

@@ -102,7 +102,7 @@ _new = object.__new__
 
 class State:
     __slots__ = ("types", "links", "next_id", "base", "activated", "origin", "_out", "_in", "_bytype", "_key",
-                 "_touch", "_tkey", "_delta", "_retyped", "_ldiff", "_btfrom", "unmatched")
+                 "_touch", "_tkey", "_delta", "_retyped", "_ldiff", "_btfrom", "unmatched", "_inv")
     types: dict[int, str]
     links: frozenset[LinkKey]
     next_id: int
@@ -120,6 +120,7 @@ class State:
     _ldiff: tuple[int, Set[LinkKey], Set[LinkKey]] | None
     _btfrom: tuple[dict[str, list[int]], dict[int, str], frozenset[int]] | None
     unmatched: tuple[object, frozenset[str]] | None
+    _inv: int | None
 
     def __init__(self, types: dict[int, str], links: frozenset[LinkKey], next_id: int, base: int,
                  activated: frozenset[str] = frozenset(), origin: dict[int, Origin] | None = None):
@@ -145,6 +146,7 @@ class State:
         self._ldiff = None  # (id of the parent, links added, links removed), as the step said
         self._btfrom = None  # (the parent's type index, its types, the symbols retyped): patch on first use
         self.unmatched = None  # (an engine, its rules that have no match here): ``Engine.moves``
+        self._inv = None  # ``invariant``'s sum, cached; ``derive`` updates it from the parent's
 
     @classmethod
     def from_model(cls, model: WorldModel, geometry: bool = False) -> State:
@@ -182,8 +184,8 @@ class State:
         nxt.unmatched = None
         plinks = self.links
         ptouch = self._touch
-        if ptouch is None and not plinks:
-            ptouch = _EMPTY
+        if ptouch is None and (not plinks or max(self.types, default=base) < base):  # (none created: none touches)
+            ptouch = self._touch = _EMPTY
         touch: frozenset[LinkKey] | None = None
         delta: tuple[State, Set[LinkKey], Set[LinkKey]] | None = None
         if link_changes is not None:
@@ -215,6 +217,25 @@ class State:
                 pt = self.types
                 nxt._tkey = ptkey.difference([(i, pt[i]) for i in retyped if i in pt]).union(
                     [(i, types[i]) for i in retyped if i in types])
+        inv = self._inv
+        if inv is not None:    # the parent's sum, less what the step removed, plus what it added
+            pt = self.types
+            if types is not pt:
+                changed = retyped if retyped is not None else {i for i, _ in types.items() ^ pt.items()}
+                for i in changed:
+                    if i in pt:
+                        inv -= hash((i if i < base else -1, pt[i]))
+                    if i in types:
+                        inv += hash((i if i < base else -1, types[i]))
+            if link_changes is not None:
+                added, removed = link_changes
+            else:
+                added, removed = links - plinks, plinks - links
+            for a, b, lb in added:
+                inv += hash((a if a < base else -1, b if b < base else -1, lb))
+            for a, b, lb in removed:
+                inv -= hash((a if a < base else -1, b if b < base else -1, lb))
+        nxt._inv = inv
         return nxt
 
     def type_changes(self, parent: State) -> frozenset[int]:
@@ -388,10 +409,26 @@ class State:
         t = self._touch
         if t is None:
             base = self.base
-            t = self._touch = frozenset(k for k in self.links if k[0] >= base or k[1] >= base)
+            t = self._touch = _EMPTY if not self.types or max(self.types) < base else frozenset(
+                k for k in self.links if k[0] >= base or k[1] >= base)
         return t
 
     # -- identity -----------------------------------------------------------
+    def invariant(self) -> tuple[int, frozenset[str]]:
+        """A number that renaming created symbols does not change (a sum of hashes of
+        each symbol and link, a created end standing as -1), with the activated rules:
+        states with equal keys have equal invariants.  From the parent's in O(change)."""
+        inv = self._inv
+        if inv is None:
+            base, types = self.base, self.types
+            if not types or max(types) < base:      # (nothing created, as in a start: C speed)
+                inv = sum(map(hash, types.items())) + sum(map(hash, self.links))
+            else:
+                inv = sum(hash((i if i < base else -1, t)) for i, t in types.items())
+                inv += sum(hash((a if a < base else -1, b if b < base else -1, lb)) for a, b, lb in self.links)
+            self._inv = inv
+        return inv, self.activated
+
     def key(self) -> StateKey:
         k = self._key
         if k is None:
@@ -400,6 +437,54 @@ class State:
 
     def __repr__(self) -> str:
         return f"State({len(self.types)} symbols, {len(self.links)} links)"
+
+
+class _Seen:
+    """One state class of ``StateIds``: its number, and what identifies it: the first
+    state's structure until a second state shares its invariant, then its key."""
+    __slots__ = ("number", "structure", "key")
+
+    def __init__(self, number: int, st: State):
+        self.number = number
+        # (the state without its indexes, which stay free to go; with what its key is made from)
+        bare = _new(State)
+        bare.types, bare.links, bare.base, bare.activated = st.types, st.links, st.base, st.activated
+        bare._touch, bare._tkey, bare._key = st._touch, st._tkey, None
+        self.structure: State | None = bare
+        self.key: StateKey | None = None
+
+    def the_key(self) -> StateKey:
+        if self.key is None:
+            assert self.structure is not None
+            self.key, self.structure = self.structure.key(), None
+        return self.key
+
+
+class StateIds:
+    """Numbers states up to renaming of created symbols, as ``State.key`` tells them
+    apart, computing keys only where two states share an invariant: a search whose
+    states all differ (most do) computes none."""
+
+    def __init__(self) -> None:
+        self._classes: dict[tuple[int, frozenset[str]], list[_Seen]] = {}
+        self._count = 0
+
+    def __call__(self, st: State) -> int:
+        inv = st.invariant()
+        bucket = self._classes.get(inv)
+        if bucket is None:
+            self._count += 1
+            self._classes[inv] = [_Seen(self._count, st)]
+            return self._count
+        k = st.key()
+        for seen in bucket:
+            if seen.the_key() == k:
+                return seen.number
+        self._count += 1
+        new = _Seen(self._count, st)
+        new.key, new.structure = k, None
+        bucket.append(new)
+        return self._count
 
 
 def _canonical_key(st: State) -> StateKey:

@@ -263,6 +263,39 @@ def test_state_key_is_canonical_where_only_refinement_tells_created_symbols_apar
     assert State(dict(st.types), frozenset(links), 22, 10).key() != reference
 
 
+def test_state_numbers_follow_keys_and_invariants_follow_the_steps():
+    """``StateIds`` gives two states one number exactly when their keys are equal;
+    the invariant a state derives from its parent is the one computed afresh."""
+    from conftest import rooms_case, tables_case
+    from agm.state import StateIds
+    compared = 0
+    for g, w, _ in (rooms_case(3), tables_case(3), rooms_case(2, every=True)):
+        engine = Engine(g)
+        start = State.from_model(w)
+        start.invariant()
+        frontier, states = [start], []
+        while frontier and len(states) < 250:
+            st = frontier.pop(0)
+            states.append(st)
+            frontier += [mv.apply()[1] for mv in engine.moves(st)]
+        ids, number_of = StateIds(), {}
+        for st in states:
+            fresh = State(st.types, st.links, st.next_id, st.base, st.activated)
+            assert st.invariant() == fresh.invariant()
+            n = ids(st)
+            assert number_of.setdefault(st.key(), n) == n
+            compared += 1
+        assert len(set(number_of.values())) == len(number_of) < len(states)   # (duplicates were found)
+    # Renamed created symbols: one number; a different chain: another.
+    ids = StateIds()
+    a = ids(_rooms_with_wall_chains([1, 2, 3]))
+    assert ids(_rooms_with_wall_chains([3, 1, 2])) == a
+    st = _rooms_with_wall_chains([1, 2, 3])
+    forked = State(dict(st.types), frozenset((set(st.links) - {(15, 16, "next")}) | {(14, 16, "next")}), 22, 10)
+    assert forked.invariant() == st.invariant() and ids(forked) != a   # (told apart by their keys)
+    assert compared == 750
+
+
 def test_combo_applies_parts_in_sequence_with_where_bindings():
     g = grammar("""
 move : active(1)
