@@ -267,6 +267,7 @@ def test_state_numbers_follow_keys_and_invariants_follow_the_steps():
     """``StateIds`` gives two states one number exactly when their keys are equal;
     the invariant a state derives from its parent is the one computed afresh."""
     from conftest import rooms_case, tables_case
+
     from agm.state import StateIds
     compared = 0
     for g, w, _ in (rooms_case(3), tables_case(3), rooms_case(2, every=True)):
