@@ -25,6 +25,7 @@ from collections.abc import Callable, Collection
 from math import inf
 from typing import Protocol, TypedDict, Unpack
 
+from . import collector
 from .grammar import ComboRule, Grammar, Mission, Pattern, PatternLink, PatternNode, Rule
 from .heuristic import RelaxedHeuristic
 from .mission import Goal, pose
@@ -69,16 +70,17 @@ def plan(grammar: Grammar, world: WorldModel | State, mission: Mission | Goal, m
     when the space was exhausted with no bound in the way.  ``mission`` may be
     a Goal already posed on ``world`` (the runtime poses it once per request)."""
     t0 = time.perf_counter()
-    start = world if isinstance(world, State) else State.from_model(world)
-    engine = engine or Engine.for_grammar(grammar)
-    goal = pose(grammar, mission, start)
-    h = RelaxedHeuristic.cached(grammar, goal.mission, start, distinct="auto")
-    deadline = None if time_limit is None else t0 + time_limit
-    # Steps no plan needs (relaxed relevance) are never generated: complete and optimal still.
-    useful = h.pruner(goal.mission)
-    result = bounded(engine, start, goal, h, mode, deadline, cancel, max_new_symbols, useful=useful)
-    if decompose and result.solved and result.steps and result.steps[0].hierarchical:
-        result = _decompose_first(engine, start, result, goal, h, mode, deadline, cancel, max_new_symbols)
+    with collector.paused():
+        start = world if isinstance(world, State) else State.from_model(world)
+        engine = engine or Engine.for_grammar(grammar)
+        goal = pose(grammar, mission, start)
+        h = RelaxedHeuristic.cached(grammar, goal.mission, start, distinct="auto")
+        deadline = None if time_limit is None else t0 + time_limit
+        # Steps no plan needs (relaxed relevance) are never generated: complete and optimal still.
+        useful = h.pruner(goal.mission)
+        result = bounded(engine, start, goal, h, mode, deadline, cancel, max_new_symbols, useful=useful)
+        if decompose and result.solved and result.steps and result.steps[0].hierarchical:
+            result = _decompose_first(engine, start, result, goal, h, mode, deadline, cancel, max_new_symbols)
     result.seconds = time.perf_counter() - t0
     return result
 

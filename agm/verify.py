@@ -29,6 +29,7 @@ from typing import Any
 
 import networkx as nx
 
+from . import collector
 from .aggl import parse_mission
 from .grammar import Grammar
 from .matching import Binding
@@ -90,12 +91,13 @@ class Verifier:
         """Whether ``proposed`` is reachable from ``current``: each a model, or its
         structure as a State (as ``State.from_model`` or a valid result's ``state`` gives)."""
         t0 = time.perf_counter()
-        cur = current if isinstance(current, State) else self._state_of(current)
-        if isinstance(proposed, State):
-            prop, diff = proposed, _difference(cur, proposed)
-        else:
-            prop, diff = self._proposal(cur, proposed)
-        res = self._verify(cur, prop, diff, t0 + time_limit if time_limit else None)
+        with collector.paused():
+            cur = current if isinstance(current, State) else self._state_of(current)
+            if isinstance(proposed, State):
+                prop, diff = proposed, _difference(cur, proposed)
+            else:
+                prop, diff = self._proposal(cur, proposed)
+            res = self._verify(cur, prop, diff, t0 + time_limit if time_limit else None)
         res.seconds = time.perf_counter() - t0
         return res
 

@@ -373,3 +373,45 @@ def test_planning_and_verifying_leave_no_cycles_for_the_garbage_collector():
         gc.set_debug(0)
         gc.garbage.clear()
     assert left == []
+
+
+def test_the_collector_is_paused_while_planning_and_restored_after():
+    """plan() runs with the cyclic garbage collector off (a search makes no cycles, above)
+    and leaves it as it found it: on, or off where the caller had turned it off; also when
+    planning raises, and with several threads planning at once.  So does verify()."""
+    import gc
+
+    from conftest import rooms_case
+
+    from agm.collector import paused
+    g, w, m = rooms_case(1)
+    assert gc.isenabled()
+    assert plan(g, w, m).solved and gc.isenabled()
+    gc.disable()
+    try:
+        assert plan(g, w, m).solved and not gc.isenabled()
+    finally:
+        gc.enable()
+    with pytest.raises(ValueError, match="unknown planning mode"):
+        plan(g, w, m, mode="sideways")
+    assert gc.isenabled()
+    from agm.verify import Verifier
+    st = Engine(g).apply_step(State.from_model(w), plan(g, w, m).steps[0])
+    assert Verifier(g).verify(w, st.to_model()).valid and gc.isenabled()
+    # Nested and overlapping pauses: on again only when the last one ends.
+    inside = threading.Event()
+    release = threading.Event()
+
+    def other() -> None:
+        with paused():
+            inside.set()
+            release.wait(5)
+    t = threading.Thread(target=other)
+    with paused():
+        assert not gc.isenabled()
+        t.start()
+        assert inside.wait(5)
+    assert not gc.isenabled()      # (the other thread is still in)
+    release.set()
+    t.join(5)
+    assert gc.isenabled()
