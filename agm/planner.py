@@ -165,7 +165,7 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
     # FF does.
     # A state that comes out again with a smaller g is expanded again.
     ids = StateIds()   # a state's number, up to renaming of created symbols
-    start_key = ids(start)
+    start_id = ids(start)
     parents: dict[int, tuple[int | None, Step | None, float]] = {}
     best_g: dict[int, float] = {}
     # The optimal search pushes a child as the move that makes it (``Move``), applied
@@ -195,7 +195,7 @@ def search(engine: Engine, start: State, goal: Callable[[State], bool], h: Heuri
             if (p := _prio(optimal, g, hst)) > prio + 1e-9:
                 heapq.heappush(open_, (p, -g, next(tie), g, st, None, hst, pk, step))
                 continue
-        k = start_key if pk is None and step is None else ids(st)
+        k = start_id if pk is None and step is None else ids(st)
         if g >= best_g.get(k, inf):
             continue
         best_g[k] = g
