@@ -30,8 +30,9 @@ process, both sides alike) and the median shown: this shared machine's speed dri
 from one second to the next. Fast Downward runs the project's own PDDL export, as a whole run
 (translate + search, each process waited on without polling), with the pool the native plan needs,
 `astar(lmcut())` against native optimal and `lama-first` against native fast. Targets (issue 9):
-native optimal no slower than Fast Downward's optimal at equal cost; native fast ≥ 10× faster than lama-first at ≤ 5 % more cost; the
-mug ≤ 5 ms CPU cold; verification ≤ 1 ms at 200 symbols and ≤ 10 ms at 10k symbols.
+native optimal no slower than Fast Downward's optimal at equal cost; native fast ≥ 10× faster than
+lama-first at ≤ 5 % more cost; the mug ≤ 5 ms CPU cold; verification ≤ 1 ms at 200 symbols and
+≤ 10 ms at 10k symbols.
 
 The experiment over 20 seeded rooms has its own page, [demo-seeds.md](demo-seeds.md) (`make seeds`).
 """
