@@ -6,8 +6,9 @@ are "node N has a symbol of type T" and "a link N1 -label-> N2 exists".
 Rules are grounded over abstract nodes (lifted, by joins over the facts
 reachable from the start, so only useful groundings exist), with deletions and
 negated links ignored: reaching the mission's facts in this relaxation costs
-no more than in reality, so ``hmax`` is admissible (used by the optimal
-search) and ``hadd`` informative (used by the fast one).  Retyping a
+no more than in reality, so ``hmax`` (and LM-cut) is admissible (used by the
+optimal search) and ``hadd`` and FF informative (FF, the cost of hadd's relaxed
+plan, is used by the fast one).  Retyping a
 non-constant symbol moves its links from one type node to another, which is
 modelled by conditional actions.  Built once per (grammar, mission, start)
 (``RelaxedHeuristic.cached`` reuses it across plans); per state only a small
