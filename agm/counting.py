@@ -26,14 +26,14 @@ concrete plan maps to a relaxed one of the same cost: h stays admissible.
 from __future__ import annotations
 
 from collections import Counter, defaultdict
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING
 
 from .grammar import Grammar, Rule
 
 if TYPE_CHECKING:
     from .heuristic import Fact, Ground, RelaxedHeuristic
-    from .state import State
+    from .state import Origin, State
 
 ALL = "*"
 Chain = tuple[str, str]  # (label, counted type or ALL)
@@ -78,8 +78,7 @@ class InstanceCounts:
         and an identity-labelled symbol it adds; ``retype_links``: action -> for
         each label it retypes, the kinds of links to constants the retyped symbol
         needs (kinds: ``link_kind``)."""
-        self.h = h
-        self.up = up = retype_closure(h.grammar)
+        self.up = up = retype_closure(h.grammar)   # (h itself is not kept: it holds these counts)
         creators: dict[str, list[int]] = defaultdict(list)
         born: dict[str, str] = {}
         for ai, labels in created.items():
@@ -156,11 +155,12 @@ class InstanceCounts:
         self.fid: dict[tuple[str, str, int], int] = {(f[1], f[2], f[3]): i for f, i in fact_id.items()
                                                      if f[0] == "C"}
 
-    def facts(self, state: State) -> list[int]:
-        """The count facts that hold in ``state``."""
+    def facts(self, state: State, label: Callable[[Origin], str]) -> list[int]:
+        """The count facts that hold in ``state``, its symbols labelled by ``label`` (the
+        heuristic's ``origin_label``)."""
         if not self.by_label or not state.origin:
             return []
-        label, up = self.h.origin_label, self.up
+        up = self.up
         tally: Counter[tuple[str, str]] = Counter()
         by_label = self.by_label
         types, links = state.types, state.links

@@ -887,7 +887,7 @@ class RelaxedHeuristic:
             if key not in links:
                 counts[f] = 1
         if self.counts is not None:
-            for f in self.counts.facts(state):
+            for f in self.counts.facts(state, self.origin_label):
                 counts[f] = 1
         return counts
 
@@ -957,7 +957,7 @@ class RelaxedHeuristic:
         if self.counts is not None and (t_gone or t_new or removed or added):
             for f in self.counts.fid.values():
                 counts.pop(f, None)
-            for f in self.counts.facts(state):
+            for f in self.counts.facts(state, self.origin_label):
                 counts[f] = 1
         # Children are usually expanded soon: keep their counts for a while.
         recent = self._recent

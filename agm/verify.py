@@ -65,6 +65,9 @@ class VerifyResult:
                 "seconds": self.seconds, "timed_out": self.timed_out}
 
 
+SEARCH_SHARE = 0.85  # of a verification's time limit, the part its searches may use
+
+
 class Verifier:
     """Verifies proposals against one grammar; build once, call many times."""
 
@@ -97,7 +100,9 @@ class Verifier:
                 prop, diff = proposed, _difference(cur, proposed)
             else:
                 prop, diff = self._proposal(cur, proposed)
-            res = self._verify(cur, prop, diff, t0 + time_limit if time_limit else None)
+            # The searches stop short of the limit: dropping what they built (states, the
+            # relaxed task's caches) takes time too, about in proportion to it.
+            res = self._verify(cur, prop, diff, t0 + SEARCH_SHARE * time_limit if time_limit else None)
         res.seconds = time.perf_counter() - t0
         return res
 

@@ -231,7 +231,36 @@ def verification(args) -> str:
             whole.append([f"{family}-{n}", len(res.steps), verdict, fmt_s(took),
                           f"{took / args.verify_limit:.0%} of the limit"])
     out += [table(["whole plan as one proposal", "steps", "verdict", "time", "time ÷ limit"], whole), ""]
+    out += [_time_limits(), ""]
     return "\n".join(out)
+
+
+def _time_limits() -> str:
+    """tables-5's whole plan as one proposal (about 2 s to verify) under shorter limits:
+    each must end in a "time limit" reply, not "invalid", at most 10 % past its limit."""
+    from agm.planner import plan
+    from agm.rewrite import Engine
+    from agm.state import State
+    from agm.verify import Verifier
+
+    g, w, m = scenarios.build("tables", 5)
+    res = plan(g, w, m)
+    eng = Engine(g)
+    st = State.from_model(w)
+    for s in res.steps:
+        st = eng.apply_step(st, s)
+    proposal = st.to_model()
+    rows = []
+    for limit in (0.01, 0.05, 0.2, 1.0):
+        v = Verifier(g)      # (a new one each time: nothing learnt from the last)
+        t0 = time.perf_counter()
+        r = v.verify(w, proposal, time_limit=limit)
+        took = time.perf_counter() - t0
+        verdict = "accepted" if r.valid else ("time limit" if r.timed_out else f"rejected: {r.reason[:60]}")
+        rows.append([fmt_s(limit), verdict, fmt_s(took), f"{took / limit:.2f}"])
+    return "\n".join([table(["tables-5 whole plan, time limit", "verdict", "time", "time ÷ limit"], rows), "",
+                      "A proposal cut by its limit is answered \"verification time limit\" (never invalid); "
+                      "target: time ÷ limit ≤ 1.10."])
 
 
 def load() -> str:

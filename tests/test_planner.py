@@ -6,7 +6,8 @@ import pytest
 from conftest import grammar
 
 from agm import parse_grammar, parse_mission
-from agm.mission import MissionError
+from agm.heuristic import RelaxedHeuristic
+from agm.mission import MissionError, pose
 from agm.model import model_from_structure
 from agm.planner import plan, replay
 from agm.plans import Status
@@ -225,7 +226,6 @@ def test_repeated_plans_agree(mug):
 
 
 def test_heuristic_abstractions_are_relaxations(mug):
-    from agm.heuristic import RelaxedHeuristic
     g, w, m = mug
     st = State.from_model(w)
     for distinct in ("constants", "all", "auto"):
@@ -367,6 +367,13 @@ def test_planning_and_verifying_leave_no_cycles_for_the_garbage_collector():
                 assert res.solved
             st = Engine(g).apply_step(State.from_model(w), res.steps[0])
             assert Verifier(g).verify(w, st.to_model()).valid
+            # A relaxed task built and dropped (as a verification's complete search does),
+            # its instance counts included: they do not hold the heuristic that holds them.
+            start = State.from_model(w)
+            h = RelaxedHeuristic(g, pose(g, m, start).mission, start, distinct="auto")
+            assert h.counts is not None or g is cases[0][0]
+            h.hmax(start)
+            del h
         gc.collect()
         left = [type(o).__name__ for o in gc.garbage]
     finally:
