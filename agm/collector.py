@@ -2,8 +2,9 @@
 
 A search makes no reference cycles (tests/test_planner.py checks), so reference
 counting frees all it drops; but each collection the allocations set off would scan
-every object alive, a big world's included: half the time of a plan in 10,000
-symbols went to it.
+the objects alive, a big world's included.  In 10,000 symbols a plan takes 0.74-0.82
+of the time with the collector paused, the young collection it defers to the end
+counted (alternating fresh processes).
 """
 
 from __future__ import annotations
