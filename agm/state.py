@@ -446,10 +446,9 @@ class _Seen:
 
     def __init__(self, number: int, st: State):
         self.number = number
-        # (the state without its indexes, which stay free to go; with what its key is made from)
-        bare = _new(State)
-        bare.types, bare.links, bare.base, bare.activated = st.types, st.links, st.base, st.activated
-        bare._touch, bare._tkey, bare._key = st._touch, st._tkey, None
+        # (a copy without the state's indexes, which stay free to go; with what its key is made from)
+        bare = State(st.types, st.links, st.next_id, st.base, st.activated)
+        bare._touch, bare._tkey = st._touch, st._tkey
         self.structure: State | None = bare
         self.key: StateKey | None = None
 
